@@ -1,0 +1,1 @@
+"""skilllang: robot assembly skills as learning B-spline fuzzy controllers."""

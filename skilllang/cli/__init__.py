@@ -1,0 +1,39 @@
+"""The `skilllang` command line: argument parsing and dispatch only; each command lives in a module."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+
+from skilllang.cli import lang_commands, run_commands
+
+# Exit codes shared by every command, so that scripts can rely on them.
+EXIT_OK = 0
+EXIT_FAILED = 1  # the file has errors, or the run failed / was aborted
+EXIT_USAGE = 2
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="skilllang",
+        description="Write robot assembly skills as linguistic rules, compile them to learning "
+        "B-spline fuzzy controllers and run them on a simulated two-arm cell.",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    lang_commands.register(sub)
+    run_commands.register(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # argparse exits 2 on usage errors and 0 on --help
+        return int(exc.code or 0)
+    return int(args.func(args))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,9 @@
+"""Commands on skill files: check, show, fmt, export."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add this module's subcommands; each sets `func(args) -> exit code`."""

@@ -1,0 +1,176 @@
+"""The compiled program: plain data the compiler hands to the runtime (all quantities in SI).
+
+This module is the contract between `skilllang.compile` and `skilllang.runtime`. Everything in
+it is a frozen dataclass of numbers, strings and `skilllang.fuzzy` objects; nothing here knows
+the syntax tree or the simulator. Units are SI throughout: m, rad, N, N*m, s, m/s, rad/s. A
+controller output is a correction per control cycle (m or rad); learning rates are in m/N
+(translation) or rad/(N*m) (rotation). The source units are kept only for display and export.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+from skilllang.fuzzy import Controller, LearningRule
+
+ARMS: tuple[str, ...] = ("bolt_hand", "nut_hand")
+AXES: tuple[str, ...] = ("x", "y", "z")  # sensor axes X, Y, Z = tool N, O, A
+
+Arm = Literal["bolt_hand", "nut_hand"]
+Axis = Literal["x", "y", "z"]
+
+
+@dataclass(frozen=True)
+class SourceSpan:
+    """Where a construct came from, for messages at run time (1-based line and column)."""
+
+    path: str
+    line: int
+    column: int
+
+
+# What an input variable or a guard reads. `axis` is None for scalar signals.
+SignalKind = Literal[
+    "force",  # measured force along a sensor axis, N (filtered, tared)
+    "torque",  # measured torque about a sensor axis, N*m
+    "force_error",  # force - desired force of the current phase along that axis, N
+    "torque_error",  # torque - desired torque of the current phase, N*m
+    "distance",  # shoulder-wrist distance of the arm, m (seed 000's proxy for inertia)
+    "drift",  # accumulated correction: commanded pose - nominal trajectory, along a tool axis, m
+    "wrist_angle",  # last joint angle, rad
+    "time",  # time in the current phase, s
+    "travel",  # distance travelled by the arm's tool in the current phase, m
+    "rotation",  # angle turned about the approach axis in the current phase, rad
+]
+
+
+@dataclass(frozen=True)
+class SignalRef:
+    kind: SignalKind
+    arm: str | None = None  # None only for "time"
+    axis: str | None = None  # "x" | "y" | "z" for force/torque/errors/drift; None otherwise
+
+    def label(self) -> str:
+        """A stable name used in progress output and recordings, e.g. `force_error.bolt_hand.z`."""
+        return ".".join(p for p in (self.kind, self.arm, self.axis) if p)
+
+
+@dataclass(frozen=True)
+class InputVar:
+    name: str
+    signal: SignalRef
+    terms: tuple[str, ...]  # core terms, bound in order to the core basis functions
+    unit: str  # source unit, for display
+
+
+@dataclass(frozen=True)
+class OutputVar:
+    name: str
+    arm: str
+    motion: Literal["translate", "rotate"]  # translate along tool `axis`; rotate about approach (z)
+    axis: str
+    singletons: dict[str, float | None]  # name -> value in SI per cycle, None = unknown (starts 0)
+    unit: str  # source unit ("mm" or "deg"), for display and export
+
+
+@dataclass(frozen=True)
+class ControllerSpec:
+    """A named rule base compiled to a B-spline controller, and how it learns."""
+
+    name: str
+    inputs: tuple[InputVar, ...]
+    output: OutputVar
+    controller: Controller  # the engine object; its vertices are the initial ones
+    core_rules: frozenset[tuple[int, ...]]  # basis-index tuples written by the user
+    learning: LearningRule | None
+    span: SourceSpan
+
+
+GuardKind = Literal["threshold", "impulse", "timeout"]
+Comparison = Literal["<", "<=", ">", ">=", "abs>", "abs<"]
+
+
+@dataclass(frozen=True)
+class Guard:
+    """A condition that ends a phase (outcome "done") or the run (outcome "fail").
+
+    threshold: signal `op` value.  impulse: |signal(t) - signal(t - window)| > value (or the
+    signed jump with op ">" / "<").  timeout: phase time >= value (signal is None).
+    """
+
+    kind: GuardKind
+    signal: SignalRef | None
+    op: Comparison
+    value: float
+    window: float = 0.0  # s, impulse only
+    outcome: Literal["done", "fail"] = "done"
+    label: str = ""  # event name shown in the recording: "contact", "hole_found", "notch", ...
+    span: SourceSpan | None = None
+
+
+PhaseKind = Literal[
+    "approach",  # move along tool +z (approach) at `speed` until a guard (contact)
+    "spiral_search",  # Archimedean spiral in tool x/y holding the desired force
+    "notch_find",  # rotate counterclockwise about approach until the axial impulse
+    "screw_in",  # hold forward force, rotate clockwise, regrasp at the wrist limit
+    "move",  # straight tool-frame translation by `offset` at `speed`
+    "rotate",  # rotation about approach by `angle` at `angular_speed`
+    "hold",  # keep position (controllers still active) until a guard or `duration`
+    "open",  # open the gripper(s)
+    "close",  # close the gripper(s)
+    "wait",  # do nothing for `duration`
+]
+
+
+@dataclass(frozen=True)
+class Phase:
+    kind: PhaseKind
+    name: str
+    arms: tuple[str, ...]  # which arms move in this phase
+    controllers: tuple[str, ...]  # names of the controllers active in this phase
+    desired_force: dict[tuple[str, str], float]  # (arm, axis) -> N, tool frame; absent = 0
+    desired_torque: dict[tuple[str, str], float]  # (arm, axis) -> N*m
+    # Motion parameters in SI; which keys exist depends on `kind`:
+    #   approach: speed (m/s)          spiral_search: radius, pitch (m), speed (m/s)
+    #   notch_find / screw_in / rotate: angular_speed (rad/s); rotate: angle (rad)
+    #   screw_in: regrasp_margin (rad before the wrist limit), regrasp_back (rad, optional)
+    #   move: offset_x, offset_y, offset_z (m, tool frame), speed (m/s); frame "tool"|"world"
+    #   hold / wait: duration (s, optional)
+    params: dict[str, float]
+    guards: tuple[Guard, ...]
+    frame: Literal["tool", "world"] = "tool"
+    span: SourceSpan | None = None
+
+
+@dataclass(frozen=True)
+class Task:
+    name: str
+    phases: tuple[Phase, ...]
+    terminate: tuple[Guard, ...]  # task-level guards watched in every phase; "done" ends with success
+    span: SourceSpan | None = None
+
+
+@dataclass(frozen=True)
+class Stage:
+    """One step of the learning curriculum: run `task` `repeat` times learning only `learn`."""
+
+    name: str
+    task: str
+    learn: tuple[str, ...]  # controller names whose vertices are updated in this stage
+    repeat: int = 1
+    span: SourceSpan | None = None
+
+
+@dataclass(frozen=True)
+class Program:
+    """Everything a `.skill` file compiles to."""
+
+    name: str
+    source_path: str
+    source_hash: str  # sha256 of the source text; stored with saved vertices
+    controllers: dict[str, ControllerSpec]
+    tasks: dict[str, Task]
+    main_task: str  # the task run after the curriculum (and by `skilllang run` without one)
+    curriculum: tuple[Stage, ...] = field(default_factory=tuple)
+    scenario: str | None = None  # default scenario name the skill asks for, if any
