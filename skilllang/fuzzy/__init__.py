@@ -1,1 +1,18 @@
-"""skilllang.fuzzy."""
+"""skilllang.fuzzy: B-spline fuzzy controllers, learning rules and vertex files (numpy only)."""
+
+from skilllang.fuzzy.controller import Controller, Firing, expand_marginal
+from skilllang.fuzzy.learning import Learner, LearningRule
+from skilllang.fuzzy.partition import Partition
+from skilllang.fuzzy.store import VertexFileError, load_vertices, save_vertices
+
+__all__ = [
+    "Controller",
+    "Firing",
+    "Learner",
+    "LearningRule",
+    "Partition",
+    "VertexFileError",
+    "expand_marginal",
+    "load_vertices",
+    "save_vertices",
+]

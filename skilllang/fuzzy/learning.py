@@ -1,0 +1,145 @@
+"""On-line learning of controller vertices: rules (a), (b), (c), rate schedule, delay buffer.
+
+With e(t) = F(t) - F_d and the cell's sign convention (sign = +1: a positive correction lowers
+the measured force), each cycle moves the vertices fired by the inputs of `delay` cycles ago,
+because the correction made then caused the force measured now:
+
+    (a) dd_i = sign * eps * e(t) * N_i(x(t - delay))
+    (b) dd_i = (sign * eps * e(t) - eps * gamma * z(t)^3) * N_i(x(t - delay))
+    (c) dd_i = sign * eps * e(t) * N_i(x(t - delay))                  if e(t) * e(t-1) >= 0
+        dd_i = sign * eps_O * sum_{tau=0..T} e(t - tau) * N_i(x(t - delay))   otherwise
+
+Rule (b)'s cubic drift term always pulls the drift z back towards zero; rule (c) sees a sign
+change of the error as an oscillation and then corrects by the mean trend of the last T + 1
+errors at the larger rate eps_O.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+from skilllang.fuzzy.controller import Controller, Firing
+
+RuleKind = Literal["a", "b", "c"]
+
+
+@dataclass(frozen=True)
+class LearningRule:
+    """How a controller learns: which rule, its rate and the rate's schedule over practice.
+
+    rate (eps) is in output units per input-error unit (m/N or rad/(N*m)). The rate halves
+    every `halve_every` practice steps (counted from 0), never below `rate_min`. rate_osc is
+    eps_O of rule (c) (default: eps); it follows the same schedule. window is T of rule (c).
+    gamma weighs rule (b)'s cubic drift term.
+    """
+
+    kind: RuleKind = "a"
+    rate: float = 0.01
+    rate_min: float = 0.0
+    halve_every: int | None = None
+    gamma: float = 0.0
+    rate_osc: float | None = None
+    window: int = 5
+    sign: float = +1.0
+
+    def __post_init__(self) -> None:
+        if self.kind not in ("a", "b", "c"):
+            raise ValueError(f"learning rule kind must be 'a', 'b' or 'c', got {self.kind!r}")
+        if not (np.isfinite(self.rate) and self.rate >= 0.0):
+            raise ValueError(f"learning rate must be finite and >= 0, got {self.rate}")
+        if not (np.isfinite(self.rate_min) and self.rate_min >= 0.0):
+            raise ValueError(f"minimum learning rate must be finite and >= 0, got {self.rate_min}")
+        if self.halve_every is not None and self.halve_every < 1:
+            raise ValueError(f"halve_every must be >= 1 practice step, got {self.halve_every}")
+        if self.rate_osc is not None and not (np.isfinite(self.rate_osc) and self.rate_osc >= 0):
+            raise ValueError(f"oscillation rate must be finite and >= 0, got {self.rate_osc}")
+        if self.window < 0:
+            raise ValueError(f"rule (c) window must be >= 0 cycles, got {self.window}")
+        if not (np.isfinite(self.gamma) and self.gamma >= 0.0):
+            raise ValueError(f"anti-drift gamma must be finite and >= 0, got {self.gamma}")
+        if self.sign not in (1.0, -1.0):
+            raise ValueError(f"learning sign must be +1 or -1, got {self.sign}")
+
+    def schedule_factor(self, practice_step: int) -> float:
+        """Multiplier on the rate at a practice step: 0.5 ** (step // halve_every)."""
+        if practice_step < 0:
+            raise ValueError(f"practice step must be >= 0, got {practice_step}")
+        if self.halve_every is None:
+            return 1.0
+        return 0.5 ** (practice_step // self.halve_every)
+
+    def rate_at(self, practice_step: int) -> float:
+        """eps at a practice step: halving schedule, never below rate_min."""
+        return max(self.rate * self.schedule_factor(practice_step), self.rate_min)
+
+    def rate_osc_at(self, practice_step: int) -> float:
+        """eps_O of rule (c) at a practice step (same schedule, never below rate_min)."""
+        base = self.rate if self.rate_osc is None else self.rate_osc
+        return max(base * self.schedule_factor(practice_step), self.rate_min)
+
+
+class Learner:
+    """Applies a LearningRule to one controller, cycle by cycle, within practice steps.
+
+    A ring buffer holds the firings of the last `delay` inputs, so `update` at cycle t moves
+    the vertices fired by x(t - delay). Rule (c) also keeps the last T errors. The
+    controller's vertices are changed in place; the next evaluation uses them.
+    """
+
+    def __init__(self, controller: Controller, rule: LearningRule, delay: int = 1) -> None:
+        if delay < 1:
+            raise ValueError(f"learning delay must be >= 1 cycle, got {delay}")
+        self.controller = controller
+        self.rule = rule
+        self.delay = int(delay)
+        self._firings: deque[Firing] = deque(maxlen=self.delay)
+        # previous errors e(t-1)..e(t-T); at least one for the sign-change test
+        self._errors: deque[float] = deque(maxlen=max(rule.window, 1))
+        self.practice_step = 0
+        self.rate = rule.rate_at(0)
+        self.rate_osc = rule.rate_osc_at(0)
+        self.oscillations = 0  # cycles in this practice step where rule (c) saw a sign change
+
+    def begin_practice(self, step: int) -> None:
+        """Start practice step `step` (from 0): pick the rates, clear the buffers."""
+        self.practice_step = int(step)
+        self.rate = self.rule.rate_at(step)
+        self.rate_osc = self.rule.rate_osc_at(step)
+        self._firings.clear()
+        self._errors.clear()
+        self.oscillations = 0
+
+    def step_size(self, error: float, drift: float = 0.0) -> float:
+        """The scalar c with dd_i = c * N_i(x(t - delay)) for this cycle (before buffering)."""
+        rule = self.rule
+        if rule.kind == "a":
+            return rule.sign * self.rate * error
+        if rule.kind == "b":
+            return rule.sign * self.rate * error - self.rate * rule.gamma * drift ** 3
+        previous = self._errors[-1] if self._errors else 0.0
+        if error * previous >= 0.0:
+            return rule.sign * self.rate * error
+        self.oscillations += 1
+        trend = error + (sum(self._errors) if rule.window else 0.0)
+        return rule.sign * self.rate_osc * trend
+
+    def update(self, x_now: Sequence[float], error: float, drift: float = 0.0,
+               firing: Firing | None = None) -> float:
+        """One cycle: move the vertices fired by x(t - delay) by the rule, then buffer x_now.
+
+        Returns the scalar step c applied (0.0 while the buffer is still filling). `firing`
+        may pass controller.firing(x_now) when the caller already has it.
+        """
+        applied = 0.0
+        if len(self._firings) == self.delay:
+            applied = self.step_size(float(error), float(drift))
+            old = self._firings[0]
+            self.controller.flat_vertices[old.index] += applied * old.weight
+        self._errors.append(float(error))
+        self._firings.append(firing if firing is not None else self.controller.firing(x_now))
+        return applied

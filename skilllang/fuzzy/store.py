@@ -1,0 +1,129 @@
+"""Vertex files: learned controller vertices saved as JSON, atomically, tied to the skill's hash.
+
+Format (version 1): {"format": "skilllang-vertices", "version": 1, "source_hash": "...",
+"meta": {...}, "controllers": {name: {"shape": [...], "vertices": nested lists}}}. Floats are
+written with Python's shortest round-tripping repr, so a load returns bit-identical arrays.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from collections.abc import Mapping
+from pathlib import Path
+
+import numpy as np
+
+FORMAT = "skilllang-vertices"
+VERSION = 1
+
+
+class VertexFileError(ValueError):
+    """A vertex file that cannot be used: missing, corrupt, for another skill, wrong shapes."""
+
+
+def _encode(source_hash: str, vertices: Mapping[str, np.ndarray], meta: dict | None) -> str:
+    controllers: dict[str, dict[str, object]] = {}
+    for name, value in vertices.items():
+        v = np.asarray(value, dtype=np.float64)
+        if not np.all(np.isfinite(v)):
+            raise ValueError(f"vertices of controller {name!r} are not all finite")
+        controllers[str(name)] = {"shape": list(v.shape), "vertices": v.tolist()}
+    doc = {"format": FORMAT, "version": VERSION, "source_hash": source_hash,
+           "meta": dict(meta or {}), "controllers": controllers}
+    # allow_nan=False: a NaN in meta would make the file unreadable by strict JSON readers
+    return json.dumps(doc, indent=1, allow_nan=False) + "\n"
+
+
+def save_vertices(path: str | os.PathLike[str], source_hash: str,
+                  vertices: Mapping[str, np.ndarray], meta: dict | None = None) -> None:
+    """Write the vertices atomically: a temp file in the same directory, fsync, os.replace.
+
+    A failure at any point leaves an existing file at `path` as it was.
+    """
+    target = Path(path)
+    text = _encode(source_hash, vertices, meta)  # fails before touching the disk
+    directory = target.parent if str(target.parent) else Path(".")
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=directory)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, target)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    _fsync_directory(directory)
+
+
+def _fsync_directory(directory: Path) -> None:
+    """Make the rename durable too (not possible on every platform; best effort)."""
+    try:
+        fd = os.open(directory, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
+def read_vertex_file(path: str | os.PathLike[str]) -> dict:
+    """The parsed document of a vertex file, with its structure checked (no hash check)."""
+    target = Path(path)
+    try:
+        text = target.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise VertexFileError(f"{target}: no such vertex file") from None
+    except (OSError, UnicodeDecodeError) as err:
+        raise VertexFileError(f"{target}: cannot read vertex file ({err})") from None
+    try:
+        doc = json.loads(text)
+    except json.JSONDecodeError as err:
+        raise VertexFileError(f"{target}: corrupt vertex file (invalid JSON at line "
+                              f"{err.lineno}, column {err.colno})") from None
+    if not isinstance(doc, dict) or doc.get("format") != FORMAT:
+        raise VertexFileError(f"{target}: not a skilllang vertex file")
+    if doc.get("version") != VERSION:
+        raise VertexFileError(f"{target}: unsupported vertex file version {doc.get('version')!r}")
+    if not isinstance(doc.get("controllers"), dict) or not isinstance(doc.get("source_hash"), str):
+        raise VertexFileError(f"{target}: corrupt vertex file (missing controllers or hash)")
+    return doc
+
+
+def load_vertices(path: str | os.PathLike[str], expected_hash: str,
+                  expected_shapes: Mapping[str, tuple[int, ...]] | None = None
+                  ) -> dict[str, np.ndarray]:
+    """Read vertices saved for the skill with content hash `expected_hash`.
+
+    Raises VertexFileError (one line) on a missing or corrupt file, a hash mismatch, or, when
+    `expected_shapes` is given, a missing controller or one of another shape.
+    """
+    target = Path(path)
+    doc = read_vertex_file(target)
+    if doc["source_hash"] != expected_hash:
+        raise VertexFileError(f"{target}: vertices were learned for another version of the skill "
+                              f"(hash {doc['source_hash'][:12]}..., expected "
+                              f"{expected_hash[:12]}...)")
+    out: dict[str, np.ndarray] = {}
+    for name, entry in doc["controllers"].items():
+        try:
+            shape = tuple(int(n) for n in entry["shape"])
+            values = np.array(entry["vertices"], dtype=np.float64)
+        except (TypeError, KeyError, ValueError):
+            raise VertexFileError(f"{target}: corrupt vertices for controller {name!r}") from None
+        if values.shape != shape or not np.all(np.isfinite(values)):
+            raise VertexFileError(f"{target}: corrupt vertices for controller {name!r} "
+                                  f"(shape {values.shape}, header says {shape})")
+        out[name] = values
+    for name, shape in (expected_shapes or {}).items():
+        if name not in out:
+            raise VertexFileError(f"{target}: no vertices for controller {name!r}")
+        if out[name].shape != tuple(shape):
+            raise VertexFileError(f"{target}: controller {name!r} has vertices of shape "
+                                  f"{out[name].shape}, the skill needs {tuple(shape)}")
+    return out
