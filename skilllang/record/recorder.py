@@ -1,0 +1,423 @@
+"""The Recorder: one run of a skill into one Rerun `.rrd` file, buffered and sent in columns."""
+
+from __future__ import annotations
+
+import json
+import uuid
+from collections.abc import Iterable, Mapping, Sequence
+from pathlib import Path
+from types import TracebackType
+
+import numpy as np
+import rerun as rr
+
+from skilllang.cell.api import VisualShape
+from skilllang.record import paths
+from skilllang.record.blueprint import default_blueprint
+from skilllang.record.buffer import StepBuffer, StepColumns
+from skilllang.record.frames import CycleFrame, Surface
+
+DEFAULT_ARMS: tuple[str, ...] = ("bolt_hand", "nut_hand")
+# Event labels shown as errors in the viewer's text log; everything else is INFO.
+ERROR_LABELS: frozenset[str] = frozenset({"abort", "fail", "failure", "error", "safety"})
+
+
+def to_jsonable(value: object) -> object:
+    """Numbers, strings, lists and dicts as they are; numpy to lists; anything else to str."""
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, Mapping):
+        return {str(k): to_jsonable(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [to_jsonable(v) for v in value]
+    if value is None or isinstance(value, bool | int | float | str):
+        return value
+    return str(value)
+
+
+def markdown_table(title: str, values: Mapping[str, object]) -> str:
+    """A two-column markdown table of a parameter or summary dict, for TextDocument views."""
+    lines = [f"# {title}", "", "| key | value |", "| --- | --- |"]
+    for key, value in values.items():
+        text = json.dumps(to_jsonable(value)) if not isinstance(value, str) else value
+        cell = text.replace("|", r"\|")  # a bare | would split the markdown cell
+        lines.append(f"| {key} | {cell} |")
+    return "\n".join(lines) + "\n"
+
+
+def surface_mesh(s: Surface) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The grid as a triangle mesh in the unit cube (inputs and output each scaled to [0, 1]),
+    since inputs (N) and output (m per cycle) differ by orders of magnitude; colour = output."""
+    u = (s.x - s.x[0]) / (s.x[-1] - s.x[0])
+    v = (s.y - s.y[0]) / (s.y[-1] - s.y[0])
+    span = float(np.ptp(s.z))
+    w = (s.z - s.z.min()) / span if span > 0 else np.zeros_like(s.z)
+    uu, vv = np.meshgrid(u, v)
+    positions = np.stack([uu.ravel(), vv.ravel(), w.ravel()], axis=1)
+    ny, nx = s.z.shape
+    corner = (np.arange(ny - 1)[:, None] * nx + np.arange(nx - 1)[None, :]).ravel()
+    triangles = np.concatenate(
+        [
+            np.stack([corner, corner + 1, corner + nx + 1], axis=1),
+            np.stack([corner, corner + nx + 1, corner + nx], axis=1),
+        ]
+    ).astype(np.uint32)
+    # Blue (low) to red (high), like Fig. 4b's shading.
+    t = w.ravel()
+    colors = np.stack([255 * t, 64 + 0 * t, 255 * (1 - t)], axis=1).astype(np.uint8)
+    return positions, triangles, colors
+
+
+def shape_archetype(shape: VisualShape) -> rr.AsComponents:
+    """The static geometry of one drawn body, in the body's own frame."""
+    color = [tuple(shape.color)]
+    offset = np.asarray(shape.offset, dtype=np.float64).reshape(1, 3)
+    if shape.kind == "box":
+        return rr.Boxes3D(
+            half_sizes=[shape.size[:3]], centers=offset, colors=color, fill_mode="solid"
+        )
+    if shape.kind == "cylinder":
+        radius, length = shape.size[:2]
+        return rr.Cylinders3D(
+            lengths=[length], radii=[radius], centers=offset, colors=color, fill_mode="solid"
+        )
+    if shape.kind == "sphere":
+        r = shape.size[0]
+        return rr.Ellipsoids3D(
+            half_sizes=[(r, r, r)], centers=offset, colors=color, fill_mode="solid"
+        )
+    if shape.kind == "mesh":
+        if shape.vertices is None or shape.triangles is None:
+            raise ValueError(f"mesh shape {shape.name!r} needs vertices and triangles")
+        return rr.Mesh3D(
+            vertex_positions=np.asarray(shape.vertices, dtype=np.float64) + offset,
+            triangle_indices=np.asarray(shape.triangles, dtype=np.uint32),
+            albedo_factor=(*shape.color, 255),
+        )
+    raise ValueError(
+        f"shape {shape.name!r} has kind {shape.kind!r}; expected box, cylinder, sphere or mesh"
+    )
+
+
+class Recorder:
+    """Writes one run to one `.rrd` file with a default blueprint.
+
+    Per cycle `log_cycle` only copies numbers into a buffer; the step's columns are sent at
+    `end_practice` (or when a frame of another practice step arrives) and at `close`, so a run
+    that aborts and then closes still leaves a complete file. Also a context manager.
+    """
+
+    def __init__(
+        self,
+        path: Path | str,
+        run_params: Mapping[str, object],
+        application_id: str = "skilllang",
+        *,
+        arms: Sequence[str] = DEFAULT_ARMS,
+        recording_id: str | None = None,
+    ) -> None:
+        self.path = Path(path)
+        if self.path.is_dir():
+            raise ValueError(f"recording path {self.path} is a directory, expected a .rrd file")
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.recording_id = recording_id or str(uuid.uuid4())
+        # Own stream (never the global recording) so several runs in one process don't mix.
+        self._stream = rr.RecordingStream(application_id, recording_id=self.recording_id)
+        self._stream.set_log_tick_enabled(False)
+        self._stream.set_log_time_enabled(False)
+        self._stream.save(self.path, default_blueprint=default_blueprint(arms))
+        self._closed = False
+        self._buffer: StepBuffer | None = None
+        self._offsets: dict[int, float] = {}  # practice step -> run_time of its t = 0
+        self._step_end: dict[int, float] = {}  # practice step -> run_time of its last cycle
+        self._run_end = 0.0
+        self._period = 0.0  # last seen control period, the gap between practice steps
+        self._controller_arm: dict[str, str] = {}
+        self._surface_slot: dict[str, int] = {}
+        self._log(paths.CELL, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+        self._log_document(paths.RUN_PARAMS, "Run parameters", run_params, "params_json")
+
+    # -- public API ------------------------------------------------------------------------
+
+    def log_scene(self, shapes: Iterable[VisualShape]) -> None:
+        """Static geometry of every body, once; poses come with each cycle."""
+        self._check_open()
+        for shape in shapes:
+            self._log(paths.body(shape.name), shape_archetype(shape), static=True)
+
+    def log_cycle(self, frame: CycleFrame) -> None:
+        """Buffer one control cycle (sent in columns at the end of its practice step)."""
+        buf = self._buffer
+        if buf is None or buf.practice != frame.practice:
+            self._check_open()
+            self._flush_step()
+            self._offset(frame.practice)
+            buf = self._buffer = StepBuffer(frame.practice, frame)
+        buf.append(frame)
+
+    def log_event(
+        self,
+        time: float,
+        practice: int,
+        label: str,
+        message: str,
+        arm: str | None = None,
+        level: str | None = None,
+    ) -> None:
+        """A guard event (contact, hole_found, notch, regrasp, seated, abort...) at its time."""
+        self._check_open()
+        lvl = level or ("ERROR" if label in ERROR_LABELS else "INFO")
+        text = f"{label} [{arm}]: {message}" if arm else f"{label}: {message}"
+        run = self._offset(practice) + time
+        self._log_at(
+            paths.EVENTS,
+            [
+                rr.TextLog(text, level=lvl),
+                rr.AnyValues(label=label, message=message, arm=arm or ""),
+            ],
+            sim_time=time,
+            run_time=run,
+            practice=practice,
+        )
+
+    def end_practice(
+        self,
+        practice: int,
+        summary: Mapping[str, object],
+        mse_force: Mapping[str, float],
+        surfaces: Sequence[Surface] = (),
+    ) -> None:
+        """Flush the step's cycles; log its learning-curve point (Fig. 4a) and surfaces (4b)."""
+        self._check_open()
+        self._flush_step()
+        end = self._step_end.get(practice, self._offset(practice))
+        at = {"run_time": end, "practice": practice}
+        for key, value in mse_force.items():
+            self._log_at(paths.mse_force(key), [rr.Scalars(float(value))], **at)
+        for key, value in summary.items():
+            if isinstance(value, bool | int | float | np.number):
+                self._log_at(paths.practice_value(key), [rr.Scalars(float(value))], **at)
+        doc = {"practice": practice, **summary, "mse_force": dict(mse_force)}
+        self._log_at(
+            paths.PRACTICE_SUMMARY,
+            [
+                rr.TextDocument(
+                    markdown_table(f"Practice step {practice}", doc), media_type="text/markdown"
+                ),
+                rr.AnyValues(summary_json=json.dumps(to_jsonable(doc))),
+            ],
+            **at,
+        )
+        for s in surfaces:
+            self._log_surface(s, **at)
+
+    def log_summary(self, summary: Mapping[str, object]) -> None:
+        """The run's final summary, as a markdown document (static: the last call wins)."""
+        self._check_open()
+        self._log_document(paths.RUN_SUMMARY, "Run summary", summary, "summary_json")
+
+    def close(self) -> None:
+        """Flush whatever is buffered and finish the file. Safe to call twice."""
+        if self._closed:
+            return
+        try:
+            self._flush_step()
+        finally:
+            self._closed = True
+            self._stream.flush()
+            self._stream.disconnect()  # finalises the file sink: footer and manifest
+
+    def __enter__(self) -> Recorder:
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self.close()
+
+    @property
+    def closed(self) -> bool:
+        return self._closed
+
+    # -- internals -------------------------------------------------------------------------
+
+    def _check_open(self) -> None:
+        if self._closed:
+            raise RuntimeError(f"the recording {self.path} is closed")
+
+    def _log(self, entity: str, *archetypes: rr.AsComponents, static: bool = False) -> None:
+        self._stream.log(entity, *archetypes, static=static, strict=True)
+
+    def _log_at(
+        self,
+        entity: str,
+        archetypes: Sequence[rr.AsComponents],
+        *,
+        run_time: float,
+        practice: int,
+        sim_time: float | None = None,
+    ) -> None:
+        """Log one row at explicit times (the stream's time state is only used inside here)."""
+        stream = self._stream
+        stream.reset_time()
+        if sim_time is not None:
+            stream.set_time(paths.SIM_TIME, duration=sim_time)
+        stream.set_time(paths.RUN_TIME, duration=run_time)
+        stream.set_time(paths.PRACTICE, sequence=practice)
+        stream.log(entity, *archetypes, strict=True)
+        stream.reset_time()
+
+    def _log_document(
+        self, entity: str, title: str, values: Mapping[str, object], json_name: str
+    ) -> None:
+        self._log(
+            entity,
+            rr.TextDocument(markdown_table(title, values), media_type="text/markdown"),
+            rr.AnyValues(**{json_name: json.dumps(to_jsonable(dict(values)))}),
+            static=True,
+        )
+
+    def _offset(self, practice: int) -> float:
+        """run_time of the step's t = 0: steps follow each other one control period apart."""
+        if practice not in self._offsets:
+            start = self._run_end + self._period if self._offsets else 0.0
+            self._offsets[practice] = start
+            self._run_end = max(self._run_end, start)
+        return self._offsets[practice]
+
+    def _flush_step(self) -> None:
+        buf, self._buffer = self._buffer, None
+        if buf is None or len(buf) == 0:
+            return
+        cols = buf.columns()
+        offset = self._offsets[cols.practice]
+        run = offset + cols.time
+        self._send_step(cols, run)
+        self._step_end[cols.practice] = max(self._step_end.get(cols.practice, 0.0), run[-1])
+        self._run_end = max(self._run_end, float(run[-1]))
+        if len(cols.time) > 1:
+            self._period = float(np.median(np.diff(cols.time)))
+
+    def _send_step(self, cols: StepColumns, run: np.ndarray) -> None:
+        """One send_columns per entity for the whole practice step."""
+        practice = np.full(len(cols.time), cols.practice, dtype=np.int64)
+
+        def indexes(rows: np.ndarray | slice = slice(None)) -> list[rr.TimeColumn]:
+            return [
+                rr.TimeColumn(paths.SIM_TIME, duration=cols.time[rows]),
+                rr.TimeColumn(paths.RUN_TIME, duration=run[rows]),
+                rr.TimeColumn(paths.PRACTICE, sequence=practice[rows]),
+            ]
+
+        every = indexes()
+        send = self._stream.send_columns
+        for k, arm in enumerate(cols.layout.arms):
+            block = cols.arm_block(k)
+            for j, (quantity, axis) in enumerate(paths.WRENCH_PARTS):
+                for m, kind in enumerate(paths.signal_kinds(quantity)):
+                    send(
+                        paths.arm_signal(arm, kind, axis),
+                        every,
+                        rr.Scalars.columns(scalars=block[:, 6 * m + j]),
+                        strict=True,
+                    )
+            send(
+                paths.arm_tool_position(arm),
+                every,
+                rr.Scalars.columns(scalars=block[:, 18:21]),
+                strict=True,
+            )
+            send(
+                paths.arm_wrist_angle(arm),
+                every,
+                rr.Scalars.columns(scalars=cols.wrist_angle[:, k]),
+                strict=True,
+            )
+        for (arm, name), (rows, values) in cols.outputs.items():
+            owner = self._controller_arm.setdefault(name, arm)
+            if owner != arm:
+                raise ValueError(
+                    f"controller {name!r} reported by both {owner!r} and {arm!r}; "
+                    f"controller names must be unique in a run"
+                )
+            send(
+                paths.controller_output(name),
+                indexes(rows),
+                rr.Scalars.columns(scalars=values),
+                strict=True,
+            )
+        for b, name in enumerate(cols.layout.bodies):
+            pose = cols.body_block(b)
+            send(
+                paths.body(name),
+                every,
+                rr.Transform3D.columns(translation=pose[:, :3], quaternion=pose[:, 3:7]),
+                strict=True,
+            )
+        send(
+            paths.PHASE_INDEX,
+            every,
+            rr.Scalars.columns(scalars=cols.phase_index.astype(np.float64)),
+            strict=True,
+        )
+        rows = np.asarray([r for r, _, _ in cols.phase_changes], dtype=np.int64)
+        send(
+            paths.PHASE,
+            indexes(rows),
+            [
+                *rr.TextLog.columns(
+                    text=[f"phase {i}: {name}" for _, i, name in cols.phase_changes],
+                    level=["INFO"] * len(rows),
+                ),
+                *rr.AnyValues.columns(
+                    phase=[name for _, _, name in cols.phase_changes],
+                    phase_index=np.asarray([i for _, i, _ in cols.phase_changes]),
+                ),
+            ],
+            strict=True,
+        )
+
+    def _log_surface(self, s: Surface, *, run_time: float, practice: int) -> None:
+        """Mesh for the eye (one unit cube per controller, side by side) + exact grid values."""
+        slot = self._surface_slot.setdefault(s.controller, len(self._surface_slot))
+        positions, triangles, colors = surface_mesh(s)
+        positions = positions + np.array([1.5 * slot, 0.0, 0.0])
+        entity = paths.surface(s.controller)
+        at = {"run_time": run_time, "practice": practice}
+        self._log_at(
+            entity,
+            [
+                rr.Mesh3D(
+                    vertex_positions=positions, triangle_indices=triangles, vertex_colors=colors
+                ),
+                rr.AnyValues(
+                    x=s.x,
+                    y=s.y,
+                    x_name=s.x_name,
+                    y_name=s.y_name,
+                    unit=s.unit,
+                    z_min=float(s.z.min()),
+                    z_max=float(s.z.max()),
+                ),
+            ],
+            **at,
+        )
+        self._log_at(f"{entity}/values", [rr.Tensor(s.z, dim_names=[s.y_name, s.x_name])], **at)
+        origin = np.tile([1.5 * slot, 0.0, 0.0], (3, 1))
+        self._log_at(
+            f"{entity}/axes",
+            [
+                rr.Arrows3D(
+                    origins=origin,
+                    vectors=np.eye(3) * 1.1,
+                    labels=[s.x_name, s.y_name, f"{s.controller} [{s.unit}]"],
+                    colors=[(200, 80, 80), (80, 200, 80), (80, 80, 200)],
+                )
+            ],
+            **at,
+        )
