@@ -1,0 +1,824 @@
+"""The compiler: typed AST -> Program, with every semantic check reported in one pass."""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import math
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from skilllang.compile import program as P
+from skilllang.compile.units import (
+    ANGLE,
+    ANGULAR_SPEED,
+    FORCE,
+    LENGTH,
+    SPEED,
+    TIME,
+    TORQUE,
+    Dim,
+    UnitError,
+    describe,
+    parse_unit,
+)
+from skilllang.fuzzy import Controller, LearningRule, Partition, expand_marginal
+from skilllang.syntax import ast
+from skilllang.syntax.diagnostics import Diagnostic, SkillErrors
+
+ARM_CHOICES = ("bolt_hand", "nut_hand", "both")
+MAX_ORDER = 6  # order k means k^q active vertices per cycle; beyond 6 nobody gains anything
+MAX_TERMS = 64  # per input
+MAX_VERTICES = 200_000  # per controller, so that a typo cannot allocate gigabytes
+MAX_COUNT = 100_000  # repeat counts, windows, halving periods
+
+# signal name -> (dimension, needs an arm, needs an axis)
+SIGNALS: dict[str, tuple[Dim, bool, bool]] = {
+    "force": (FORCE, True, True),
+    "torque": (TORQUE, True, True),
+    "force_error": (FORCE, True, True),
+    "torque_error": (TORQUE, True, True),
+    "distance": (LENGTH, True, False),
+    "drift": (LENGTH, True, True),
+    "wrist_angle": (ANGLE, True, False),
+    "time": (TIME, False, False),
+    "travel": (LENGTH, True, False),
+    "rotation": (ANGLE, True, False),
+}
+
+# Which settings each subtask takes, and which of them it needs.
+PHASE_SETTINGS: dict[str, tuple[frozenset[str], frozenset[str]]] = {
+    "approach": (frozenset({"speed", "force", "torque", "using"}), frozenset({"speed"})),
+    "spiral_search": (
+        frozenset({"speed", "radius", "pitch", "force", "torque", "using"}),
+        frozenset({"speed", "radius", "pitch"}),
+    ),
+    "notch_find": (frozenset({"speed", "force", "torque", "using"}), frozenset({"speed"})),
+    "screw_in": (
+        frozenset({"speed", "force", "torque", "using", "regrasp"}),
+        frozenset({"speed", "regrasp"}),
+    ),
+    "move": (frozenset({"speed", "by", "force", "torque", "using", "in"}),
+             frozenset({"speed", "by"})),
+    "rotate": (frozenset({"speed", "by", "force", "torque", "using"}), frozenset({"speed", "by"})),
+    "hold": (frozenset({"for", "force", "torque", "using"}), frozenset()),
+    "open": (frozenset(), frozenset()),
+    "close": (frozenset(), frozenset()),
+    "wait": (frozenset({"for"}), frozenset({"for"})),
+}
+ANGULAR_PHASES = frozenset({"notch_find", "screw_in", "rotate"})
+
+
+def source_hash(text: str) -> str:
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+def _option_key(opt: ast.PhaseOption) -> str:
+    match opt:
+        case ast.Setting():
+            return opt.key
+        case ast.Desired():
+            return opt.kind
+        case ast.Using():
+            return "using"
+        case ast.By():
+            return "by"
+        case ast.Regrasp():
+            return "regrasp"
+        case ast.Frame():
+            return "in"
+    raise TypeError(opt)  # pragma: no cover - the AST has no other options
+
+
+@dataclass
+class _Input:
+    var: P.InputVar
+    partition: Partition
+    decl: ast.InputDecl
+
+
+@dataclass
+class Compiler:
+    """One compilation of one file; `diags` collects every error found."""
+
+    file: ast.SkillFile
+    diags: list[Diagnostic] = field(default_factory=list)
+
+    # ---- helpers -------------------------------------------------------------------------
+    def error(self, span: ast.Span, message: str, note: str = "") -> None:
+        self.diags.append(Diagnostic(self.file.path, span.line, span.column, message, note))
+
+    def source_span(self, span: ast.Span) -> P.SourceSpan:
+        return P.SourceSpan(self.file.path, span.line, span.column)
+
+    def si(self, q: ast.Quantity, dims: Sequence[Dim], what: str) -> float | None:
+        """The quantity in SI, or None (and an error) if its unit does not fit `dims`."""
+        if not math.isfinite(q.value):
+            self.error(q.span, f"{what}: the number {q.text} is out of range")
+            return None
+        if q.unit is None:
+            self.error(q.span, f"{what}: {q.text} needs a unit", "expected " + " or ".join(
+                describe(d) for d in dims))
+            return None
+        try:
+            unit = parse_unit(q.unit)
+        except UnitError as err:
+            self.error(q.span, f"{what}: {err}")
+            return None
+        if unit.dim not in dims:
+            self.error(q.span, f"{what}: {q.unit} is {describe(unit.dim)}, expected "
+                       + " or ".join(describe(d) for d in dims))
+            return None
+        value = q.value * unit.scale
+        if not math.isfinite(value):
+            self.error(q.span, f"{what}: the number {q.text} is out of range")
+            return None
+        return value
+
+    def count(self, c: ast.Count, what: str, lo: int, hi: int = MAX_COUNT) -> int | None:
+        if not (math.isfinite(c.value) and c.value == int(c.value)):
+            self.error(c.span, f"{what} must be a whole number, got {c.text}")
+            return None
+        if not lo <= c.value <= hi:
+            self.error(c.span, f"{what} must be between {lo} and {hi}, got {c.text}")
+            return None
+        return int(c.value)
+
+    def unique(self, names: Iterable[ast.Ident], what: str) -> dict[str, ast.Ident]:
+        seen: dict[str, ast.Ident] = {}
+        for n in names:
+            if n.text in seen:
+                first = seen[n.text].span
+                self.error(n.span, f"duplicate {what} {n.text!r} (first defined at line "
+                           f"{first.line})")
+            else:
+                seen[n.text] = n
+        return seen
+
+    def arm(self, name: ast.Ident) -> bool:
+        if name.text not in P.ARMS:
+            self.error(name.span, f"unknown arm {name.text!r}", "expected bolt_hand or nut_hand")
+            return False
+        return True
+
+    def axis(self, name: ast.Ident) -> bool:
+        if name.text not in P.AXES:
+            self.error(name.span, f"unknown axis {name.text!r}", "expected x, y or z")
+            return False
+        return True
+
+    # ---- signals -------------------------------------------------------------------------
+    def signal(self, sig: ast.Signal) -> tuple[P.SignalRef, Dim] | None:
+        name = sig.name.text
+        if name not in SIGNALS:
+            self.error(sig.name.span, f"unknown signal {name!r}",
+                       "expected one of " + ", ".join(SIGNALS))
+            return None
+        dim, needs_arm, needs_axis = SIGNALS[name]
+        want = int(needs_arm) + int(needs_axis)
+        if len(sig.args) != want:
+            shape = {0: name, 1: f"{name}(arm)", 2: f"{name}(arm, axis)"}[want]
+            self.error(sig.span, f"signal {name} takes {want} argument(s), got "
+                       f"{len(sig.args)}", f"write {shape}")
+            return None
+        arm = sig.args[0] if needs_arm else None
+        axis = sig.args[1] if needs_axis else None
+        ok = (arm is None or self.arm(arm)) & (axis is None or self.axis(axis))
+        if not ok:
+            return None
+        ref = P.SignalRef(name, arm.text if arm else None, axis.text if axis else None)  # type: ignore[arg-type]
+        return ref, dim
+
+    # ---- inputs --------------------------------------------------------------------------
+    def input(self, decl: ast.InputDecl) -> _Input | None:
+        what = f"input {decl.name.text}"
+        got = self.signal(decl.signal)
+        dim = got[1] if got else None
+        lo = self.si(decl.lo, [dim], f"{what} universe") if dim else None
+        hi = self.si(decl.hi, [dim], f"{what} universe") if dim else None
+        if lo is not None and hi is not None and not lo < hi:
+            self.error(decl.lo.span, f"{what}: empty universe [{decl.lo.text}, {decl.hi.text}]",
+                       "the lower end must be below the upper end")
+            lo = None
+        by_kind: dict[type, list[ast.InputOption]] = {}
+        for opt in decl.options:
+            by_kind.setdefault(type(opt), []).append(opt)
+        for kind, opts in by_kind.items():
+            for extra in opts[1:]:
+                word = {ast.Order: "order", ast.Granularity: "granularity", ast.Knots: "knots",
+                        ast.Terms: "terms"}[kind]
+                self.error(extra.span, f"{what}: '{word}' given twice")
+        order = 3
+        if ast.Order in by_kind:
+            o = by_kind[ast.Order][0]
+            order = self.count(o.value, f"{what}: the order", 2, MAX_ORDER) or 0  # type: ignore[union-attr]
+        grans = by_kind.get(ast.Granularity, [])
+        knots = by_kind.get(ast.Knots, [])
+        terms = by_kind.get(ast.Terms, [])
+        if grans and knots:
+            self.error(knots[0].span, f"{what}: give either 'granularity' or 'knots', not both")
+        elif not grans and not knots:
+            self.error(decl.span, f"{what} has no partition",
+                       "add 'granularity N' or 'knots v1, v2, ...'")
+        if not terms:
+            self.error(decl.span, f"{what} names no terms", "add 'terms Name1, Name2, ...'")
+        partition: Partition | None = None
+        if lo is not None and hi is not None and order and grans and not knots:
+            n = self.count(grans[0].value, f"{what}: the granularity", 2, MAX_TERMS)  # type: ignore[union-attr]
+            if n is not None:
+                try:
+                    partition = Partition.uniform(lo, hi, n, order)
+                except ValueError as err:
+                    self.error(grans[0].span, f"{what}: {err}")
+        elif lo is not None and hi is not None and order and knots and not grans:
+            partition = self.knot_partition(knots[0], lo, hi, order, dim, what)  # type: ignore[arg-type]
+        term_names: tuple[ast.Ident, ...] = terms[0].names if terms else ()  # type: ignore[union-attr]
+        self.unique(term_names, f"term of {decl.name.text}")
+        if partition is None or got is None or not terms:
+            return None
+        if len(term_names) != partition.n_core:
+            self.error(terms[0].span, f"{what} has {partition.n_core} terms in its partition, "
+                       f"but {len(term_names)} names are given",
+                       "name the core terms only; the virtual end terms are generated")
+            return None
+        unit = decl.lo.unit or ""
+        var = P.InputVar(decl.name.text, got[0], tuple(t.text for t in term_names), unit)
+        return _Input(var, partition, decl)
+
+    def knot_partition(self, knots: ast.Knots, lo: float, hi: float, order: int, dim: Dim,
+                       what: str) -> Partition | None:
+        if len(knots.values) > MAX_TERMS + 1:
+            self.error(knots.span, f"{what}: at most {MAX_TERMS + 1} knots")
+            return None
+        values = [self.si(q, [dim], f"{what} knot") for q in knots.values]
+        if any(v is None for v in values):
+            return None
+        out = [float(v) for v in values if v is not None]
+        for q, a, b in zip(knots.values[1:], out, out[1:], strict=False):
+            if not b > a:
+                self.error(q.span, f"{what}: knots must increase, {q.text} does not")
+                return None
+        if len(out) < 2:
+            self.error(knots.span, f"{what}: at least two knots (the universe's ends)")
+            return None
+        tol = 1e-9 * max(abs(lo), abs(hi), 1e-12)
+        if abs(out[0] - lo) > tol:
+            self.error(knots.values[0].span, f"{what}: the first knot must be the universe's "
+                       "lower end")
+            return None
+        if abs(out[-1] - hi) > tol:
+            self.error(knots.values[-1].span, f"{what}: the last knot must be the universe's "
+                       "upper end")
+            return None
+        out[0], out[-1] = lo, hi
+        try:
+            return Partition.from_knots(out, order)
+        except ValueError as err:
+            self.error(knots.span, f"{what}: {err}")
+            return None
+
+    # ---- outputs -------------------------------------------------------------------------
+    def output(self, decl: ast.OutputDecl) -> P.OutputVar | None:
+        what = f"output {decl.name.text}"
+        kind, args = decl.motion.kind.text, decl.motion.args
+        ok = True
+        if kind == "translate":
+            dim = LENGTH
+            if len(args) != 2:
+                self.error(decl.motion.span, f"{what}: translate takes an arm and an axis",
+                           "write translate(bolt_hand, z)")
+                return None
+            ok = self.arm(args[0]) & self.axis(args[1])
+            axis = args[1].text
+        else:
+            dim = ANGLE
+            if len(args) not in (1, 2):
+                self.error(decl.motion.span, f"{what}: rotate takes an arm",
+                           "write rotate(bolt_hand): rotation about the approach axis")
+                return None
+            ok = self.arm(args[0])
+            if len(args) == 2 and args[1].text != "z":
+                self.error(args[1].span, f"{what}: rotation is about the approach axis z only")
+                ok = False
+            axis = "z"
+        try:
+            unit = parse_unit(decl.unit.text)
+            if unit.dim != dim:
+                self.error(decl.unit.span, f"{what}: {decl.unit.text} is {describe(unit.dim)}, "
+                           f"{kind} needs {describe(dim)}")
+                ok = False
+        except UnitError as err:
+            self.error(decl.unit.span, f"{what}: {err}")
+            ok = False
+        self.unique((s.name for s in decl.singletons), f"singleton of {decl.name.text}")
+        singletons: dict[str, float | None] = {}
+        for s in decl.singletons:
+            if s.value is None:
+                singletons.setdefault(s.name.text, None)
+                continue
+            v = self.si(s.value, [dim], f"singleton {s.name.text}")
+            if v is None:
+                ok = False
+            singletons.setdefault(s.name.text, v)
+        if not ok:
+            return None
+        return P.OutputVar(decl.name.text, args[0].text, kind, axis, singletons,  # type: ignore[arg-type]
+                           decl.unit.text)
+
+    # ---- controllers ---------------------------------------------------------------------
+    def controller(self, decl: ast.ControllerDecl, inputs: dict[str, _Input | None],
+                   outputs: dict[str, P.OutputVar | None],
+                   input_names: set[str]) -> P.ControllerSpec | None:
+        what = f"controller {decl.name.text}"
+        ok = True
+        out_name = decl.output.text
+        if out_name not in outputs:
+            hint = " (it is an input)" if out_name in input_names else ""
+            self.error(decl.output.span, f"{what}: undefined output {out_name!r}{hint}")
+            ok = False
+        self.unique(decl.inputs, f"input of {decl.name.text}")
+        for name in decl.inputs:
+            if name.text not in inputs:
+                self.error(name.span, f"{what}: undefined input {name.text!r}")
+                ok = False
+        if len(decl.inputs) > 6:
+            self.error(decl.inputs[6].span, f"{what}: at most 6 inputs")
+            return None
+        learning = self.learning(decl.learn, outputs.get(out_name)) if decl.learn else None
+        if not ok:
+            return None
+        ins = [inputs[n.text] for n in decl.inputs]
+        out = outputs[out_name]
+        if out is None or any(i is None for i in ins):
+            return None  # their own errors are already reported
+        ins_ok = [i for i in ins if i is not None]
+        parts = [i.partition for i in ins_ok]
+        n_vertices = math.prod(p.n_basis for p in parts)
+        if n_vertices > MAX_VERTICES:
+            self.error(decl.span, f"{what} would have {n_vertices} vertices (at most "
+                       f"{MAX_VERTICES}); use fewer terms or inputs")
+            return None
+        core = np.zeros(tuple(p.n_core for p in parts))
+        written: dict[tuple[int, ...], tuple[str, ast.Rule]] = {}
+        position = {n.text: j for j, n in enumerate(decl.inputs)}
+        for rule in decl.rules:
+            combos = self.rule_combos(rule, decl, ins_ok, out, position)
+            if combos is None:
+                continue
+            singleton = rule.singleton.text
+            for combo in combos:
+                prev = written.get(combo)
+                if prev and prev[0] != singleton:
+                    self.error(rule.span, f"{what}: this rule gives {singleton} where the rule "
+                               f"at line {prev[1].span.line} gives {prev[0]}")
+                    break
+                written[combo] = (singleton, rule)
+                core[combo] = out.singletons.get(singleton) or 0.0
+        vertices = expand_marginal(core, parts)
+        offsets = [p.n_virtual for p in parts]
+        core_rules = frozenset(tuple(c + o for c, o in zip(combo, offsets, strict=True))
+                               for combo in written)
+        controller = Controller(decl.name.text, parts, vertices)
+        return P.ControllerSpec(decl.name.text, tuple(i.var for i in ins_ok), out, controller,
+                                core_rules, learning, self.source_span(decl.span))
+
+    def rule_combos(self, rule: ast.Rule, decl: ast.ControllerDecl, ins: list[_Input],
+                    out: P.OutputVar, position: dict[str, int]) -> list[tuple[int, ...]] | None:
+        """Core index tuples a rule covers; an input it does not mention means any term."""
+        what = f"controller {decl.name.text}"
+        ok = True
+        if rule.output.text != out.name:
+            self.error(rule.output.span, f"{what} drives {out.name}, not {rule.output.text}")
+            ok = False
+        elif rule.singleton.text not in out.singletons:
+            self.error(rule.singleton.span, f"{rule.singleton.text!r} is not a singleton of "
+                       f"output {out.name}", "its singletons: " + ", ".join(out.singletons))
+            ok = False
+        choice: list[list[int]] = [list(range(len(i.var.terms))) for i in ins]
+        seen: set[str] = set()
+        for cond in rule.conditions:
+            name = cond.input.text
+            if name not in position:
+                self.error(cond.input.span, f"{what} has no input {name!r}",
+                           "its inputs: " + ", ".join(n.text for n in decl.inputs))
+                ok = False
+                continue
+            if name in seen:
+                self.error(cond.input.span, f"input {name} appears twice in this rule")
+                ok = False
+                continue
+            seen.add(name)
+            terms = ins[position[name]].var.terms
+            if cond.term.text not in terms:
+                self.error(cond.term.span, f"{cond.term.text!r} is not a term of input {name}",
+                           "its terms: " + ", ".join(terms))
+                ok = False
+                continue
+            choice[position[name]] = [terms.index(cond.term.text)]
+        return list(itertools.product(*choice)) if ok else None
+
+    def learning(self, clause: ast.LearnClause, out: P.OutputVar | None) -> LearningRule | None:
+        kind = clause.kind.text
+        ok = True
+        if kind not in ("a", "b", "c"):
+            self.error(clause.kind.span, f"unknown learning rule {kind!r}", "expected a, b or c")
+            ok = False
+        opts: dict[str, ast.LearnOption] = {}
+        for opt in clause.options:
+            if opt.key in opts:
+                self.error(opt.span, f"learning option '{opt.key}' given twice")
+                ok = False
+            opts.setdefault(opt.key, opt)
+        only = {"gamma": "b", "oscillation": "c", "window": "c"}
+        for key, rule in only.items():
+            if key in opts and kind in ("a", "b", "c") and kind != rule:
+                self.error(opts[key].span, f"'{key}' applies to learning rule {rule} only")
+                ok = False
+        rotate = out is not None and out.motion == "rotate"
+        out_dim = ANGLE if rotate else LENGTH
+        rate_dims = [tuple(o - e for o, e in zip(out_dim, err, strict=True))
+                     for err in ((TORQUE, FORCE) if rotate else (FORCE, TORQUE))]
+        values: dict[str, float] = {}
+        error_dim = FORCE
+        for key in ("rate", "min", "oscillation"):
+            if key in opts:
+                v = self.si(opts[key].value, rate_dims, f"learning {key}")  # type: ignore[arg-type]
+                if v is None or v < 0:
+                    if v is not None:
+                        self.error(opts[key].span, f"learning {key} must not be negative")
+                    ok = False
+                else:
+                    values[key] = v
+                    q = opts[key].value
+                    if key == "rate" and isinstance(q, ast.Quantity) and q.unit:
+                        rd = parse_unit(q.unit).dim
+                        error_dim = tuple(o - r for o, r in zip(out_dim, rd, strict=True))  # type: ignore[assignment]
+        if "rate" not in opts:
+            self.error(clause.span, "the learn clause needs a rate",
+                       "e.g. 'rate 0.01 mm/N'" if not rotate else "e.g. 'rate 0.01 deg/(N*m)'")
+            ok = False
+        if "gamma" in opts:
+            gamma_dim = tuple(e - 3 * ln for e, ln in zip(error_dim, LENGTH, strict=True))
+            v = self.si(opts["gamma"].value, [gamma_dim], "anti-drift gamma")  # type: ignore[arg-type, list-item]
+            if v is None or v < 0:
+                ok = False
+            else:
+                values["gamma"] = v
+        ints: dict[str, int] = {}
+        for key, lo in (("halve_every", 1), ("window", 0)):
+            if key in opts:
+                n = self.count(opts[key].value, f"learning {key.replace('_', ' ')}", lo)  # type: ignore[arg-type]
+                if n is None:
+                    ok = False
+                else:
+                    ints[key] = n
+        sign = -1.0 if "sign" in opts and opts["sign"].value == "-" else 1.0
+        if not ok:
+            return None
+        try:
+            return LearningRule(kind=kind, rate=values["rate"],  # type: ignore[arg-type]
+                                rate_min=values.get("min", 0.0),
+                                halve_every=ints.get("halve_every"),
+                                gamma=values.get("gamma", 0.0),
+                                rate_osc=values.get("oscillation"),
+                                window=ints.get("window", 5), sign=sign)
+        except ValueError as err:
+            self.error(clause.span, str(err))
+            return None
+
+    # ---- guards --------------------------------------------------------------------------
+    def guard(self, cond: ast.Cond, outcome: str, label: ast.Ident | None,
+              span: ast.Span) -> P.Guard | None:
+        where = self.source_span(span)
+        if isinstance(cond, ast.Timeout):
+            v = self.si(cond.duration, [TIME], "time-out")
+            if v is None:
+                return None
+            return P.Guard("timeout", None, ">=", v, 0.0, outcome,  # type: ignore[arg-type]
+                           label.text if label else "timeout", where)
+        got = self.signal(cond.signal)
+        if got is None:
+            return None
+        ref, dim = got
+        value = self.si(cond.value, [dim], f"guard on {ref.label()}")
+        op = cond.op
+        if cond.absolute:
+            op = "abs>" if ">" in op else "abs<"
+        if isinstance(cond, ast.Impulse):
+            window = self.si(cond.window, [TIME], "impulse window")
+            if value is None or window is None:
+                return None
+            if window <= 0:
+                self.error(cond.window.span, "the impulse window must be longer than zero")
+                return None
+            return P.Guard("impulse", ref, op, value, window, outcome,  # type: ignore[arg-type]
+                           label.text if label else "impulse", where)
+        if value is None:
+            return None
+        return P.Guard("threshold", ref, op, value, 0.0, outcome,  # type: ignore[arg-type]
+                       label.text if label else ref.kind, where)
+
+    # ---- phases and tasks ----------------------------------------------------------------
+    def phase(self, decl: ast.PhaseDecl, name: str, controllers: set[str]) -> P.Phase | None:
+        kind = decl.kind.text
+        what = f"{kind}"
+        allowed, needed = PHASE_SETTINGS[kind]
+        ok = True
+        arms: tuple[str, ...] = ()
+        if decl.arm is None:
+            if kind != "wait":
+                self.error(decl.kind.span, f"{what}: which arm?",
+                           f"write {kind} bolt_hand, {kind} nut_hand or {kind} both")
+                ok = False
+        elif decl.arm.text == "both":
+            arms = P.ARMS
+        elif decl.arm.text in P.ARMS:
+            arms = (decl.arm.text,)
+        else:
+            self.error(decl.arm.span, f"unknown arm {decl.arm.text!r}",
+                       "expected bolt_hand, nut_hand or both")
+            ok = False
+        given: dict[str, ast.PhaseOption] = {}
+        for opt in decl.options:
+            key = _option_key(opt)
+            if key not in allowed:
+                self.error(opt.span, f"{kind} takes no '{key}'",
+                           ("it takes " + ", ".join(f"'{k}'" for k in sorted(allowed)))
+                           if allowed else "it takes no settings")
+                ok = False
+                continue
+            dup_key = key if key not in ("force", "torque") else (key, opt.axis.text)  # type: ignore[union-attr]
+            if str(dup_key) in given:
+                self.error(opt.span, f"{kind}: '{key}' given twice")
+                ok = False
+                continue
+            given[str(dup_key)] = opt
+        for key in sorted(needed - {k for k in given if not k.startswith("(")}):
+            self.error(decl.kind.span, f"{kind} needs '{key}'", _EXAMPLES.get((kind, key), ""))
+            ok = False
+        params: dict[str, float] = {}
+        desired_force: dict[tuple[str, str], float] = {}
+        desired_torque: dict[tuple[str, str], float] = {}
+        using: tuple[str, ...] = ()
+        frame = "tool"
+        for opt in given.values():
+            match opt:
+                case ast.Setting(key="speed"):
+                    if kind in ANGULAR_PHASES:
+                        v = self.si(opt.value, [ANGULAR_SPEED], f"{kind} speed")
+                        key = "angular_speed"
+                    else:
+                        v = self.si(opt.value, [SPEED], f"{kind} speed")
+                        key = "speed"
+                    if v is not None and v <= 0:
+                        self.error(opt.value.span, f"{kind}: the speed must be positive")
+                        v = None
+                    ok &= self._put(params, key, v)
+                case ast.Setting(key="radius" | "pitch"):
+                    v = self.si(opt.value, [LENGTH], f"spiral {opt.key}")
+                    if v is not None and v <= 0:
+                        self.error(opt.value.span, f"spiral {opt.key} must be positive")
+                        v = None
+                    ok &= self._put(params, opt.key, v)
+                case ast.Setting(key="for"):
+                    v = self.si(opt.value, [TIME], f"{kind} duration")
+                    if v is not None and v < 0:
+                        self.error(opt.value.span, f"{kind}: the duration must not be negative")
+                        v = None
+                    ok &= self._put(params, "duration", v)
+                case ast.Desired():
+                    dim = FORCE if opt.kind == "force" else TORQUE
+                    v = self.si(opt.value, [dim], f"desired {opt.kind}")
+                    if not self.axis(opt.axis) or v is None:
+                        ok = False
+                        continue
+                    target = desired_force if opt.kind == "force" else desired_torque
+                    for arm in arms:
+                        target[(arm, opt.axis.text)] = v
+                case ast.Using():
+                    self.unique(opt.controllers, f"controller in '{kind}'")
+                    for c in opt.controllers:
+                        if c.text not in controllers:
+                            self.error(c.span, f"undefined controller {c.text!r}")
+                            ok = False
+                    using = tuple(dict.fromkeys(c.text for c in opt.controllers))
+                case ast.By():
+                    ok &= self.offsets(opt, kind, params)
+                case ast.Regrasp():
+                    m = self.si(opt.margin, [ANGLE], "regrasp margin")
+                    ok &= self._put(params, "regrasp_margin", m)
+                    if opt.back is not None:
+                        b = self.si(opt.back, [ANGLE], "regrasp back")
+                        ok &= self._put(params, "regrasp_back", b)
+                case ast.Frame():
+                    if opt.name.text not in ("tool", "world"):
+                        self.error(opt.name.span, f"unknown frame {opt.name.text!r}",
+                                   "expected tool or world")
+                        ok = False
+                    frame = opt.name.text
+        guards = []
+        for g in decl.guards:
+            compiled = self.guard(g.cond, g.outcome, g.label, g.span)
+            ok &= compiled is not None
+            if compiled is not None:
+                guards.append(compiled)
+        if not ok:
+            return None
+        return P.Phase(kind, name, arms, using, desired_force, desired_torque,  # type: ignore[arg-type]
+                       params, tuple(guards), frame, self.source_span(decl.span))  # type: ignore[arg-type]
+
+    @staticmethod
+    def _put(params: dict[str, float], key: str, value: float | None) -> bool:
+        if value is None:
+            return False
+        params[key] = value
+        return True
+
+    def offsets(self, opt: ast.By, kind: str, params: dict[str, float]) -> bool:
+        ok = True
+        if kind == "rotate":
+            if len(opt.offsets) != 1 or opt.offsets[0].axis is not None:
+                self.error(opt.span, "rotate turns about the approach axis only",
+                           "write 'by 90 deg'")
+                return False
+            return self._put(params, "angle", self.si(opt.offsets[0].value, [ANGLE],
+                                                      "rotation angle"))
+        seen: set[str] = set()
+        for off in opt.offsets:
+            if off.axis is None:
+                self.error(off.span, "move needs an axis per offset", "write 'by z 20 mm'")
+                ok = False
+                continue
+            if not self.axis(off.axis):
+                ok = False
+                continue
+            if off.axis.text in seen:
+                self.error(off.axis.span, f"axis {off.axis.text} given twice")
+                ok = False
+                continue
+            seen.add(off.axis.text)
+            ok &= self._put(params, f"offset_{off.axis.text}",
+                            self.si(off.value, [LENGTH], "move offset"))
+        for axis in P.AXES:
+            params.setdefault(f"offset_{axis}", 0.0)
+        return ok
+
+    def task(self, decl: ast.TaskDecl, controllers: set[str]) -> P.Task | None:
+        phases: list[P.Phase] = []
+        terminate: list[P.Guard] = []
+        ok = True
+        counts: dict[str, int] = {}
+        for step in decl.steps:
+            if isinstance(step, ast.Terminate):
+                g = self.guard(step.cond, "done", step.label, step.span)
+                ok &= g is not None
+                if g is not None:
+                    terminate.append(g)
+                continue
+            kind = step.kind.text
+            counts[kind] = counts.get(kind, 0) + 1
+            name = kind if counts[kind] == 1 else f"{kind}_{counts[kind]}"
+            phase = self.phase(step, name, controllers)
+            ok &= phase is not None
+            if phase is not None:
+                phases.append(phase)
+        if not decl.steps or all(isinstance(s, ast.Terminate) for s in decl.steps):
+            self.error(decl.name.span, f"task {decl.name.text} has no subtasks")
+            ok = False
+        if not ok:
+            return None
+        return P.Task(decl.name.text, tuple(phases), tuple(terminate),
+                      self.source_span(decl.span))
+
+    # ---- curriculum ----------------------------------------------------------------------
+    def stage(self, decl: ast.StageDecl, tasks: set[str],
+              specs: dict[str, ast.ControllerDecl]) -> P.Stage | None:
+        ok = True
+        if decl.task.text not in tasks:
+            self.error(decl.task.span, f"stage {decl.name.text}: undefined task "
+                       f"{decl.task.text!r}")
+            ok = False
+        self.unique(decl.learn, f"controller in stage {decl.name.text}")
+        for c in decl.learn:
+            if c.text not in specs:
+                self.error(c.span, f"stage {decl.name.text}: undefined controller {c.text!r}")
+                ok = False
+            elif specs[c.text].learn is None:
+                self.error(c.span, f"stage {decl.name.text}: controller {c.text} has no "
+                           "learn clause, so it cannot learn", "add 'learn rule a rate ...'")
+                ok = False
+        repeat = 1
+        if decl.repeat is not None:
+            n = self.count(decl.repeat, f"stage {decl.name.text}: repeat", 1)
+            ok &= n is not None
+            repeat = n or 1
+        if not ok:
+            return None
+        return P.Stage(decl.name.text, decl.task.text, tuple(dict.fromkeys(c.text for c in
+                       decl.learn)), repeat, self.source_span(decl.span))
+
+    # ---- the file ------------------------------------------------------------------------
+    def program(self) -> P.Program | None:
+        items = self.file.items
+        heads: dict[str, list[ast.NameDecl]] = {"skill": [], "scenario": [], "main": []}
+        for it in items:
+            if isinstance(it, ast.NameDecl):
+                heads[it.keyword].append(it)
+        for word, decls in heads.items():
+            for extra in decls[1:]:
+                self.error(extra.span, f"'{word}' given twice (first at line "
+                           f"{decls[0].span.line})")
+        in_decls = [it for it in items if isinstance(it, ast.InputDecl)]
+        out_decls = [it for it in items if isinstance(it, ast.OutputDecl)]
+        ctl_decls = [it for it in items if isinstance(it, ast.ControllerDecl)]
+        task_decls = [it for it in items if isinstance(it, ast.TaskDecl)]
+        stages = [s for it in items if isinstance(it, ast.CurriculumDecl) for s in it.stages]
+        curricula = [it for it in items if isinstance(it, ast.CurriculumDecl)]
+        for extra in curricula[1:]:
+            self.error(extra.span, "only one curriculum per skill")
+        self.unique([d.name for d in in_decls + out_decls], "variable")  # type: ignore[operator]
+        self.unique([d.name for d in ctl_decls], "controller")
+        self.unique([d.name for d in task_decls], "task")
+        self.unique([s.name for s in stages], "stage")
+
+        inputs: dict[str, _Input | None] = {}
+        for d in in_decls:
+            inputs.setdefault(d.name.text, self.input(d))
+        outputs: dict[str, P.OutputVar | None] = {}
+        for d in out_decls:
+            if d.name.text not in inputs:
+                outputs.setdefault(d.name.text, self.output(d))
+        ctl_by_name = {d.name.text: d for d in reversed(ctl_decls)}
+        specs: dict[str, P.ControllerSpec | None] = {}
+        for d in ctl_decls:
+            if d.name.text not in specs:
+                specs[d.name.text] = self.controller(d, inputs, outputs, set(inputs))
+        tasks: dict[str, P.Task | None] = {}
+        for d in task_decls:
+            if d.name.text not in tasks:
+                tasks[d.name.text] = self.task(d, set(ctl_by_name))
+        curriculum = []
+        for s in stages:
+            compiled = self.stage(s, set(tasks), ctl_by_name)
+            if compiled is not None:
+                curriculum.append(compiled)
+
+        main = heads["main"][0] if heads["main"] else None
+        main_task = ""
+        if main is not None:
+            main_task = main.name.text
+            if main_task not in tasks:
+                self.error(main.name.span, f"main: undefined task {main_task!r}")
+        elif len(task_decls) == 1:
+            main_task = task_decls[0].name.text
+        else:
+            at = task_decls[-1].span if task_decls else ast.Span(1, 1, 1, 1)
+            self.error(at, "which task is the main one?" if task_decls else "the skill has no task",
+                       "add 'main TASK_NAME'" if task_decls else "add 'task NAME' with subtasks")
+        if self.diags:
+            return None
+        skill = heads["skill"][0].name.text if heads["skill"] else _stem(self.file.path)
+        scenario = heads["scenario"][0].name.text if heads["scenario"] else None
+        return P.Program(
+            name=skill,
+            source_path=self.file.path,
+            source_hash=source_hash(self.file.source),
+            controllers={k: v for k, v in specs.items() if v is not None},
+            tasks={k: v for k, v in tasks.items() if v is not None},
+            main_task=main_task,
+            curriculum=tuple(curriculum),
+            scenario=scenario,
+        )
+
+
+_EXAMPLES: dict[tuple[str, str], str] = {
+    ("approach", "speed"): "e.g. 'speed 5 mm/s'",
+    ("spiral_search", "speed"): "e.g. 'speed 2 mm/s'",
+    ("spiral_search", "radius"): "e.g. 'radius 3 mm'",
+    ("spiral_search", "pitch"): "e.g. 'pitch 0.5 mm'",
+    ("notch_find", "speed"): "e.g. 'speed 30 deg/s'",
+    ("screw_in", "speed"): "e.g. 'speed 60 deg/s'",
+    ("screw_in", "regrasp"): "e.g. 'regrasp margin 5 deg back 170 deg'",
+    ("move", "speed"): "e.g. 'speed 10 mm/s'",
+    ("move", "by"): "e.g. 'by x 100 mm, z 5 mm'",
+    ("rotate", "speed"): "e.g. 'speed 30 deg/s'",
+    ("rotate", "by"): "e.g. 'by 90 deg'",
+    ("wait", "for"): "e.g. 'for 0.5 s'",
+}
+
+
+def _stem(path: str) -> str:
+    name = path.replace("\\", "/").rsplit("/", 1)[-1]
+    return name[:-6] if name.endswith(".skill") else name
+
+
+def compile_ast(file: ast.SkillFile) -> P.Program:
+    """Check and compile a parsed file; raises SkillErrors with every problem found."""
+    compiler = Compiler(file)
+    prog = compiler.program()
+    if prog is None:
+        raise SkillErrors(compiler.diags, file.source)
+    return prog
+

@@ -1,0 +1,324 @@
+"""The typed syntax tree of a .skill file: what the user wrote, with source spans, before checks."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+
+@dataclass(frozen=True)
+class Span:
+    """A 1-based source position (start line and column, end line and column)."""
+
+    line: int
+    column: int
+    end_line: int
+    end_column: int
+
+
+@dataclass(frozen=True)
+class Ident:
+    text: str
+    span: Span
+
+
+@dataclass(frozen=True)
+class Quantity:
+    """A number with its unit as written (`-1.5 N`); `unit` is None when none was written."""
+
+    value: float
+    text: str  # the number as written, kept so that fmt reproduces it exactly
+    unit: str | None
+    span: Span
+
+
+@dataclass(frozen=True)
+class Count:
+    """A plain number where a count is expected (order, granularity, window, repeat)."""
+
+    value: float
+    text: str
+    span: Span
+
+
+@dataclass(frozen=True)
+class Signal:
+    """A sensor signal of an arm, e.g. `force_error(bolt_hand, z)`, `distance(nut_hand)`, `time`."""
+
+    name: Ident
+    args: tuple[Ident, ...]
+    span: Span
+
+
+# ---- inputs and outputs ----------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Order:
+    value: Count
+    span: Span
+
+
+@dataclass(frozen=True)
+class Granularity:
+    value: Count
+    span: Span
+
+
+@dataclass(frozen=True)
+class Knots:
+    values: tuple[Quantity, ...]
+    span: Span
+
+
+@dataclass(frozen=True)
+class Terms:
+    names: tuple[Ident, ...]
+    span: Span
+
+
+InputOption = Order | Granularity | Knots | Terms
+
+
+@dataclass(frozen=True)
+class InputDecl:
+    name: Ident
+    signal: Signal
+    lo: Quantity
+    hi: Quantity
+    options: tuple[InputOption, ...]
+    span: Span
+
+
+@dataclass(frozen=True)
+class Motion:
+    """What an output drives: `translate(arm, axis)` or `rotate(arm)`."""
+
+    kind: Ident
+    args: tuple[Ident, ...]
+    span: Span
+
+
+@dataclass(frozen=True)
+class Singleton:
+    name: Ident
+    value: Quantity | None  # None: written `?`, unknown, starts at zero
+    span: Span
+
+
+@dataclass(frozen=True)
+class OutputDecl:
+    name: Ident
+    motion: Motion
+    unit: Ident
+    singletons: tuple[Singleton, ...]
+    span: Span
+
+
+# ---- controllers -----------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Condition:
+    input: Ident
+    term: Ident
+    span: Span
+
+
+@dataclass(frozen=True)
+class Rule:
+    conditions: tuple[Condition, ...]
+    output: Ident
+    singleton: Ident
+    span: Span
+
+
+LearnKey = Literal["rate", "halve_every", "min", "gamma", "oscillation", "window", "sign"]
+
+
+@dataclass(frozen=True)
+class LearnOption:
+    key: LearnKey
+    value: Quantity | Count | str  # str only for `sign` ("+" or "-")
+    span: Span
+
+
+@dataclass(frozen=True)
+class LearnClause:
+    kind: Ident  # a, b or c
+    options: tuple[LearnOption, ...]
+    span: Span
+
+
+@dataclass(frozen=True)
+class ControllerDecl:
+    name: Ident
+    output: Ident
+    inputs: tuple[Ident, ...]
+    rules: tuple[Rule, ...]
+    learn: LearnClause | None
+    span: Span
+
+
+# ---- guards ----------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Threshold:
+    signal: Signal
+    op: str
+    value: Quantity
+    absolute: bool  # written |signal|
+    span: Span
+
+
+@dataclass(frozen=True)
+class Impulse:
+    signal: Signal
+    op: str
+    value: Quantity
+    window: Quantity
+    absolute: bool
+    span: Span
+
+
+@dataclass(frozen=True)
+class Timeout:
+    duration: Quantity
+    span: Span
+
+
+Cond = Threshold | Impulse | Timeout
+
+
+@dataclass(frozen=True)
+class Guard:
+    outcome: Literal["done", "fail"]
+    cond: Cond
+    label: Ident | None
+    span: Span
+
+
+# ---- phases and tasks ------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Setting:
+    """A one-quantity phase setting: `speed 5 mm/s`, `radius 3 mm`, `pitch 0.5 mm`, `for 2 s`."""
+
+    key: Literal["speed", "radius", "pitch", "for"]
+    value: Quantity
+    span: Span
+
+
+@dataclass(frozen=True)
+class Desired:
+    """`force z = -3 N` or `torque z = 0 N*m`: the set-point of the phase along a sensor axis."""
+
+    kind: Literal["force", "torque"]
+    axis: Ident
+    value: Quantity
+    span: Span
+
+
+@dataclass(frozen=True)
+class Using:
+    controllers: tuple[Ident, ...]
+    span: Span
+
+
+@dataclass(frozen=True)
+class Offset:
+    axis: Ident | None  # None for `rotate ... by 90 deg`
+    value: Quantity
+    span: Span
+
+
+@dataclass(frozen=True)
+class By:
+    offsets: tuple[Offset, ...]
+    span: Span
+
+
+@dataclass(frozen=True)
+class Regrasp:
+    margin: Quantity
+    back: Quantity | None
+    span: Span
+
+
+@dataclass(frozen=True)
+class Frame:
+    name: Ident
+    span: Span
+
+
+PhaseOption = Setting | Desired | Using | By | Regrasp | Frame
+
+
+@dataclass(frozen=True)
+class PhaseDecl:
+    kind: Ident
+    arm: Ident | None
+    options: tuple[PhaseOption, ...]
+    guards: tuple[Guard, ...]
+    span: Span
+
+
+@dataclass(frozen=True)
+class Terminate:
+    cond: Cond
+    label: Ident | None
+    span: Span
+
+
+@dataclass(frozen=True)
+class TaskDecl:
+    name: Ident
+    steps: tuple[PhaseDecl | Terminate, ...]
+    span: Span
+
+
+# ---- curriculum and header -------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class StageDecl:
+    name: Ident
+    task: Ident
+    learn: tuple[Ident, ...]
+    repeat: Count | None
+    span: Span
+
+
+@dataclass(frozen=True)
+class CurriculumDecl:
+    stages: tuple[StageDecl, ...]
+    span: Span
+
+
+@dataclass(frozen=True)
+class NameDecl:
+    """`skill NAME`, `scenario NAME` or `main NAME`."""
+
+    keyword: Literal["skill", "scenario", "main"]
+    name: Ident
+    span: Span
+
+
+Item = NameDecl | InputDecl | OutputDecl | ControllerDecl | TaskDecl | CurriculumDecl
+
+
+@dataclass(frozen=True)
+class Comment:
+    text: str  # including the leading '#'
+    line: int
+    column: int
+
+
+@dataclass(frozen=True)
+class SkillFile:
+    path: str
+    source: str
+    items: tuple[Item, ...]
+    comments: tuple[Comment, ...]

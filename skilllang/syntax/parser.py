@@ -1,0 +1,131 @@
+"""Parse .skill source into the typed AST; syntax errors become readable SkillErrors."""
+
+from __future__ import annotations
+
+from functools import cache
+
+from lark import Lark, Token
+from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
+from lark.lexer import PatternStr
+
+from skilllang.syntax import ast
+from skilllang.syntax.diagnostics import Diagnostic, SkillErrors
+from skilllang.syntax.resources import data_path
+from skilllang.syntax.transform import ToAst
+
+# How a person reads the grammar's named terminals.
+TERMINAL_WORDS: dict[str, str] = {
+    "NAME": "a name",
+    "NUMBER": "a number",
+    "UNIT": "a unit such as N or mm",
+    "COMPARE": "a comparison such as < or >",
+    "PLUSMINUS": "'+' or '-'",
+    "UNKNOWN": "'?'",
+    "IF": "'IF'",
+    "AND": "'AND'",
+    "THEN": "'THEN'",
+    "IS": "'IS'",
+    "$END": "the end of the file",
+}
+_MAX_EXPECTED = 12  # beyond this the list stops helping
+
+
+@cache
+def _lark() -> Lark:
+    """The LALR parser, built once per process from the grammar file (it is immutable)."""
+    grammar = data_path("grammar/skill.lark").read_text(encoding="utf-8")
+    return Lark(grammar, parser="lalr", propagate_positions=True, maybe_placeholders=False)
+
+
+def _describe(name: str, parser: Lark) -> str:
+    if name in TERMINAL_WORDS:
+        return TERMINAL_WORDS[name]
+    try:
+        pattern = parser.get_terminal(name).pattern
+    except KeyError:
+        return name.lower()
+    if isinstance(pattern, PatternStr):
+        return f"'{pattern.value}'"
+    return name.lower()
+
+
+def expected_words(names: set[str] | frozenset[str], parser: Lark) -> str:
+    """`expected a number, 'order' or 'terms'`: words first, then keywords, sorted."""
+    words = sorted({_describe(n, parser) for n in names}, key=lambda w: (w.startswith("'"), w))
+    if not words:
+        return ""
+    if len(words) > _MAX_EXPECTED:
+        words = words[:_MAX_EXPECTED] + ["..."]
+        return "expected one of " + ", ".join(words)
+    if len(words) == 1:
+        return "expected " + words[0]
+    return "expected " + ", ".join(words[:-1]) + " or " + words[-1]
+
+
+def _token_text(tok: Token) -> str:
+    if tok.type == "$END":
+        return "end of file"
+    text = str(tok)
+    return repr(text if len(text) <= 30 else text[:27] + "...")
+
+
+def _syntax_diagnostic(err: UnexpectedInput, path: str, parser: Lark) -> Diagnostic:
+    line, column = max(err.line, 1), max(err.column, 1)
+    if isinstance(err, UnexpectedCharacters):
+        char = err.char
+        shown = repr(char) if char.isprintable() else f"U+{ord(char):04X}"
+        return Diagnostic(path, line, column, f"unexpected character {shown}",
+                          expected_words(err.allowed or set(), parser))
+    if isinstance(err, UnexpectedToken):
+        tok = err.token
+        if tok.type == "$END":
+            lines = err.__dict__.get("_source_lines") or []
+            line, column = max(len(lines), 1), (len(lines[-1]) + 1 if lines else 1)
+            message = "unexpected end of file"
+        else:
+            message = f"unexpected {_token_text(tok)}"
+        # `accepts` simulates the pending reductions, so it is exact where `expected` is not
+        accepts = getattr(err, "accepts", None) or err.expected
+        return Diagnostic(path, line, column, message, expected_words(accepts, parser))
+    if isinstance(err, UnexpectedEOF):
+        return Diagnostic(path, line, column, "unexpected end of file",
+                          expected_words(set(err.expected), parser))
+    return Diagnostic(path, line, column, "syntax error")
+
+
+def decode(data: bytes, path: str) -> str:
+    """UTF-8 text, or a SkillErrors pointing at the first byte that is not UTF-8."""
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        head = data[: exc.start]
+        line = head.count(b"\n") + 1
+        column = exc.start - (head.rfind(b"\n") + 1) + 1
+        byte = data[exc.start]
+        raise SkillErrors(
+            [Diagnostic(path, line, column, f"the file is not UTF-8 text (byte 0x{byte:02x})")],
+            data.decode("utf-8", errors="replace"),
+        ) from None
+
+
+def _comments(text: str, parser: Lark) -> tuple[ast.Comment, ...]:
+    """Every `#` comment, found by the grammar's own lexer so '#' inside nothing else counts."""
+    found: list[ast.Comment] = []
+    for tok in parser.lex(text, dont_ignore=True):
+        if tok.type == "COMMENT":
+            found.append(ast.Comment(str(tok).rstrip(), tok.line or 1, tok.column or 1))
+    return tuple(found)
+
+
+def parse(text: str | bytes, path: str = "<string>") -> ast.SkillFile:
+    """Parse a whole .skill file; raises SkillErrors (one syntax error) on bad input."""
+    if isinstance(text, bytes):
+        text = decode(text, path)
+    parser = _lark()
+    try:
+        tree = parser.parse(text)
+    except UnexpectedInput as err:
+        err.__dict__["_source_lines"] = text.splitlines()
+        raise SkillErrors([_syntax_diagnostic(err, path, parser)], text) from None
+    items = ToAst().transform(tree)
+    return ast.SkillFile(path, text, tuple(items), _comments(text, parser))
