@@ -3,7 +3,299 @@
 from __future__ import annotations
 
 import argparse
+import datetime as dt
+import json
+import os
+import sys
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
+
+
+class CommandError(Exception):
+    """A user-facing failure: printed as one message, with its exit code."""
+
+    def __init__(self, message: str, code: int = EXIT_FAILED) -> None:
+        super().__init__(message)
+        self.code = code
+
+
+def positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
+    return value
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add this module's subcommands; each sets `func(args) -> exit code`."""
+    run = sub.add_parser(
+        "run",
+        help="run a skill on the simulated two-arm cell, learning over practice steps",
+        description="Run SKILL on the simulated cell. By default: the skill's curriculum, then "
+        "its main task once, on the scenario the skill names (else 'default'), writing a Rerun "
+        "recording to runs/<skill>-<time>.rrd.",
+    )
+    run.add_argument("skill", type=Path, help="the .skill file")
+    run.add_argument("--practice", type=positive_int, metavar="N",
+                     help="practice steps (default: the curriculum, then the main task once)")
+    run.add_argument("--seed", type=int, default=0, help="seed of the scenario's draws (default 0)")
+    run.add_argument("--scenario", metavar="NAME|FILE", help="scenario name or TOML file")
+    run.add_argument("--record", type=Path, metavar="PATH.rrd", help="recording path")
+    run.add_argument("--load", type=Path, metavar="VERTICES", help="start from saved vertices")
+    run.add_argument("--save", type=Path, metavar="VERTICES",
+                     help="save the vertices learned by the completed practice steps")
+    run.add_argument("--gui", action="store_true", help="open the PyBullet window")
+    run.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+    run.set_defaults(func=cmd_run)
+
+    cmp = sub.add_parser(
+        "compare",
+        help="run a skill and a PID or no-force-control baseline on the same scenario",
+        description="Run SKILL as `skilllang run` does (no recording unless --record), then the "
+        "same main task with a PID force loop per controller (gains tuned automatically in "
+        "--trials short trials) or with no force control, and print both summaries.",
+    )
+    cmp.add_argument("skill", type=Path)
+    cmp.add_argument("--baseline", choices=("pid", "none"), default="pid")
+    cmp.add_argument("--practice", type=positive_int, metavar="N")
+    cmp.add_argument("--seed", type=int, default=0)
+    cmp.add_argument("--scenario", metavar="NAME|FILE")
+    cmp.add_argument("--trials", type=positive_int, default=8,
+                     help="trial budget of the PID gain search (default 8)")
+    cmp.add_argument("--record", type=Path, metavar="PATH.rrd",
+                     help="record the skill's run here")
+    cmp.add_argument("--json", action="store_true")
+    cmp.set_defaults(func=cmd_compare)
+
+
+# -- shared steps ---------------------------------------------------------------------------
+
+
+def _err(prog: str, message: str) -> None:
+    print(f"skilllang {prog}: {message}", file=sys.stderr)
+
+
+def load_program(path: Path) -> Any:
+    """Compile the skill or raise CommandError with the compiler's diagnostics."""
+    from skilllang.compile import compile_file
+    from skilllang.syntax.diagnostics import SkillErrors
+
+    if not path.is_file():
+        raise CommandError(f"{path}: no such skill file")
+    try:
+        return compile_file(path)
+    except SkillErrors as exc:
+        raise CommandError(exc.render()) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise CommandError(f"{path}: cannot read: {exc}") from None
+
+
+def load_scene(name: str | None, program: Any) -> Any:
+    from skilllang.cell import load_scenario
+
+    chosen = name or program.scenario or "default"
+    try:
+        return load_scenario(chosen)
+    except (KeyError, ValueError, OSError) as exc:
+        msg = exc.args[0] if exc.args else str(exc)
+        raise CommandError(f"scenario {chosen!r}: {msg}", EXIT_USAGE) from None
+
+
+def default_recording(skill: Path) -> Path:
+    stamp = dt.datetime.now().strftime("%Y%m%d-%H%M%S")
+    return Path("runs") / f"{skill.stem}-{stamp}.rrd"
+
+
+class ProgressLine:
+    """One updating status line on a terminal's stderr (silent elsewhere)."""
+
+    def __init__(self, total: int, enabled: bool) -> None:
+        self.total = total
+        self.enabled = enabled
+        self.width = 0
+
+    def __call__(self, p: Any) -> None:
+        if not self.enabled:
+            return
+        text = (f"practice {p.practice + 1}/{self.total} [{p.stage}] {p.phase:<14} "
+                f"t = {p.time:6.2f} s  |F err| = {p.force_error:6.2f} N")
+        self.width = max(self.width, len(text))
+        sys.stderr.write("\r" + text.ljust(self.width))
+        sys.stderr.flush()
+
+    def done(self) -> None:
+        if self.enabled and self.width:
+            sys.stderr.write("\r" + " " * self.width + "\r")
+            sys.stderr.flush()
+
+
+def execute(program: Any, scenario: Any, *, practice: int | None, seed: int, gui: bool,
+            record: Path | None, laws: Any, kind: str, show_progress: bool,
+            run_params: dict[str, object]) -> Any:
+    """Run the practice plan on a fresh PyBullet cell; the recording is closed in any case."""
+    from skilllang.cell import PyBulletCell
+    from skilllang.runtime import RunOptions, practice_plan, run_program
+
+    options = RunOptions(practice=practice, seed=seed)
+    total = len(practice_plan(program, practice))
+    progress = ProgressLine(total, show_progress)
+    recorder = None
+    cell = PyBulletCell(gui=gui)
+    try:
+        if record is not None:
+            from skilllang.record import Recorder
+
+            try:
+                recorder = Recorder(record, run_params, arms=tuple(cell.arms))
+            except (OSError, ValueError) as exc:
+                raise CommandError(f"cannot write the recording {record}: {exc}") from None
+        result = run_program(program, cell, scenario, options, laws, recorder, progress, kind)
+        result.recording = str(record) if record is not None else None
+        if recorder is not None:
+            recorder.log_summary(result.to_dict())
+        return result
+    finally:
+        progress.done()
+        if recorder is not None:
+            recorder.close()
+        cell.close()
+
+
+def _guarded(prog: str, fn: Any, args: argparse.Namespace) -> int:
+    """Run a command body; user errors print one message, never a traceback."""
+    try:
+        return int(fn(args))
+    except CommandError as exc:
+        _err(prog, str(exc))
+        return exc.code
+    except KeyboardInterrupt:
+        _err(prog, "interrupted")
+        return EXIT_FAILED
+    except Exception as exc:  # noqa: BLE001 - the promise is: no traceback for users
+        if os.environ.get("SKILLLANG_DEBUG"):
+            raise
+        _err(prog, f"internal error: {type(exc).__name__}: {exc} "
+                   "(set SKILLLANG_DEBUG=1 for the traceback)")
+        return EXIT_FAILED
+
+
+# -- run ------------------------------------------------------------------------------------
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    return _guarded("run", _run, args)
+
+
+def _run(args: argparse.Namespace) -> int:
+    from skilllang.fuzzy import VertexFileError, load_vertices, save_vertices
+    from skilllang.runtime import fuzzy_laws, summary_table
+
+    program = load_program(args.skill)
+    scenario = load_scene(args.scenario, program)
+    vertices = None
+    if args.load is not None:
+        shapes = {n: s.controller.vertices.shape for n, s in program.controllers.items()}
+        try:
+            vertices = load_vertices(args.load, program.source_hash, shapes)
+        except VertexFileError as exc:
+            raise CommandError(str(exc)) from None
+    record = args.record or default_recording(args.skill)
+    params = {
+        "skill": str(args.skill), "source_hash": program.source_hash,
+        "scenario": scenario.name, "seed": args.seed, "practice": args.practice,
+        "controller": "fuzzy", "load": str(args.load) if args.load else None,
+    }
+    result = execute(program, scenario, practice=args.practice, seed=args.seed, gui=args.gui,
+                     record=record, laws=fuzzy_laws(program, vertices), kind="fuzzy",
+                     show_progress=sys.stderr.isatty() and not args.json, run_params=params)
+    if args.save is not None:
+        if result.completed_vertices:
+            try:
+                save_vertices(args.save, program.source_hash, result.completed_vertices,
+                              meta={"skill": str(args.skill), "practice_steps":
+                                    sum(p.success for p in result.practice)})
+            except (OSError, ValueError) as exc:
+                raise CommandError(f"cannot save the vertices to {args.save}: {exc}") from None
+            result.vertices_saved = str(args.save)
+        else:
+            result.notes.append("no practice step completed: vertices not saved")
+    if args.json:
+        print(json.dumps(result.to_dict()))
+    else:
+        print(summary_table(result))
+        print(f"recording: {result.recording}")
+        if result.vertices_saved:
+            print(f"vertices saved: {result.vertices_saved}")
+        for note in result.notes:
+            print(f"note: {note}")
+    if not result.success:
+        _err("run", f"failed: {result.cause}")
+        return EXIT_FAILED
+    return EXIT_OK
+
+
+# -- compare --------------------------------------------------------------------------------
+
+
+def cmd_compare(args: argparse.Namespace) -> int:
+    return _guarded("compare", _compare, args)
+
+
+def _compare(args: argparse.Namespace) -> int:
+    from skilllang.cell import PyBulletCell
+    from skilllang.runtime import fuzzy_laws, pid_laws, summary_table
+    from skilllang.runtime.baseline import tune_pid
+    from skilllang.runtime.summary import side_by_side
+
+    program = load_program(args.skill)
+    scenario = load_scene(args.scenario, program)
+    tty = sys.stderr.isatty() and not args.json
+    common = {"seed": args.seed, "gui": False, "show_progress": tty}
+    params = {"skill": str(args.skill), "scenario": scenario.name, "seed": args.seed}
+    skill = execute(program, scenario, practice=args.practice, record=args.record,
+                    laws=fuzzy_laws(program), kind="fuzzy",
+                    run_params={**params, "controller": "fuzzy"}, **common)
+    skill.recording = str(args.record) if args.record else None
+    main_only = replace(program, curriculum=())
+    tuning = None
+    if args.baseline == "pid":
+        cell = PyBulletCell()
+        try:
+            def report(i: int, cost: float) -> None:
+                if tty:
+                    sys.stderr.write(f"\rtuning PID: trial {i}/{args.trials} cost {cost:9.3f}")
+                    sys.stderr.flush()
+            tuning = tune_pid(main_only, cell, scenario, args.seed, args.trials, report)
+            if tty:
+                sys.stderr.write("\r" + " " * 60 + "\r")
+        finally:
+            cell.close()
+        laws = pid_laws(main_only, tuning.gains)
+    else:
+        laws = {}
+    base = execute(main_only, scenario, practice=1, record=None, laws=laws,
+                   kind=args.baseline, run_params={**params, "controller": args.baseline},
+                   **common)
+    if args.json:
+        out: dict[str, object] = {"skill": skill.to_dict(), "baseline": base.to_dict()}
+        if tuning is not None:
+            out["pid_tuning"] = {
+                "trials": tuning.trials, "cost": tuning.cost,
+                "gains": {n: vars(g) for n, g in tuning.gains.items()},
+            }
+        print(json.dumps(out))
+    else:
+        print(side_by_side(summary_table(skill), summary_table(base)))
+        if tuning is not None:
+            print(f"PID gains tuned in {tuning.trials} trials (cost {tuning.cost:.3f} N^2): "
+                  + ", ".join(f"{n} kp={g.kp:.3g} ki={g.ki:.3g} kd={g.kd:.3g}"
+                              for n, g in tuning.gains.items()))
+        if skill.recording:
+            print(f"recording: {skill.recording}")
+    return EXIT_OK if skill.success else EXIT_FAILED

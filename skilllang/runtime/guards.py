@@ -1,0 +1,87 @@
+"""Guards of phases and tasks as pure functions plus a small per-phase monitor with history."""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+from skilllang.compile.program import Comparison, Guard, SignalRef
+
+
+def compare(value: float, op: Comparison, limit: float) -> bool:
+    """`value op limit` for the comparisons a skill may write."""
+    if op == "<":
+        return value < limit
+    if op == "<=":
+        return value <= limit
+    if op == ">":
+        return value > limit
+    if op == ">=":
+        return value >= limit
+    if op == "abs>":
+        return abs(value) > limit
+    if op == "abs<":
+        return abs(value) < limit
+    raise ValueError(f"unknown comparison {op!r}")
+
+
+def window_cycles(window: float, period: float) -> int:
+    """Number of control cycles spanned by an impulse window (at least one)."""
+    return max(1, int(round(window / period)))
+
+
+def impulse_jump(history: Sequence[float]) -> float:
+    """Signed change of a signal across its window: s(t) - s(t - window)."""
+    return float(history[-1] - history[0])
+
+
+def impulse_fires(history: Sequence[float], size: int, op: Comparison, value: float) -> bool:
+    """An impulse guard fires once the window is full and the jump across it passes `op value`."""
+    if len(history) < size + 1:
+        return False
+    return compare(impulse_jump(history), op, value)
+
+
+def stalled(commanded: Sequence[float], achieved: Sequence[float], min_ratio: float) -> bool:
+    """A jam: over a full window the joint achieved less than `min_ratio` of the commanded turn."""
+    want = abs(math.fsum(commanded))
+    if want <= 0.0:
+        return False
+    return abs(math.fsum(achieved)) < min_ratio * want
+
+
+@dataclass
+class GuardMonitor:
+    """Watches a list of guards over one phase (the histories restart with the phase)."""
+
+    guards: tuple[Guard, ...]
+    period: float
+    _history: list[deque[float]] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        self.reset()
+
+    def reset(self) -> None:
+        self._history = [
+            deque(maxlen=window_cycles(g.window, self.period) + 1) for g in self.guards
+        ]
+
+    def check(self, read: Callable[[SignalRef], float], phase_time: float) -> Guard | None:
+        """Feed this cycle's signals; return the first guard that fires, if any."""
+        fired: Guard | None = None
+        for guard, hist in zip(self.guards, self._history, strict=True):
+            if guard.kind == "timeout":
+                hit = phase_time >= guard.value
+            else:
+                assert guard.signal is not None
+                value = read(guard.signal)
+                if guard.kind == "threshold":
+                    hit = compare(value, guard.op, guard.value)
+                else:
+                    hist.append(value)
+                    hit = impulse_fires(hist, hist.maxlen - 1, guard.op, guard.value)
+            if hit and fired is None:
+                fired = guard
+        return fired

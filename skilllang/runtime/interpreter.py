@@ -1,0 +1,567 @@
+"""The interpreter: runs a compiled task on a Cell one control cycle at a time, over practice steps.
+
+Per cycle, in the order of method.md section 4: read the inputs; check safety and guards on them
+(they are the result of the previous `Cell.step`); evaluate the active controllers and command
+their corrections on top of the phase's nominal motion; update the vertices of the learning
+controllers with this cycle's error on the previous cycle's inputs (the learner buffers this
+cycle's inputs); record; `Cell.step()`.
+"""
+
+from __future__ import annotations
+
+import math
+import time as wallclock
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+
+from skilllang.cell.api import CLOCKWISE, ArmState, BodyPose, Cell, Scenario, VisualShape
+from skilllang.compile.program import ControllerSpec, Guard, Phase, Program, Task
+from skilllang.record.frames import ArmFrame, CycleFrame, Surface
+from skilllang.runtime.guards import GuardMonitor, stalled
+from skilllang.runtime.laws import ControlLaw, FuzzyLaw, learned_vertices
+from skilllang.runtime.motion import (
+    near_wrist_limit,
+    spiral_increment,
+    spiral_radius,
+    straight_increment,
+)
+from skilllang.runtime.plan import PlannedStep, experience, practice_plan
+from skilllang.runtime.signals import ArmReading, desired_wrench, non_finite, read_signal
+from skilllang.runtime.summary import Event, ForceStats, PracticeResult, RunResult
+
+AXIS = {"x": 0, "y": 1, "z": 2}
+
+
+class RecorderLike(Protocol):
+    """What the interpreter needs of `skilllang.record.Recorder`."""
+
+    def log_scene(self, shapes: list[VisualShape]) -> None: ...
+    def log_cycle(self, frame: CycleFrame) -> None: ...
+    def log_event(self, time: float, practice: int, label: str, message: str,
+                  arm: str | None = None) -> None: ...
+    def end_practice(self, practice: int, summary: dict[str, object],
+                     mse_force: dict[str, float], surfaces: list[Surface]) -> None: ...
+
+
+@dataclass(frozen=True)
+class RunOptions:
+    """How to run; every default is documented in docs/running.md."""
+
+    practice: int | None = None  # practice steps; None = the curriculum, then the main task once
+    seed: int = 0  # every practice step resets the cell with this same seed (same task instance)
+    max_phase_time: float = 60.0  # s: time-out of a phase that has no time-out guard of its own
+    jam_window: float = 1.0  # s: window of the screwing stall detector
+    jam_ratio: float = 0.25  # the wrist must achieve this share of the commanded turn
+    gripper_time: float = 0.2  # s to wait for a gripper to open or close
+    progress_every: int = 10  # cycles between progress callbacks
+    learn: bool = True  # False: never update vertices (baselines, replays)
+
+
+@dataclass(frozen=True)
+class Progress:
+    practice: int
+    stage: str
+    phase: str
+    time: float
+    force_error: float  # N, norm of the force error of the headline arms
+
+
+class RunAborted(Exception):
+    """A practice step ended without success: a fail guard, a safety stop or a time-out."""
+
+
+@dataclass
+class _Regrasp:
+    """Re-grasp state of one screwing arm: turn -> open -> back -> close -> turn."""
+
+    mode: str = "turn"
+    cycles: int = 0
+    back_left: float = 0.0
+    count: int = 0
+
+
+@dataclass
+class _ArmTrack:
+    """Per-arm bookkeeping over a practice step and a phase."""
+
+    drift: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    drift_rotation: float = 0.0
+    phase_start: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    rotation: float = 0.0
+    last_wrist: float = 0.0
+    expect_holding: bool = False
+    turn_wrist: float | None = None  # wrist angle at the last screwing cycle (its velocity)
+
+
+def headline_arms(program: Program, arms: tuple[str, ...]) -> tuple[str, ...]:
+    """The arms whose force errors make the summary: those the controllers drive (else all)."""
+    driven = {s.output.arm for s in program.controllers.values()}
+    return tuple(a for a in arms if a in driven) or arms
+
+
+def output_error(spec: ControllerSpec, reading: ArmReading) -> tuple[float, float]:
+    """The error a controller's output axis corrects, and the drift along it."""
+    out = spec.output
+    if out.motion == "rotate":
+        return float(reading.error[5]), reading.drift_rotation
+    i = AXIS[out.axis]
+    return float(reading.error[i]), float(reading.drift[i])
+
+
+def control_surface(law: FuzzyLaw, at: np.ndarray, n: int = 21) -> Surface | None:
+    """Fig. 4b: the controller's output over its first two inputs, the others at `at`."""
+    spec = law.spec
+    if len(spec.inputs) < 2:
+        return None
+    gx, gy, z = law.controller.surface((0, 1), at, n)
+    return Surface(
+        controller=spec.name,
+        x_name=spec.inputs[0].name,
+        y_name=spec.inputs[1].name,
+        x=gx,
+        y=gy,
+        z=z.T,  # controller.surface is indexed [x, y]; Surface wants [y, x]
+        unit="m" if spec.output.motion == "translate" else "rad",
+    )
+
+
+class PracticeStep:
+    """One practice step of one task on a freshly reset cell."""
+
+    def __init__(
+        self,
+        program: Program,
+        task: Task,
+        planned: PlannedStep,
+        cell: Cell,
+        laws: dict[str, ControlLaw],
+        options: RunOptions,
+        recorder: RecorderLike | None,
+        on_progress: Callable[[Progress], None] | None,
+    ) -> None:
+        self.program = program
+        self.task = task
+        self.planned = planned
+        self.cell = cell
+        self.laws = laws
+        self.options = options
+        self.recorder = recorder
+        self.on_progress = on_progress
+        self.dt = float(cell.control_period)
+        self.learning = set(planned.learn) if options.learn else set()
+        self.result = PracticeResult(planned.index, planned.stage, task.name,
+                                     arms=headline_arms(program, tuple(cell.arms)))
+        self.result.force = {a: ForceStats() for a in cell.arms}
+        self.track = {a: _ArmTrack() for a in cell.arms}
+        self.input_sums: dict[str, np.ndarray] = {}
+        self.input_counts: dict[str, int] = {}
+        self.experience: dict[str, int] = {}
+
+    # -- helpers -----------------------------------------------------------------------------
+
+    def _event(self, label: str, message: str, arm: str | None = None) -> None:
+        t = self.cell.time()
+        self.result.events.append(Event(t, label, message, arm))
+        if self.recorder is not None:
+            self.recorder.log_event(t, self.planned.index, label, message, arm)
+
+    def _begin_laws(self, phase: Phase) -> None:
+        for name in phase.controllers:
+            law = self.laws.get(name)
+            if law is not None:
+                law.begin_practice(self.experience[name])
+
+    def _readings(self, phase: Phase, states: dict[str, ArmState]) -> dict[str, ArmReading]:
+        out = {}
+        for arm, st in states.items():
+            tr = self.track[arm]
+            if st.gripper_closed:
+                # rotation counts only what the closed hand turns (the part turns with it)
+                tr.rotation += st.wrist_angle - tr.last_wrist
+            tr.last_wrist = st.wrist_angle
+            out[arm] = ArmReading(
+                state=st,
+                desired=desired_wrench(arm, phase.desired_force, phase.desired_torque),
+                drift=tr.drift,
+                drift_rotation=tr.drift_rotation,
+                travel=float(np.linalg.norm(st.tool_position - tr.phase_start)),
+                rotation=tr.rotation,
+            )
+        return out
+
+    def _safety(self, phase: Phase, states: dict[str, ArmState],
+                readings: dict[str, ArmReading]) -> str | None:
+        bad = non_finite(readings)
+        if bad is not None:
+            return f"non-finite value in the {bad}"
+        lim = self.cell.safety
+        for arm, st in states.items():
+            f = float(np.linalg.norm(st.wrench[:3]))
+            m = float(np.linalg.norm(st.wrench[3:]))
+            if f > lim.max_force:
+                return f"force limit: {arm} |F| = {f:.1f} N > {lim.max_force:.1f} N"
+            if m > lim.max_torque:
+                return f"torque limit: {arm} |M| = {m:.3f} N*m > {lim.max_torque:.3f} N*m"
+            if self.track[arm].expect_holding and not st.holding:
+                return f"lost part: {arm} no longer holds its part"
+        return None
+
+    # -- the step ----------------------------------------------------------------------------
+
+    def run(self, scenario: Scenario, seed: int, experience: dict[str, int]) -> PracticeResult:
+        self.experience = experience
+        cell = self.cell
+        cell.reset(scenario, seed)
+        for arm in cell.arms:
+            st = cell.state(arm)
+            self.track[arm].expect_holding = st.holding
+            self.track[arm].last_wrist = st.wrist_angle
+        for law in self.laws.values():
+            law.reset_state()
+        try:
+            self._run_phases()
+            self.result.success = True
+        except RunAborted as exc:
+            self.result.cause = str(exc)
+            cell.stop()
+        self.result.sim_time_s = cell.time()
+        self.result.diagnostics = {k: float(v) for k, v in cell.diagnostics().items()}
+        return self.result
+
+    def _run_phases(self) -> None:
+        for index, phase in enumerate(self.task.phases):
+            self.result.phase = phase.name
+            if self._run_phase(index, phase):
+                return  # a terminate guard ended the task with success
+        self.result.phase = "end"
+
+    def _run_phase(self, index: int, phase: Phase) -> bool:
+        """Run one phase; True when a task terminate guard fired (success)."""
+        cell, dt, opts = self.cell, self.dt, self.options
+        monitor = GuardMonitor(phase.guards, dt)
+        terminate = GuardMonitor(self.task.terminate, dt)
+        has_timeout = any(g.kind == "timeout" for g in phase.guards)
+        for arm in cell.arms:
+            tr = self.track[arm]
+            st = cell.state(arm)
+            tr.phase_start = np.array(st.tool_position, dtype=float)
+            tr.rotation = 0.0
+            tr.last_wrist = st.wrist_angle
+        self._begin_laws(phase)
+        regrasp = {arm: _Regrasp() for arm in phase.arms}
+        jam = {arm: (deque(maxlen=max(2, round(opts.jam_window / dt))),
+                     deque(maxlen=max(2, round(opts.jam_window / dt)))) for arm in phase.arms}
+        covered = 0.0
+        kind, p = phase.kind, phase.params
+        offset = np.array([p.get("offset_x", 0.0), p.get("offset_y", 0.0), p.get("offset_z", 0.0)])
+        length = float(np.linalg.norm(offset))
+        was_busy = False
+        duration = phase.params.get("duration")
+        if phase.kind in ("open", "close"):
+            for arm in phase.arms:
+                if phase.kind == "open":
+                    cell.open_gripper(arm)
+                    self.track[arm].expect_holding = False
+                else:
+                    cell.close_gripper(arm)
+            self._event(phase.kind, f"{phase.kind} gripper of {', '.join(phase.arms)}")
+            if duration is None:
+                duration = opts.gripper_time
+        cycle = 0
+        while True:
+            t = cycle * dt
+            states = {arm: cell.state(arm) for arm in cell.arms}
+            readings = self._readings(phase, states)
+            cause = self._safety(phase, states, readings)
+            if cause is not None:
+                self._event("abort", f"{phase.name}: {cause}")
+                raise RunAborted(f"phase {phase.name!r} ({phase.kind}): {cause}")
+
+            def read(ref, readings=readings, t=t):
+                return read_signal(ref, readings, t)
+
+            busy = kind == "screw_in" and any(r.mode != "turn" for r in regrasp.values())
+            if was_busy and not busy:
+                # the re-grasp shook the sensors: restart the impulse windows
+                monitor.reset()
+                terminate.reset()
+            was_busy = busy
+            if not busy:
+                fired = terminate.check(read, t)
+                if fired is not None:
+                    return self._guard_fired(phase, fired, terminal=True)
+                fired = monitor.check(read, t)
+                if fired is not None:
+                    return self._guard_fired(phase, fired, terminal=False)
+            if not has_timeout and t >= opts.max_phase_time:
+                self._event("abort", f"{phase.name}: time-out after {t:.1f} s")
+                raise RunAborted(f"phase {phase.name!r} ({phase.kind}): time-out after {t:.1f} s "
+                                 "without its guard firing")
+            if duration is not None and phase.kind in ("hold", "wait", "open", "close") \
+                    and t >= duration:
+                if phase.kind == "close":
+                    for arm in phase.arms:
+                        if not states[arm].holding:
+                            self._event("abort", f"{phase.name}: {arm} did not grasp its part")
+                            raise RunAborted(f"phase {phase.name!r} (close): {arm} did not "
+                                             "grasp its part")
+                        self.track[arm].expect_holding = True
+                return False
+
+            # nominal motion of this phase, per arm: (translation, rotation, frame)
+            if kind == "move" and covered >= length and cycle > 0:
+                return False
+            if kind == "rotate" and covered >= abs(p["angle"]) - 1e-12 and cycle > 0:
+                return False
+            nominal: dict[str, tuple[np.ndarray, np.ndarray, str]] = {}
+            move_step = np.zeros(3)
+            if kind == "move":
+                move_step, covered = straight_increment(offset, covered, p.get("speed", 0.01) * dt)
+            elif kind == "rotate":
+                turn = min(p["angular_speed"] * dt, max(abs(p["angle"]) - covered, 0.0))
+                covered += turn
+            for arm in phase.arms:
+                tr_n, rot_n = np.zeros(3), np.zeros(3)
+                if kind == "approach":
+                    tr_n[2] = p["speed"] * dt
+                elif kind == "spiral_search":
+                    if spiral_radius(t, p["speed"], p["pitch"]) > p["radius"]:
+                        self._event("abort", f"{phase.name}: spiral exhausted", arm)
+                        raise RunAborted(f"phase {phase.name!r} (spiral_search): the spiral "
+                                         f"reached its radius {p['radius'] * 1e3:.1f} mm "
+                                         "without its guard firing")
+                    tr_n = spiral_increment(t, dt, p["speed"], p["pitch"])
+                elif kind == "notch_find":
+                    rot_n[2] = -CLOCKWISE * p["angular_speed"] * dt
+                elif kind == "screw_in":
+                    rot_n = self._screw(phase, arm, states[arm], regrasp[arm], jam[arm])
+                elif kind == "move":
+                    tr_n = move_step.copy()
+                elif kind == "rotate":
+                    rot_n[2] = math.copysign(turn, p["angle"])
+                nominal[arm] = (tr_n, rot_n, phase.frame if kind == "move" else "tool")
+            self._act(phase, index, readings, nominal, regrasp, t)
+            cell.step()
+            cycle += 1
+            self.result.cycles += 1
+
+    def _screw(self, phase: Phase, arm: str, st: ArmState, rg: _Regrasp,
+               jam: tuple[deque[float], deque[float]]) -> np.ndarray:
+        """Nominal rotation of a screwing arm this cycle, running its re-grasp state machine."""
+        p, dt, cell = phase.params, self.dt, self.cell
+        w = p["angular_speed"]
+        rot = np.zeros(3)
+        rg.cycles += 1
+        settle = max(1, round(self.options.gripper_time / dt))
+        if rg.mode == "turn":
+            margin = p.get("regrasp_margin", math.radians(5.0))
+            commanded, achieved = jam
+            if len(commanded) == commanded.maxlen and stalled(commanded, achieved,
+                                                              self.options.jam_ratio):
+                self._event("abort", f"{phase.name}: jam", arm)
+                raise RunAborted(f"phase {phase.name!r} (screw_in): jam, {arm} turned "
+                                 f"{abs(sum(achieved)):.3f} rad of {abs(sum(commanded)):.3f} rad "
+                                 f"commanded in {self.options.jam_window:.1f} s")
+            tr = self.track[arm]
+            velocity = 0.0 if tr.turn_wrist is None else st.wrist_angle - tr.turn_wrist
+            if near_wrist_limit(st.wrist_angle, velocity, st.wrist_limits, margin):
+                rg.mode, rg.cycles = "open", 0
+                lo, hi = st.wrist_limits
+                # turn back to two margins from the other limit (or by `regrasp_back`)
+                target = lo + 2.0 * margin if velocity > 0 else hi - 2.0 * margin
+                rg.back_left = min(p.get("regrasp_back", math.inf), abs(st.wrist_angle - target))
+                tr.turn_wrist = None
+                cell.open_gripper(arm)
+                self.track[arm].expect_holding = False
+                self._event("regrasp", f"{arm} opens at wrist {math.degrees(st.wrist_angle):.0f}"
+                            " deg to re-grasp", arm)
+                return rot
+            rot[2] = CLOCKWISE * w * dt
+            if tr.turn_wrist is not None:
+                commanded.append(rot[2])
+                achieved.append(velocity)
+            tr.turn_wrist = st.wrist_angle
+            return rot
+        if rg.mode == "open":
+            if rg.cycles >= settle:
+                rg.mode, rg.cycles = "back", 0
+            return rot
+        if rg.mode == "back":
+            step = min(p.get("back_speed", 2.0 * w) * dt, rg.back_left)
+            rg.back_left -= step
+            rot[2] = -CLOCKWISE * step
+            if rg.back_left <= 1e-12:
+                rg.mode, rg.cycles = "close", 0
+                cell.close_gripper(arm)
+            return rot
+        # close: wait for the fingers, then expect the part again and carry on turning
+        if rg.cycles >= settle:
+            if not st.holding:
+                self._event("abort", f"{phase.name}: re-grasp failed", arm)
+                raise RunAborted(f"phase {phase.name!r} (screw_in): {arm} did not re-grasp "
+                                 "the part")
+            rg.mode, rg.cycles = "turn", 0
+            rg.count += 1
+            self.result.regrasps += 1
+            self.track[arm].expect_holding = True
+            jam[0].clear()
+            jam[1].clear()
+            self._begin_laws(phase)  # inputs before the re-grasp must not teach the vertices
+            self._event("regrasp", f"{arm} re-grasped (regrasp {self.result.regrasps})", arm)
+        return rot
+
+    def _act(self, phase: Phase, index: int, readings: dict[str, ArmReading],
+             nominal: dict[str, tuple[np.ndarray, np.ndarray, str]],
+             regrasp: dict[str, _Regrasp], t: float) -> None:
+        """Evaluate controllers, command, learn, record and keep the statistics."""
+        cell = self.cell
+        corr_t = {a: np.zeros(3) for a in cell.arms}
+        corr_r = {a: np.zeros(3) for a in cell.arms}
+        outputs: dict[str, dict[str, float]] = {a: {} for a in cell.arms}
+        active = set(phase.controllers)
+        for name, law in self.laws.items():
+            spec = law.spec
+            arm = spec.output.arm
+            u = 0.0
+            free = arm not in regrasp or regrasp[arm].mode == "turn"
+            if name in active and free and arm in readings:
+                r = readings[arm]
+                x = np.array([read_signal(i.signal, readings, t) for i in spec.inputs])
+                error, drift = output_error(spec, r)
+                u = law.correction(x, error)
+                if not math.isfinite(u):
+                    self._event("abort", f"{phase.name}: controller {name} non-finite")
+                    raise RunAborted(f"phase {phase.name!r} ({phase.kind}): non-finite output "
+                                     f"of controller {name}")
+                if spec.output.motion == "rotate":
+                    corr_r[arm][2] += u
+                    self.track[arm].drift_rotation += u
+                else:
+                    corr_t[arm][AXIS[spec.output.axis]] += u
+                    self.track[arm].drift[AXIS[spec.output.axis]] += u
+                if name in self.learning:
+                    law.learn(x, error, drift)
+                    self.input_sums[name] = self.input_sums.get(name, 0.0) + x
+                    self.input_counts[name] = self.input_counts.get(name, 0) + 1
+            outputs[arm][name] = u
+        for arm in cell.arms:
+            if arm in nominal:
+                tr_n, rot_n, frame = nominal[arm]
+                if frame != "tool":
+                    cell.command(arm, tr_n, rot_n, frame=frame)
+                    tr_n, rot_n = np.zeros(3), np.zeros(3)
+                cell.command(arm, tr_n + corr_t[arm], rot_n + corr_r[arm], frame="tool")
+            elif corr_t[arm].any() or corr_r[arm].any():
+                cell.command(arm, corr_t[arm], corr_r[arm], frame="tool")
+        # statistics of the force error (the summary's RMS and peaks)
+        head = self.result.arms
+        pstats = self.result.phases.setdefault(phase.name, ForceStats())
+        for arm, r in readings.items():
+            e = r.error
+            self.result.force[arm].add(e)
+            if arm in head:
+                pstats.add(e)
+        if self.recorder is not None:
+            frames = {
+                arm: ArmFrame(
+                    wrench=np.array(r.state.wrench, dtype=float),
+                    desired=r.desired,
+                    error=r.error,
+                    tool_position=np.array(r.state.tool_position, dtype=float),
+                    wrist_angle=float(r.state.wrist_angle),
+                    outputs=outputs[arm],
+                )
+                for arm, r in readings.items()
+            }
+            poses: dict[str, BodyPose] = cell.body_poses()
+            self.recorder.log_cycle(CycleFrame(
+                time=cell.time(), practice=self.planned.index, phase_index=index,
+                phase=phase.name, arms=frames, poses=poses))
+        if self.on_progress is not None and self.result.cycles % self.options.progress_every == 0:
+            err = float(np.sqrt(sum(float(np.dot(readings[a].error[:3], readings[a].error[:3]))
+                                    for a in head if a in readings)))
+            self.on_progress(Progress(self.planned.index, self.planned.stage, phase.name,
+                                      cell.time(), err))
+
+    def _guard_fired(self, phase: Phase, guard: Guard, terminal: bool) -> bool:
+        label = guard.label or ("terminate" if terminal else f"{phase.name}_done")
+        where = f"phase {phase.name!r} ({phase.kind})"
+        if guard.outcome == "fail":
+            self._event(label, f"{phase.name}: fail guard {describe_guard(guard)}")
+            self._event("abort", f"{phase.name}: {label}")
+            raise RunAborted(f"{where}: fail guard {label!r} fired ({describe_guard(guard)})")
+        self._event(label, f"{phase.name}: {describe_guard(guard)}")
+        return terminal
+
+    def surface_inputs(self, name: str, law: FuzzyLaw) -> np.ndarray:
+        """Mean inputs the controller saw in this step (the fixed values of its surface)."""
+        if name in self.input_sums:
+            return self.input_sums[name] / self.input_counts[name]
+        return np.array([0.5 * (p.lo + p.hi) for p in law.controller.partitions])
+
+
+def describe_guard(g: Guard) -> str:
+    """A short human text of a guard, e.g. `impulse torque.bolt_hand.z abs> 0.3 in 0.1 s`."""
+    if g.kind == "timeout":
+        return f"time-out {g.value:g} s"
+    sig = g.signal.label() if g.signal is not None else "?"
+    if g.kind == "impulse":
+        return f"impulse {sig} {g.op} {g.value:g} within {g.window:g} s"
+    return f"{sig} {g.op} {g.value:g}"
+
+
+def run_program(
+    program: Program,
+    cell: Cell,
+    scenario: Scenario,
+    options: RunOptions,
+    laws: dict[str, ControlLaw],
+    recorder: RecorderLike | None = None,
+    on_progress: Callable[[Progress], None] | None = None,
+    controller_kind: str = "fuzzy",
+) -> RunResult:
+    """Run the practice plan; stop at the first step that fails (its cause names the phase).
+
+    `laws` are updated in place (learning); `RunResult.completed_vertices` holds the vertices
+    after the last step that completed, which is what `--save` writes."""
+    plan = practice_plan(program, options.practice)
+    result = RunResult(program.name, scenario.name, options.seed, controller_kind)
+    started = wallclock.perf_counter()
+    scene_logged = False
+    for planned in plan:
+        task = program.tasks.get(planned.task)
+        if task is None:
+            raise ValueError(f"practice step {planned.index} names no task {planned.task!r}")
+        exp = {n: experience(plan, planned.index, n) for n in program.controllers}
+        step = PracticeStep(program, task, planned, cell, laws, options, recorder, on_progress)
+        res = step.run(scenario, options.seed, exp)
+        if recorder is not None and not scene_logged:
+            recorder.log_scene(cell.visual_shapes())
+            scene_logged = True
+        result.physics_steps += cell.physics_steps()
+        result.practice.append(res)
+        if recorder is not None:
+            surfaces = _surfaces(step, laws, planned)
+            recorder.end_practice(planned.index, res.to_dict(), res.pooled().mse(), surfaces)
+        if not res.success:
+            break
+        result.completed_vertices = learned_vertices(laws)
+    result.wall_time_s = wallclock.perf_counter() - started
+    return result
+
+
+def _surfaces(step: PracticeStep, laws: dict[str, ControlLaw],
+              planned: PlannedStep) -> list[Surface]:
+    """One control surface: the first learning controller with two inputs (else any)."""
+    names = [n for n in planned.learn if n in laws] + list(laws)
+    for name in names:
+        law = laws[name]
+        if isinstance(law, FuzzyLaw) and len(law.spec.inputs) >= 2:
+            s = control_surface(law, step.surface_inputs(name, law))
+            if s is not None:
+                return [s]
+    return []

@@ -1,0 +1,176 @@
+"""Results of practice steps and runs: force-error statistics, the JSON shape and the table."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from skilllang.compile.program import AXES
+
+
+@dataclass
+class ForceStats:
+    """Running mean-square and peak of a force error along the sensor axes x, y, z."""
+
+    n: int = 0
+    sumsq: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    peak: np.ndarray = field(default_factory=lambda: np.zeros(3))
+
+    def add(self, error: np.ndarray) -> None:
+        e = np.asarray(error[:3], dtype=float)
+        self.n += 1
+        self.sumsq += e * e
+        np.maximum(self.peak, np.abs(e), out=self.peak)
+
+    def merge(self, other: ForceStats) -> ForceStats:
+        out = ForceStats(self.n + other.n, self.sumsq + other.sumsq)
+        out.peak = np.maximum(self.peak, other.peak)
+        return out
+
+    def mse(self) -> dict[str, float]:
+        m = self.sumsq / max(self.n, 1)
+        return {a: float(m[i]) for i, a in enumerate(AXES)}
+
+    def rms(self) -> dict[str, float]:
+        return {a: float(np.sqrt(v)) for a, v in self.mse().items()}
+
+    def peaks(self) -> dict[str, float]:
+        return {a: float(self.peak[i]) for i, a in enumerate(AXES)}
+
+
+@dataclass(frozen=True)
+class Event:
+    time: float
+    label: str
+    message: str
+    arm: str | None = None
+
+
+@dataclass
+class PracticeResult:
+    """One practice step: how it ended and how well the forces were kept."""
+
+    index: int
+    stage: str
+    task: str
+    success: bool = False
+    cause: str | None = None  # why it failed or was aborted, naming the phase
+    phase: str = ""  # the phase it ended in
+    regrasps: int = 0
+    sim_time_s: float = 0.0
+    cycles: int = 0
+    arms: tuple[str, ...] = ()  # the arms whose errors make the headline figures
+    force: dict[str, ForceStats] = field(default_factory=dict)  # per arm
+    phases: dict[str, ForceStats] = field(default_factory=dict)  # per phase, over `arms`
+    events: list[Event] = field(default_factory=list)
+    diagnostics: dict[str, float] = field(default_factory=dict)  # the cell's ground truth at end
+
+    def pooled(self) -> ForceStats:
+        """The force error over the headline arms."""
+        out = ForceStats()
+        for arm in self.arms:
+            if arm in self.force:
+                out = out.merge(self.force[arm])
+        return out
+
+    def to_dict(self) -> dict[str, object]:
+        pooled = self.pooled()
+        return {
+            "index": self.index,
+            "stage": self.stage,
+            "task": self.task,
+            "success": self.success,
+            "cause": self.cause,
+            "phase": self.phase,
+            "regrasps": self.regrasps,
+            "sim_time_s": round(self.sim_time_s, 6),
+            "cycles": self.cycles,
+            "rms_force_error_n": pooled.rms(),
+            "peak_force_error_n": pooled.peaks(),
+            "mse_force_n2": pooled.mse(),
+            "per_arm": {
+                a: {"rms_force_error_n": s.rms(), "peak_force_error_n": s.peaks()}
+                for a, s in self.force.items()
+            },
+            "phases": {p: {"rms_force_error_n": s.rms(), "cycles": s.n}
+                       for p, s in self.phases.items()},
+            "events": [
+                {"time": round(e.time, 6), "label": e.label, "message": e.message, "arm": e.arm}
+                for e in self.events
+            ],
+            "diagnostics": self.diagnostics,
+        }
+
+
+@dataclass
+class RunResult:
+    """A whole run: its practice steps, the recording and where the vertices went."""
+
+    skill: str
+    scenario: str
+    seed: int
+    controller: str  # "fuzzy", "pid" or "none"
+    practice: list[PracticeResult] = field(default_factory=list)
+    recording: str | None = None
+    vertices_saved: str | None = None
+    completed_vertices: dict[str, np.ndarray] | None = None  # after the last completed step
+    wall_time_s: float = 0.0
+    physics_steps: int = 0
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def success(self) -> bool:
+        return bool(self.practice) and all(p.success for p in self.practice)
+
+    @property
+    def cause(self) -> str | None:
+        return next((p.cause for p in self.practice if not p.success), None)
+
+    def to_dict(self) -> dict[str, object]:
+        return {
+            "skill": self.skill,
+            "scenario": self.scenario,
+            "seed": self.seed,
+            "controller": self.controller,
+            "success": self.success,
+            "cause": self.cause,
+            "recording": self.recording,
+            "vertices_saved": self.vertices_saved,
+            "wall_time_s": round(self.wall_time_s, 3),
+            "physics_steps": self.physics_steps,
+            "notes": list(self.notes),
+            "practice": [p.to_dict() for p in self.practice],
+        }
+
+
+def _fmt3(values: dict[str, float]) -> str:
+    return " ".join(f"{values[a]:6.2f}" for a in AXES)
+
+
+def summary_table(result: RunResult) -> str:
+    """The per-practice-step table printed at the end of a run."""
+    head = (f"{'step':>4} {'stage':<18} {'ok':<3} {'sim s':>7} {'regr':>4}  "
+            f"{'RMS err x/y/z N':^20}  {'peak err x/y/z N':^20}")
+    lines = [f"{result.skill} on {result.scenario} (seed {result.seed}, {result.controller})",
+             head, "-" * len(head)]
+    for p in result.practice:
+        pooled = p.pooled()
+        lines.append(
+            f"{p.index:>4} {p.stage[:18]:<18} {'yes' if p.success else 'NO':<3} "
+            f"{p.sim_time_s:7.2f} {p.regrasps:>4}  {_fmt3(pooled.rms())}  {_fmt3(pooled.peaks())}"
+        )
+    for p in result.practice:
+        if p.cause:
+            lines.append(f"step {p.index} failed: {p.cause}")
+    return "\n".join(lines)
+
+
+def side_by_side(left: str, right: str, gap: int = 4) -> str:
+    """Two text blocks next to each other (for `compare`)."""
+    a, b = left.splitlines(), right.splitlines()
+    width = max((len(s) for s in a), default=0)
+    n = max(len(a), len(b))
+    a += [""] * (n - len(a))
+    b += [""] * (n - len(b))
+    return "\n".join(f"{x:<{width}}{' ' * gap}{y}".rstrip() for x, y in zip(a, b, strict=True))

@@ -1,0 +1,81 @@
+"""Unit tests of guards: comparisons, impulses over a window, time-outs and the jam detector."""
+
+from __future__ import annotations
+
+import pytest
+
+from skilllang.compile.program import Guard, SignalRef
+from skilllang.runtime.guards import (
+    GuardMonitor,
+    compare,
+    impulse_fires,
+    impulse_jump,
+    stalled,
+    window_cycles,
+)
+
+FZ = SignalRef("force", "bolt_hand", "z")
+TZ = SignalRef("torque", "bolt_hand", "z")
+
+
+@pytest.mark.parametrize(
+    ("value", "op", "limit", "expected"),
+    [(-3.0, "<", -2.0, True), (-2.0, "<", -2.0, False), (-2.0, "<=", -2.0, True),
+     (1.0, ">", 0.5, True), (0.5, ">=", 0.5, True), (-4.0, "abs>", 3.0, True),
+     (0.2, "abs<", 0.5, True), (-0.6, "abs<", 0.5, False)],
+)
+def test_compare(value: float, op: str, limit: float, expected: bool) -> None:
+    assert compare(value, op, limit) is expected  # type: ignore[arg-type]
+
+
+def test_unknown_comparison_is_a_clear_error() -> None:
+    with pytest.raises(ValueError, match="unknown comparison"):
+        compare(1.0, "==", 1.0)  # type: ignore[arg-type]
+
+
+def test_impulse_needs_a_full_window() -> None:
+    assert window_cycles(0.1, 0.02) == 5
+    assert window_cycles(0.001, 0.02) == 1
+    hist = [0.0, 0.0, 3.0]
+    assert impulse_jump(hist) == 3.0
+    assert not impulse_fires(hist, 5, "abs>", 1.0)  # only 3 of 6 samples yet
+    assert impulse_fires([0.0] * 5 + [3.0], 5, "abs>", 1.0)
+    assert not impulse_fires([0.0] * 5 + [3.0], 5, "<", -1.0)  # signed: a rise is not a drop
+    assert impulse_fires([3.0] + [0.0] * 5, 5, "<", -1.0)
+
+
+def test_monitor_impulse_fires_on_a_jump_not_on_a_slow_ramp() -> None:
+    g = Guard("impulse", TZ, "abs>", 0.3, window=0.1, label="seated")
+    mon = GuardMonitor((g,), 0.02)
+    ramp = [0.01 * k for k in range(100)]  # 0.05 N*m per window: below 0.3
+    assert all(mon.check(lambda ref, v=v: v, 0.0) is None for v in ramp)
+    fired = [mon.check(lambda ref: 2.0, 0.0) for _ in range(1)]
+    assert fired[0] is g
+
+
+def test_monitor_reset_clears_the_window() -> None:
+    g = Guard("impulse", FZ, ">", 1.0, window=0.04)
+    mon = GuardMonitor((g,), 0.02)
+    for v in (0.0, 0.0):
+        assert mon.check(lambda ref, v=v: v, 0.0) is None
+    mon.reset()
+    # after a reset the old low samples are gone: a high level alone is not a jump
+    for _ in range(5):
+        assert mon.check(lambda ref: 5.0, 0.0) is None
+
+
+def test_monitor_threshold_and_timeout_order() -> None:
+    contact = Guard("threshold", FZ, "<", -2.0, label="contact")
+    timeout = Guard("timeout", None, ">=", 1.0, outcome="fail", label="timeout")
+    mon = GuardMonitor((contact, timeout), 0.02)
+    assert mon.check(lambda ref: -1.0, 0.5) is None
+    assert mon.check(lambda ref: -1.0, 1.0) is timeout
+    assert mon.check(lambda ref: -3.0, 1.0) is contact  # the first listed guard wins
+
+
+def test_stall_detector() -> None:
+    cmd = [0.02] * 50
+    assert stalled(cmd, [0.001] * 50, 0.25)
+    assert not stalled(cmd, [0.019] * 50, 0.25)
+    assert not stalled(cmd, [-0.019] * 50, 0.25)  # the wrist may count the other way round
+    assert not stalled([0.0] * 50, [0.0] * 50, 0.25)  # nothing commanded: no jam

@@ -1,0 +1,70 @@
+"""Unit tests of the subtasks' nominal motions (spiral, straight moves, wrist limit)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from skilllang.runtime.motion import (
+    near_wrist_limit,
+    spiral_angle,
+    spiral_arc_length,
+    spiral_increment,
+    spiral_point,
+    spiral_radius,
+    straight_increment,
+)
+
+
+@given(st.floats(1e-5, 0.05), st.floats(1e-4, 0.01))
+def test_spiral_angle_inverts_the_arc_length(distance: float, pitch: float) -> None:
+    theta = spiral_angle(distance, pitch)
+    assert spiral_arc_length(theta, pitch) == pytest.approx(distance, rel=1e-9, abs=1e-12)
+
+
+def test_spiral_walks_at_constant_path_speed() -> None:
+    speed, pitch, dt = 0.002, 0.0005, 0.02
+    steps = [np.linalg.norm(spiral_increment(k * dt, dt, speed, pitch)[:2]) for k in range(500)]
+    # chords of a curve are at most the arc: close to speed*dt once the curvature is small
+    assert max(steps) <= speed * dt * (1 + 1e-9)
+    assert np.mean(steps[50:]) == pytest.approx(speed * dt, rel=1e-3)
+
+
+def test_spiral_radius_grows_one_pitch_per_turn() -> None:
+    pitch = 0.001
+    # after the angle advances 2*pi the radius grows by one pitch
+    d1 = spiral_arc_length(4 * math.pi, pitch)
+    d2 = spiral_arc_length(6 * math.pi, pitch)
+    assert spiral_radius(d2, 1.0, pitch) - spiral_radius(d1, 1.0, pitch) == pytest.approx(pitch)
+
+
+def test_spiral_starts_at_the_centre_and_increments_add_up() -> None:
+    speed, pitch, dt = 0.003, 0.0008, 0.02
+    assert np.allclose(spiral_point(0.0, speed, pitch), 0.0)
+    total = sum(spiral_increment(k * dt, dt, speed, pitch) for k in range(300))
+    assert np.allclose(total[:2], spiral_point(300 * dt, speed, pitch), atol=1e-12)
+    assert total[2] == 0.0
+
+
+def test_straight_move_ends_exactly_at_its_offset() -> None:
+    offset = np.array([0.01, 0.0, -0.005])
+    done, total = 0.0, np.zeros(3)
+    for _ in range(1000):
+        inc, done = straight_increment(offset, done, 0.0007)
+        total += inc
+    assert np.allclose(total, offset, atol=1e-12)
+    inc, _ = straight_increment(offset, done, 0.0007)
+    assert not inc.any()
+
+
+def test_wrist_limit_only_in_the_direction_of_turning() -> None:
+    limits, margin = (-2.0, 2.0), 0.1
+    assert near_wrist_limit(1.95, +0.01, limits, margin)
+    assert not near_wrist_limit(1.95, -0.01, limits, margin)
+    assert near_wrist_limit(-1.95, -0.01, limits, margin)
+    assert not near_wrist_limit(0.0, +0.01, limits, margin)
+    assert not near_wrist_limit(1.99, 0.0, limits, margin)
