@@ -1,0 +1,110 @@
+"""Bad input to the Recorder and reader gives clear errors; the pure helpers behave."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from skilllang.cell.api import BodyPose, VisualShape
+from skilllang.record import ArmFrame, CycleFrame, Recorder, Surface, load_recording
+from skilllang.record.recorder import markdown_table, surface_mesh, to_jsonable
+
+
+def frame(time: float = 0.0, bodies: tuple[str, ...] = ("parts/bolt",), wrench_size: int = 6):
+    arm = ArmFrame(
+        wrench=np.zeros(wrench_size),
+        desired=np.zeros(6),
+        error=np.zeros(6),
+        tool_position=np.zeros(3),
+        wrist_angle=0.0,
+        outputs={"z": 0.0},
+    )
+    poses = {b: BodyPose(position=np.zeros(3), quaternion=np.array([0, 0, 0, 1.0])) for b in bodies}
+    return CycleFrame(time, 0, 0, "approach", {"bolt_hand": arm}, poses)
+
+
+def test_a_frame_with_other_bodies_than_its_step_is_rejected(tmp_path: Path) -> None:
+    with Recorder(tmp_path / "r.rrd", {}) as rec:
+        rec.log_cycle(frame())
+        with pytest.raises(ValueError, match="lacks 'parts/bolt'"):
+            rec.log_cycle(frame(0.02, bodies=("parts/nut",)))
+        with pytest.raises(ValueError, match="other arms or bodies"):
+            rec.log_cycle(frame(0.02, bodies=("parts/bolt", "parts/nut")))
+        with pytest.raises(ValueError, match=r"must be \(6,\)"):
+            rec.log_cycle(frame(0.02, wrench_size=5))
+        rec.log_cycle(frame(0.02))
+    # the rejected frames left nothing behind: two cycles, two controller samples
+    out = load_recording(tmp_path / "r.rrd")
+    assert len(out.scalars("arms/bolt_hand/force/z")) == 2
+    assert len(out.scalars("controllers/z/output")) == 2
+
+
+def test_the_same_controller_name_on_two_arms_is_rejected(tmp_path: Path) -> None:
+    f = frame()
+    f.arms["nut_hand"] = f.arms["bolt_hand"]
+    rec = Recorder(tmp_path / "r.rrd", {})
+    rec.log_cycle(f)
+    with pytest.raises(ValueError, match="controller 'z' reported by both"):
+        rec.close()
+    assert rec.closed
+    load_recording(tmp_path / "r.rrd")  # still a readable file
+
+
+def test_unknown_shape_kind_and_bad_surface(tmp_path: Path) -> None:
+    with Recorder(tmp_path / "r.rrd", {}) as rec:
+        with pytest.raises(ValueError, match="kind 'torus'"):
+            rec.log_scene([VisualShape("parts/x", "torus", (1.0,), (1, 2, 3))])
+        with pytest.raises(ValueError, match="needs vertices and triangles"):
+            rec.log_scene([VisualShape("parts/x", "mesh", (), (1, 2, 3))])
+    with pytest.raises(ValueError, match=r"z must have shape \(ny, nx\) = \(2, 3\)"):
+        Surface("c", "a", "b", np.zeros(3), np.zeros(2), np.zeros((3, 2)), "m")
+    with pytest.raises(ValueError, match="at least 2 points"):
+        Surface("c", "a", "b", np.zeros(1), np.zeros(2), np.zeros((2, 1)), "m")
+
+
+def test_bad_paths(tmp_path: Path) -> None:
+    with pytest.raises(ValueError, match="is a directory"):
+        Recorder(tmp_path, {})
+    with pytest.raises(FileNotFoundError, match="no recording at"):
+        load_recording(tmp_path / "missing.rrd")
+    with Recorder(tmp_path / "sub" / "dir" / "r.rrd", {}) as rec:  # parents are created
+        rec.log_cycle(frame())
+    out = load_recording(tmp_path / "sub" / "dir" / "r.rrd")
+    with pytest.raises(KeyError, match="no time-varying data at 'arms/nut_hand/force/z'"):
+        out.scalars("arms/nut_hand/force/z")
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    nx=st.integers(2, 12),
+    ny=st.integers(2, 12),
+    scale=st.floats(0.0, 1e3, allow_nan=False),
+)
+def test_surface_mesh_is_a_closed_grid_in_the_unit_cube(nx: int, ny: int, scale: float) -> None:
+    x = np.sort(np.random.default_rng(nx).uniform(-10, 10, nx)) + np.arange(nx)  # increasing
+    y = np.linspace(-1.0, 2.0, ny)
+    z = scale * np.outer(np.sin(y), np.cos(x))
+    positions, triangles, colors = surface_mesh(Surface("c", "x", "y", x, y, z, "m"))
+    assert positions.shape == (nx * ny, 3) and colors.shape == (nx * ny, 3)
+    assert triangles.shape == (2 * (nx - 1) * (ny - 1), 3)
+    assert triangles.min() == 0 and triangles.max() == nx * ny - 1
+    assert np.all((positions >= 0.0) & (positions <= 1.0))
+    # every grid cell is covered by two triangles of positive area in (u, v)
+    a, b, c = (positions[triangles[:, i], :2] for i in range(3))
+    cross = (b - a)[:, 0] * (c - a)[:, 1] - (b - a)[:, 1] * (c - a)[:, 0]
+    assert np.all(np.abs(cross) > 0)
+    if np.ptp(z) > 0:  # the output's extremes map to the cube's floor and ceiling
+        assert positions[:, 2].min() == 0.0 and positions[:, 2].max() == 1.0
+
+
+def test_documents_and_json() -> None:
+    text = markdown_table("Run", {"expr": "a|b", "n": 3})
+    assert "| expr | a\\|b |" in text and "| n | 3 |" in text
+    assert to_jsonable({"a": np.arange(2), 3: (np.float64(1.5), Path("x"))}) == {
+        "a": [0, 1],
+        "3": [1.5, "x"],
+    }
