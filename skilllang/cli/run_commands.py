@@ -248,13 +248,13 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
 
 def _compare(args: argparse.Namespace) -> int:
+    program = load_program(args.skill)
+    scenario = load_scene(args.scenario, program)
+
     from skilllang.cell import PyBulletCell
     from skilllang.runtime import fuzzy_laws, pid_laws, summary_table
     from skilllang.runtime.baseline import tune_pid
     from skilllang.runtime.summary import side_by_side
-
-    program = load_program(args.skill)
-    scenario = load_scene(args.scenario, program)
     tty = sys.stderr.isatty() and not args.json
     common = {"seed": args.seed, "gui": False, "show_progress": tty}
     params = {"skill": str(args.skill), "scenario": scenario.name, "seed": args.seed}
