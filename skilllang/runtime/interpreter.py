@@ -546,7 +546,9 @@ def run_program(
         result.practice.append(res)
         if recorder is not None:
             surfaces = _surfaces(step, laws, planned)
-            recorder.end_practice(planned.index, res.to_dict(), res.pooled().mse(), surfaces)
+            mse = {f"{arm}.{axis}": v for arm, stats in res.force.items()
+                   for axis, v in stats.mse().items()}
+            recorder.end_practice(planned.index, res.to_dict(), mse, surfaces)
         if not res.success:
             break
         result.completed_vertices = learned_vertices(laws)

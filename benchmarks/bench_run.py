@@ -1,0 +1,125 @@
+"""Benchmark: wall time of `skilllang run skills/screw.skill` against bare PyBullet stepping.
+
+All figures come from this one run, on this machine: the full run (interpreter, controllers,
+learning and the Rerun recording, on the real PyBulletCell) against a bare `stepSimulation`
+loop of the same scene for the same number of physics steps, plus the cell alone (`Cell.step`
+with no commands) and the run without recording, to show where the time goes.
+Targets (issue 4): overhead_vs_bare <= 1.5 and realtime_factor >= 5.
+The last line printed is one JSON object.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import pybullet as pb
+
+from skilllang.cell import PyBulletCell, load_scenario
+from skilllang.compile import compile_file
+from skilllang.record import Recorder
+from skilllang.runtime import RunOptions, fuzzy_laws, run_program
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def timed_run(program, scenario, seed: int, record: Path | None) -> tuple[float, object]:
+    """Wall time of run_program (the interpreter loop, resets included) and its result."""
+    cell = PyBulletCell()
+    recorder = Recorder(record, {"bench": True}, arms=tuple(cell.arms)) if record else None
+    try:
+        t0 = time.perf_counter()
+        result = run_program(program, cell, scenario, RunOptions(seed=seed), fuzzy_laws(program),
+                             recorder)
+        if recorder is not None:
+            recorder.close()  # flushing the columns is part of the recording's cost
+        wall = time.perf_counter() - t0
+    finally:
+        if recorder is not None:
+            recorder.close()
+        cell.close()
+    return wall, result
+
+
+def bare_loop(scenario, seed: int, physics_steps: int) -> float:
+    """Wall time of `physics_steps` bare stepSimulation calls on the same, freshly reset scene."""
+    cell = PyBulletCell()
+    try:
+        cell.reset(scenario, seed)
+        client = cell.client
+        t0 = time.perf_counter()
+        for _ in range(physics_steps):
+            pb.stepSimulation(physicsClientId=client)
+        return time.perf_counter() - t0
+    finally:
+        cell.close()
+
+
+def cell_loop(scenario, seed: int, cycles: int) -> float:
+    """Wall time of the cell alone: `cycles` Cell.step calls with no commands."""
+    cell = PyBulletCell()
+    try:
+        cell.reset(scenario, seed)
+        t0 = time.perf_counter()
+        for _ in range(cycles):
+            cell.step()
+        return time.perf_counter() - t0
+    finally:
+        cell.close()
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--skill", type=Path, default=ROOT / "skills" / "screw.skill")
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args(argv)
+
+    program = compile_file(args.skill)
+    scenario = load_scenario(program.scenario or "default")
+    with tempfile.TemporaryDirectory() as tmp:
+        rrd = Path(tmp) / "bench.rrd"
+        wall_rec, result = timed_run(program, scenario, args.seed, rrd)
+        rrd_bytes = rrd.stat().st_size
+    wall_norec, _ = timed_run(program, scenario, args.seed, None)
+    steps = result.physics_steps
+    cycles = sum(p.cycles for p in result.practice)
+    sim_time = sum(p.sim_time_s for p in result.practice)
+    wall_bare = bare_loop(scenario, args.seed, steps)
+    wall_cell = cell_loop(scenario, args.seed, cycles)
+
+    figures = {
+        "skill": str(args.skill.relative_to(ROOT) if args.skill.is_relative_to(ROOT)
+                     else args.skill),
+        "success": result.success,
+        "practice_steps": len(result.practice),
+        "physics_steps": steps,
+        "control_cycles": cycles,
+        "sim_time_s": round(sim_time, 3),
+        "wall_run_recording_s": round(wall_rec, 3),
+        "wall_run_no_recording_s": round(wall_norec, 3),
+        "wall_cell_only_s": round(wall_cell, 3),
+        "wall_bare_loop_s": round(wall_bare, 3),
+        "recording_bytes": rrd_bytes,
+        "overhead_vs_bare": round(wall_rec / wall_bare, 3),
+        "overhead_no_recording_vs_bare": round(wall_norec / wall_bare, 3),
+        "cell_only_vs_bare": round(wall_cell / wall_bare, 3),
+        "realtime_factor": round(sim_time / wall_rec, 2),
+        "targets": {"overhead_vs_bare": "<= 1.5", "realtime_factor": ">= 5"},
+    }
+    print(f"screw run: {len(result.practice)} practice steps, {cycles} cycles, {steps} physics "
+          f"steps, {sim_time:.2f} s simulated, success {result.success}")
+    print(f"  bare stepSimulation loop      {wall_bare:7.3f} s   1.00x")
+    print(f"  cell only (Cell.step)         {wall_cell:7.3f} s   {wall_cell / wall_bare:.2f}x")
+    print(f"  run without recording         {wall_norec:7.3f} s   {wall_norec / wall_bare:.2f}x")
+    print(f"  run with recording            {wall_rec:7.3f} s   {wall_rec / wall_bare:.2f}x")
+    print(f"  real-time factor (recording)  {sim_time / wall_rec:7.2f}x")
+    print(json.dumps(figures))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
