@@ -1,0 +1,86 @@
+"""A grasp: a fixed constraint with a finite maximum force between a gripper and its part."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pybullet as pb
+
+from skilllang.cell.frames import matrix_to_quat, quat_to_matrix, rotation_angle
+
+LOST_DISTANCE = 0.003  # m: a part that drifted this far from its grasp pose has slipped out
+LOST_ANGLE = np.radians(5.0)
+
+
+def relative_pose(
+    p_a: np.ndarray, r_a: np.ndarray, p_b: np.ndarray, r_b: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Pose of frame b in frame a."""
+    return r_a.T @ (p_b - p_a), r_a.T @ r_b
+
+
+@dataclass
+class Grasp:
+    """Holds `part` (a body's base) in the tool frame of an arm; slips above `max_force`."""
+
+    client: int
+    arm_body: int
+    tool_link: int
+    part: int
+    max_force: float
+    constraint: int | None = None
+    rel_position: np.ndarray | None = None
+    rel_rotation: np.ndarray | None = None
+    lost: bool = False
+
+    def _poses(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        c = self.client
+        ls = pb.getLinkState(self.arm_body, self.tool_link, computeForwardKinematics=True,
+                             physicsClientId=c)
+        pp, pq = pb.getBasePositionAndOrientation(self.part, physicsClientId=c)
+        # The tool link's centre of mass is its link frame (inertial origin at zero).
+        return np.array(ls[0]), quat_to_matrix(ls[1]), np.array(pp), quat_to_matrix(pq)
+
+    def part_in_tool(self) -> tuple[np.ndarray, np.ndarray]:
+        """The part's (centre-of-mass) pose in the tool frame now."""
+        return relative_pose(*self._poses())
+
+    def attach(self) -> None:
+        """Create the constraint at the part's current pose relative to the tool (regrasp)."""
+        self.release()
+        pos, rot = self.part_in_tool()
+        self.constraint = pb.createConstraint(
+            self.arm_body, self.tool_link, self.part, -1, pb.JOINT_FIXED, [0, 0, 0],
+            pos.tolist(), [0, 0, 0], matrix_to_quat(rot).tolist(), [0, 0, 0, 1],
+            physicsClientId=self.client)
+        pb.changeConstraint(self.constraint, maxForce=self.max_force, physicsClientId=self.client)
+        self.rel_position, self.rel_rotation = pos, rot
+        self.lost = False
+
+    def release(self) -> None:
+        if self.constraint is not None:
+            pb.removeConstraint(self.constraint, physicsClientId=self.client)
+            self.constraint = None
+
+    @property
+    def holding(self) -> bool:
+        return self.constraint is not None and not self.lost
+
+    def drift(self) -> tuple[float, float]:
+        """Distance (m) and angle (rad) the part moved from its grasp pose in the tool frame."""
+        if self.rel_position is None or self.rel_rotation is None:
+            return 0.0, 0.0
+        pos, rot = self.part_in_tool()
+        return (float(np.linalg.norm(pos - self.rel_position)),
+                rotation_angle(self.rel_rotation.T @ rot))
+
+    def check(self) -> bool:
+        """Mark the grasp lost (and drop the constraint) once the part has slipped; True if held."""
+        if self.constraint is None:
+            return False
+        d, a = self.drift()
+        if d > LOST_DISTANCE or a > LOST_ANGLE or not np.isfinite(d + a):
+            self.release()
+            self.lost = True
+        return self.holding

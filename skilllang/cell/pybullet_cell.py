@@ -1,0 +1,324 @@
+"""PyBulletCell: the simulated two-arm cell of the papers, implementing skilllang.cell.api.Cell."""
+
+from __future__ import annotations
+
+import contextlib
+from pathlib import Path
+
+import numpy as np
+import pybullet as pb
+
+from skilllang.cell.api import ArmState, BodyPose, Scenario, VisualShape
+from skilllang.cell.arm import FINGER_OPEN, SimArm
+from skilllang.cell.description import load_description
+from skilllang.cell.frames import apply_increment
+from skilllang.cell.grasp import Grasp
+from skilllang.cell.scenario import draw_uncertainties, scenario_params
+from skilllang.cell.scenes import BUILDERS, Scene
+
+SETTLE_CYCLES = 15  # control cycles run inside reset before the sensors are tared
+CAPTURE_MARGIN = 0.005  # m: the tool centre point may be this far outside a part to grasp it
+THREAD_STATES = {"free": 0.0, "on_start": 1.0, "engaged": 2.0, "jammed": 3.0, "seated": 4.0}
+_RGB = 255.0
+
+
+class PyBulletCell:
+    """Two PUMA-260-like arms with wrist F/T sensors and parallel-jaw grippers in PyBullet.
+
+    Headless by default (pybullet.DIRECT); gui=True opens the PyBullet window. Call `reset`
+    before anything else. See docs/cell.md for frames, parameters and diagnostics keys."""
+
+    arms: tuple[str, ...] = ("bolt_hand", "nut_hand")
+
+    def __init__(self, description: Path | str | None = None, gui: bool = False) -> None:
+        self.desc = load_description(Path(description) if description is not None else None)
+        self.control_period = self.desc.control_period
+        self.safety = self.desc.safety
+        self.client = pb.connect(pb.GUI if gui else pb.DIRECT)
+        if self.client < 0:
+            raise RuntimeError("could not connect to PyBullet")
+        # The joint PD runs in C++ every physics step (explicit PD with torque limits).
+        if pb.loadPlugin("pdControlPlugin", physicsClientId=self.client) < 0:
+            pb.disconnect(self.client)
+            raise RuntimeError("PyBullet's pdControlPlugin is not available in this build")
+        self._arms: dict[str, SimArm] = {}
+        self._grasps: dict[str, Grasp | None] = {}
+        self._scene: Scene | None = None
+        self._t = 0.0
+        self._steps = 0
+        self._link_shapes: list[tuple[VisualShape, int, int]] = []  # shape, body, link
+        self._rest_force: dict[str, np.ndarray] = {}
+        self._nonfinite = False
+        self.scenario: Scenario | None = None
+        self.seed = 0
+
+    # --- set-up -----------------------------------------------------------------------------
+
+    def reset(self, scenario: Scenario, seed: int) -> None:
+        params = scenario_params(scenario)
+        c = self.client
+        pb.resetSimulation(physicsClientId=c)
+        pb.setGravity(0.0, 0.0, self.desc.gravity, physicsClientId=c)
+        pb.setTimeStep(self.desc.physics_dt, physicsClientId=c)
+        pb.setPhysicsEngineParameter(numSolverIterations=self.desc.solver_iterations,
+                                     physicsClientId=c)
+        unc = draw_uncertainties(scenario, seed, self.arms)
+        noise_rngs = np.random.default_rng(unc.noise_seed).spawn(len(self.arms))
+        self._arms = {}
+        for mount, rng in zip(self.desc.arms, noise_rngs, strict=True):
+            arm = SimArm(client=c, mount=mount, desc=self.desc)
+            arm.load()
+            arm.joint_offsets = unc.joint_offsets[mount.name].copy()
+            arm.vibration_amplitude, arm.vibration_hz = unc.vibration_amplitude, unc.vibration_hz
+            arm.vibration_phase = unc.vibration_phase[mount.name].copy()
+            arm.exact = unc.exact_tracking
+            arm.gravity_compensation = unc.gravity_compensation
+            arm.make_sensor(unc.sensor_gain[mount.name], unc.sensor_noise,
+                            unc.sensor_offset[mount.name], rng)
+            self._arms[mount.name] = arm
+        scene = BUILDERS[scenario.task](c, self._arms, unc, params)
+        self._scene = scene
+        self._grasps = {}
+        for name, arm in self._arms.items():
+            part = scene.holds.get(name)
+            if part is None:
+                self._grasps[name] = None
+                continue
+            g = Grasp(c, arm.body, arm.tool_link, scene.parts[part], unc.grasp_max_force)
+            g.attach()
+            self._grasps[name] = g
+            arm.gripper_closed = True
+            arm.finger_target = scene.widths.get(part, 0.0)
+            arm.set_configuration(arm.last_target, arm.finger_target)
+        self._collect_link_shapes()
+        self._nonfinite = False
+        for arm in self._arms.values():
+            arm.refresh()
+            arm.sensor.reset(arm.raw_wrench())  # type: ignore[union-attr]
+        for _ in range(SETTLE_CYCLES):
+            self.step()
+        for name, arm in self._arms.items():
+            arm.sensor.reset(arm.sensor.filtered())  # type: ignore[union-attr]
+            self.tare(name)
+            self._rest_force[name] = self._world_force(arm)
+        self.scenario, self.seed = scenario, seed
+        self._t, self._steps = 0.0, 0
+
+    def _arm(self, arm: str) -> SimArm:
+        try:
+            return self._arms[arm]
+        except KeyError:
+            if not self._arms:
+                raise RuntimeError("the cell has no scene: call reset(scenario, seed)") from None
+            raise ValueError(f"unknown arm {arm!r}; the cell's arms are "
+                             f"{', '.join(self.arms)}") from None
+
+    # --- the control cycle ------------------------------------------------------------------
+
+    def step(self) -> None:
+        if self._scene is None:
+            raise RuntimeError("the cell has no scene yet: call reset(scenario, seed)")
+        c = self.client
+        arms = list(self._arms.values())
+        for arm in arms:
+            arm.apply_control(self._t)
+        coupling = self._scene.coupling
+        for _ in range(self.desc.physics_steps_per_cycle):
+            if coupling is not None:
+                coupling.apply()
+            pb.stepSimulation(physicsClientId=c)
+            for arm in arms:
+                arm.sample()
+        self._steps += self.desc.physics_steps_per_cycle
+        self._t += self.control_period
+        for arm in arms:
+            arm.end_cycle()
+            if not np.all(np.isfinite(arm._cache["raw"])):
+                self._nonfinite = True  # the NaN reaches the wrench: the interpreter aborts
+        for g in self._grasps.values():
+            if g is not None:
+                g.check()
+
+    def state(self, arm: str) -> ArmState:
+        a = self._arm(arm)
+        g = self._grasps.get(arm)
+        return a.state(holding=g is not None and g.holding)
+
+    def command(self, arm: str, translation: np.ndarray, rotation: np.ndarray,
+                frame: str = "tool") -> None:
+        a = self._arm(arm)
+        dx = np.asarray(translation, dtype=float).reshape(-1)
+        dr = np.asarray(rotation, dtype=float).reshape(-1)
+        if dx.shape != (3,) or dr.shape != (3,):
+            raise ValueError(f"command({arm!r}): translation and rotation must have 3 values, "
+                             f"got {dx.shape} and {dr.shape}")
+        if not (np.all(np.isfinite(dx)) and np.all(np.isfinite(dr))):
+            raise ValueError(f"command({arm!r}): non-finite increment {dx} {dr}")
+        a.command_position, a.command_rotation = apply_increment(
+            a.command_position, a.command_rotation, dx, dr, frame)
+
+    def open_gripper(self, arm: str) -> None:
+        a = self._arm(arm)
+        g = self._grasps.get(arm)
+        if g is not None:
+            g.release()
+        a.finger_target, a.gripper_closed = FINGER_OPEN, False
+
+    def close_gripper(self, arm: str) -> None:
+        a = self._arm(arm)
+        a.gripper_closed = True
+        part = self._part_between_fingers(a)
+        if part is None:
+            a.finger_target = 0.0
+            return
+        assert self._scene is not None
+        body = self._scene.parts[part]
+        g = self._grasps.get(arm)
+        if g is None or g.part != body:
+            max_force = g.max_force if g is not None else self._default_grip()
+            g = Grasp(self.client, a.body, a.tool_link, body, max_force)
+            self._grasps[arm] = g
+        g.attach()
+        a.finger_target = self._scene.widths.get(part, 0.0)
+
+    def _default_grip(self) -> float:
+        p = scenario_params(self.scenario) if self.scenario else {}
+        return 2.0 * p.get("grip_friction", 0.5) * p.get("grip_force_n", 40.0)
+
+    def _part_between_fingers(self, a: SimArm) -> str | None:
+        """The movable part whose bounding box contains the tool centre point, if any."""
+        assert self._scene is not None
+        tcp, _ = a.tool_pose()
+        for name, body in self._scene.parts.items():
+            if pb.getDynamicsInfo(body, -1, physicsClientId=self.client)[0] <= 0.0:
+                continue  # fixed scenery cannot be grasped
+            lo, hi = pb.getAABB(body, -1, physicsClientId=self.client)
+            if np.all(tcp > np.array(lo) - CAPTURE_MARGIN) and np.all(
+                    tcp < np.array(hi) + CAPTURE_MARGIN):
+                return name
+        return None
+
+    def tare(self, arm: str) -> None:
+        self._arm(arm).sensor.tare()  # type: ignore[union-attr]
+
+    def stop(self) -> None:
+        for a in self._arms.values():
+            a.command_position, a.command_rotation = a.tool_pose()
+
+    def time(self) -> float:
+        return self._t
+
+    def physics_steps(self) -> int:
+        return self._steps
+
+    # --- ground truth and drawing -----------------------------------------------------------
+
+    def _world_force(self, a: SimArm) -> np.ndarray:
+        raw = a._cache.get("raw", np.zeros(6))
+        return a._cache["tool_rotation"] @ raw[:3]
+
+    def diagnostics(self) -> dict[str, float]:
+        out: dict[str, float] = {"time": self._t, "nonfinite": float(self._nonfinite)}
+        forces = {}
+        for name, a in self._arms.items():
+            g = self._grasps.get(name)
+            drift = g.drift() if g is not None else (0.0, 0.0)
+            out[f"{name}.tracking_error"] = a.tracking_error()
+            out[f"{name}.grasp_drift"] = drift[0]
+            out[f"{name}.grasp_drift_angle"] = drift[1]
+            out[f"{name}.holding"] = float(g is not None and g.holding)
+            raw = a._cache.get("raw", np.zeros(6))
+            for i, k in enumerate(("fx", "fy", "fz", "tx", "ty", "tz")):
+                out[f"{name}.raw_{k}"] = float(raw[i])
+            forces[name] = self._world_force(a) - self._rest_force.get(name, np.zeros(3))
+        if self._scene is not None and self._scene.closed_chain and len(forces) == 2:
+            # The loads the ledge puts on the two hands: their common part accelerates the
+            # ledge, half their difference squeezes or stretches it (the internal force).
+            internal = 0.5 * (forces["bolt_hand"] - forces["nut_hand"])
+            out["internal_force"] = float(np.linalg.norm(internal))
+            for i, k in enumerate("xyz"):
+                out[f"internal_force_{k}"] = float(internal[i])
+        if self._scene is not None:
+            for k, v in self._scene.nominal.items():
+                out[f"scene.{k}"] = float(v)
+            coupling = self._scene.coupling
+            if coupling is not None:
+                out["thread_state"] = THREAD_STATES.get(str(coupling.state), -1.0)
+                for k, v in coupling.diagnostics().items():
+                    out[f"thread.{k}"] = float(v)
+        return out
+
+    def _collect_link_shapes(self) -> None:
+        c = self.client
+        self._link_shapes = []
+        for name, a in self._arms.items():
+            data = pb.getVisualShapeData(a.body, physicsClientId=c)
+            per_link: dict[int, int] = {}
+            for d in data:
+                per_link[d[1]] = per_link.get(d[1], 0) + 1
+            seen: dict[int, int] = {}
+            for d in data:
+                link, geom, dims, pos, rgba = d[1], d[2], d[3], d[5], d[7]
+                label = "base" if link < 0 else pb.getJointInfo(
+                    a.body, link, physicsClientId=c)[12].decode()
+                k = seen.get(link, 0)
+                seen[link] = k + 1
+                shape_name = f"{name}/{label}" + (f"/{k}" if per_link[link] > 1 else "")
+                if geom == pb.GEOM_BOX:
+                    kind, size = "box", tuple(float(v) / 2 for v in dims[:3])
+                elif geom == pb.GEOM_CYLINDER:
+                    kind, size = "cylinder", (float(dims[1]), float(dims[0]))
+                elif geom == pb.GEOM_SPHERE:
+                    kind, size = "sphere", (float(dims[0]),)
+                else:
+                    continue
+                color = tuple(int(round(v * _RGB)) for v in rgba[:3])
+                shape = VisualShape(shape_name, kind, size, color, offset=np.array(pos, float))
+                self._link_shapes.append((shape, a.body, link))
+
+    def visual_shapes(self) -> list[VisualShape]:
+        scene_shapes = self._scene.shapes if self._scene is not None else []
+        return [s for s, _, _ in self._link_shapes] + list(scene_shapes)
+
+    def body_poses(self) -> dict[str, BodyPose]:
+        """Link frames for the arms' shapes, centre-of-mass frames for the parts' shapes."""
+        c = self.client
+        out: dict[str, BodyPose] = {}
+        cache: dict[tuple[int, int], BodyPose] = {}
+        for shape, body, link in self._link_shapes:
+            key = (body, link)
+            if key not in cache:
+                if link < 0:
+                    pos, orn = pb.getBasePositionAndOrientation(body, physicsClientId=c)
+                    info = pb.getDynamicsInfo(body, -1, physicsClientId=c)
+                    # Base link frame = centre of mass composed with the inverse inertial frame.
+                    inv = pb.invertTransform(info[3], info[4])
+                    pos, orn = pb.multiplyTransforms(pos, orn, inv[0], inv[1])
+                else:
+                    ls = pb.getLinkState(body, link, computeForwardKinematics=True,
+                                         physicsClientId=c)
+                    pos, orn = ls[4], ls[5]
+                cache[key] = BodyPose(np.array(pos), np.array(orn))
+            out[shape.name] = cache[key]
+        if self._scene is not None:
+            part_cache: dict[int, BodyPose] = {}
+            for name, body in self._scene.shape_body.items():
+                if body not in part_cache:
+                    pos, orn = pb.getBasePositionAndOrientation(body, physicsClientId=c)
+                    part_cache[body] = BodyPose(np.array(pos), np.array(orn))
+                out[name] = part_cache[body]
+        return out
+
+    def close(self) -> None:
+        if self.client >= 0:
+            with contextlib.suppress(pb.error):
+                pb.disconnect(physicsClientId=self.client)
+            self.client = -1
+
+    def __enter__(self) -> PyBulletCell:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+

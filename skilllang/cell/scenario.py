@@ -1,0 +1,161 @@
+"""Scenarios (scene + uncertainties) from TOML files, and the seeded draw of the uncertainties."""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from skilllang.cell.api import Scenario
+from skilllang.cell.description import CellConfigError, data_dir
+
+TASKS: tuple[str, ...] = ("screw", "transport", "grind", "hole_search", "slot")
+
+# name -> (default, meaning). Every uncertainty is drawn from the seed in `draw_uncertainties`.
+PARAMS: dict[str, tuple[float, str]] = {
+    "grasp_offset_mm": (0.0, "bolt axis off the gripper's rotation axis by this distance, mm; "
+                             "direction drawn from the seed"),
+    "grasp_tilt_deg": (0.0, "bolt grasped obliquely by this angle, deg; tilt axis drawn"),
+    "grip_force_n": (40.0, "jaw normal force, N; the grasp holds up to 2 * friction * grip force"),
+    "grip_friction": (0.5, "friction coefficient between jaws and part"),
+    "tracking_error_deg": (0.0, "std of a constant offset on each joint target, deg (drawn)"),
+    "vibration_deg": (0.0, "amplitude of a sinusoidal joint-target vibration, deg"),
+    "vibration_hz": (8.0, "frequency of the vibration, Hz (phases drawn per joint)"),
+    "sensor_noise_n": (0.0, "std of white force noise per sensor sample, N (torque: x 0.02 m)"),
+    "sensor_offset_n": (0.0, "std of the zero offset left after tare per force axis, N (drawn)"),
+    "calibration_diff": (0.0, "relative gain difference between the two sensors (nut - bolt)"),
+    "block_position_error_mm": (0.0, "block / target displaced horizontally by this, mm; "
+                                     "direction drawn"),
+    "exact_tracking": (0.0, "1: arms follow their IK targets exactly (kinematic), no error"),
+    "gravity_compensation": (1.0, "1: joint PD feeds gravity forward; 0: the arms sag"),
+    "bolt_start_height_mm": (15.0, "screw: bolt tip above the hole entrance at reset, mm"),
+    "bar_friction": (0.3, "grind: friction coefficient of the metal bar"),
+    "slot_clearance_mm": (0.6, "slot: total clearance between the carried block and the slot"),
+    "ledge_mass_kg": (0.3, "two-arm tasks: mass of the ledge, kg"),
+    "ledge_start_height_mm": (20.0, "grind/hole_search/slot: ledge above contact at reset, mm"),
+}
+
+
+@dataclass(frozen=True)
+class Uncertainties:
+    """One seeded draw of a scenario's uncertainties (SI units)."""
+
+    grasp_offset: np.ndarray  # (2,) m, bolt axis in tool N, O
+    grasp_tilt: np.ndarray  # (2,) rad, rotation of the bolt about tool N and O
+    grasp_max_force: float  # N (and N*m for the angular rows), the grasp constraint's limit
+    joint_offsets: dict[str, np.ndarray]  # arm -> (6,) rad
+    vibration_amplitude: float  # rad
+    vibration_hz: float
+    vibration_phase: dict[str, np.ndarray]  # arm -> (6,) rad
+    sensor_noise: float  # N per sample
+    sensor_offset: dict[str, np.ndarray]  # arm -> (6,) N, N*m
+    sensor_gain: dict[str, float]  # arm -> gain
+    block_offset: np.ndarray  # (2,) m, world x, y
+    exact_tracking: bool
+    gravity_compensation: bool
+    noise_seed: int
+
+
+def scenario_params(scenario: Scenario) -> dict[str, float]:
+    """Defaults overlaid with the scenario's values; unknown names are an error."""
+    unknown = sorted(set(scenario.params) - set(PARAMS))
+    if unknown:
+        raise CellConfigError(
+            f"scenario {scenario.name!r}: unknown parameter(s) {', '.join(unknown)}; "
+            f"known: {', '.join(sorted(PARAMS))}"
+        )
+    if scenario.task not in TASKS:
+        raise CellConfigError(
+            f"scenario {scenario.name!r}: unknown task {scenario.task!r}; known: {', '.join(TASKS)}"
+        )
+    out = {k: v[0] for k, v in PARAMS.items()}
+    for k, v in scenario.params.items():
+        if not math.isfinite(float(v)):
+            raise CellConfigError(f"scenario {scenario.name!r}: {k} = {v} is not finite")
+        out[k] = float(v)
+    return out
+
+
+def _direction(rng: np.random.Generator) -> np.ndarray:
+    a = rng.uniform(0.0, 2.0 * np.pi)
+    return np.array([np.cos(a), np.sin(a)])
+
+
+def draw_uncertainties(scenario: Scenario, seed: int, arms: tuple[str, ...]) -> Uncertainties:
+    """Draw every uncertainty from numpy's Generator(seed); magnitudes are the scenario's values,
+    directions, signs and per-joint values come from the seed."""
+    p = scenario_params(scenario)
+    rng = np.random.default_rng(seed)
+    offset = 1e-3 * p["grasp_offset_mm"] * _direction(rng)
+    tilt = np.radians(p["grasp_tilt_deg"]) * _direction(rng)
+    joint_offsets = {a: np.radians(p["tracking_error_deg"]) * rng.standard_normal(6) for a in arms}
+    phases = {a: rng.uniform(0.0, 2.0 * np.pi, 6) for a in arms}
+    sensor_offset = {}
+    for a in arms:
+        o = np.zeros(6)
+        o[:3] = p["sensor_offset_n"] * rng.standard_normal(3)
+        o[3:] = 0.02 * p["sensor_offset_n"] * rng.standard_normal(3)
+        sensor_offset[a] = o
+    d = p["calibration_diff"]
+    d_drawn = rng.normal(d, 0.1 * abs(d)) if d != 0.0 else 0.0
+    gains = {a: 1.0 + (0.5 if a == "nut_hand" else -0.5) * d_drawn for a in arms}
+    block = 1e-3 * p["block_position_error_mm"] * _direction(rng)
+    return Uncertainties(
+        grasp_offset=offset,
+        grasp_tilt=tilt,
+        grasp_max_force=2.0 * p["grip_friction"] * p["grip_force_n"],
+        joint_offsets=joint_offsets,
+        vibration_amplitude=float(np.radians(p["vibration_deg"])),
+        vibration_hz=p["vibration_hz"],
+        vibration_phase=phases,
+        sensor_noise=p["sensor_noise_n"],
+        sensor_offset=sensor_offset,
+        sensor_gain=gains,
+        block_offset=block,
+        exact_tracking=p["exact_tracking"] >= 0.5,
+        gravity_compensation=p["gravity_compensation"] >= 0.5,
+        noise_seed=int(rng.integers(0, 2**31 - 1)),
+    )
+
+
+def scenario_names() -> list[str]:
+    """Names of the scenarios shipped in robots/scenarios/."""
+    return sorted(f.stem for f in (data_dir() / "scenarios").glob("*.toml"))
+
+
+def _from_toml(path: Path) -> Scenario:
+    try:
+        raw = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise CellConfigError(f"{path}: not valid TOML: {exc}") from exc
+    if "task" not in raw:
+        raise CellConfigError(f"{path}: missing key 'task' (one of {', '.join(TASKS)})")
+    params = raw.get("params", {})
+    if not isinstance(params, dict):
+        raise CellConfigError(f"{path}: [params] must be a table of numbers")
+    try:
+        values = {str(k): float(v) for k, v in params.items()}
+    except (TypeError, ValueError) as exc:
+        raise CellConfigError(f"{path}: [params] values must be numbers: {exc}") from exc
+    sc = Scenario(name=str(raw.get("name", path.stem)), task=str(raw["task"]), params=values)
+    scenario_params(sc)  # validate now, not at reset
+    return sc
+
+
+def load_scenario(name_or_path: str | Path) -> Scenario:
+    """A named scenario ("default", "offset_2mm", "transport", ...) or a scenario TOML file."""
+    path = Path(name_or_path)
+    if path.suffix == ".toml" or path.is_file():
+        if not path.is_file():
+            raise CellConfigError(f"scenario file not found: {path}")
+        return _from_toml(path)
+    named = data_dir() / "scenarios" / f"{name_or_path}.toml"
+    if not named.is_file():
+        raise CellConfigError(
+            f"unknown scenario {str(name_or_path)!r}; known: {', '.join(scenario_names())} "
+            "(or give a path to a .toml file)"
+        )
+    return _from_toml(named)

@@ -1,0 +1,66 @@
+"""The wrist force/torque sensor model: cycle average, low-pass, delay, noise, gain, tare."""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+def lowpass_alpha(period: float, time_constant: float) -> float:
+    """Weight of the new sample in a first-order low-pass sampled every `period`."""
+    if time_constant <= 0.0:
+        return 1.0
+    return float(1.0 - np.exp(-period / time_constant))
+
+
+@dataclass
+class WristSensor:
+    """Turns the mean raw wrench of one control cycle into the reported, tared reading.
+
+    raw: load the environment (and gravity) exerts on the gripper side, sensor frame. Steps:
+    gain (calibration), + white noise, low-pass, `delay` cycles of delay, - tare, + offset.
+    A non-finite raw value stays non-finite (the filter state is poisoned on purpose)."""
+
+    alpha: float
+    delay: int
+    gain: float = 1.0
+    noise: float = 0.0  # N per force axis; torque axes get 0.02 m times this
+    offset: np.ndarray = field(default_factory=lambda: np.zeros(6))
+    rng: np.random.Generator = field(default_factory=lambda: np.random.default_rng(0))
+    _state: np.ndarray | None = None
+    _queue: deque = field(default_factory=deque)
+    _tare: np.ndarray = field(default_factory=lambda: np.zeros(6))
+    _reported: np.ndarray = field(default_factory=lambda: np.zeros(6))
+
+    def reset(self, raw: np.ndarray) -> None:
+        """Start with the filter settled on `raw` and the delay line full of it."""
+        measured = self.gain * np.asarray(raw, dtype=float)
+        self._state = measured.copy()
+        self._queue = deque([measured.copy() for _ in range(self.delay)])
+        self._reported = measured.copy()
+
+    def update(self, raw_mean: np.ndarray, samples: int) -> None:
+        """Feed one control cycle's mean raw wrench (averaged over `samples` physics steps)."""
+        measured = self.gain * raw_mean
+        if self.noise > 0.0:
+            scale = self.noise / np.sqrt(max(samples, 1))  # the mean of n noisy samples
+            n = self.rng.standard_normal(6) * scale
+            n[3:] *= 0.02
+            measured = measured + n
+        if self._state is None:
+            self.reset(raw_mean)
+        self._state = self._state + self.alpha * (measured - self._state)
+        self._queue.append(self._state.copy())
+        self._reported = self._queue.popleft()
+
+    def filtered(self) -> np.ndarray:
+        """The delayed, filtered reading before tare (still with gravity of gripper and part)."""
+        return self._reported.copy()
+
+    def reading(self) -> np.ndarray:
+        return self._reported - self._tare + self.offset
+
+    def tare(self) -> None:
+        self._tare = self._reported.copy()
