@@ -3,7 +3,165 @@
 from __future__ import annotations
 
 import argparse
+import os
+import sys
+import tempfile
+from pathlib import Path
+from typing import TextIO
+
+from skilllang.compile import SkillErrors, compile_file, compile_source, read_source
+from skilllang.compile.export import DECIMALS, export_skill
+from skilllang.compile.show import show_program
+from skilllang.fuzzy import VertexFileError, load_vertices
+from skilllang.syntax import parse
+from skilllang.syntax.fmt import format_skill
+
+EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add this module's subcommands; each sets `func(args) -> exit code`."""
+    p = sub.add_parser("check", help="report every error in skill files (exit 1 if any)")
+    p.add_argument("files", nargs="+", metavar="FILE")
+    p.add_argument("-q", "--quiet", action="store_true", help="print errors only")
+    p.set_defaults(func=cmd_check)
+
+    p = sub.add_parser("show", help="print a skill's controllers: terms, rule table, vertices")
+    p.add_argument("file", metavar="FILE")
+    p.set_defaults(func=cmd_show)
+
+    p = sub.add_parser("fmt", help="rewrite skill files in the canonical layout")
+    p.add_argument("files", nargs="+", metavar="FILE")
+    p.add_argument("--check", action="store_true",
+                   help="change nothing; exit 1 if any file is not in canonical layout")
+    p.set_defaults(func=cmd_fmt)
+
+    p = sub.add_parser("export", help="write a .skill whose rules carry learned vertices")
+    p.add_argument("file", metavar="SKILL")
+    p.add_argument("--vertices", required=True, metavar="FILE",
+                   help="vertex file saved by a practice run of this skill")
+    p.add_argument("-o", "--output", metavar="OUT", help="where to write (default: stdout)")
+    p.add_argument("--tolerance", type=float, default=0.5 * 10.0**-DECIMALS,
+                   help="reuse a singleton when a vertex is this close to it, in the output's "
+                   "unit (default: half the printed precision, so nothing is lost)")
+    p.set_defaults(func=cmd_export)
+
+
+def _errors(err: SkillErrors, stream: TextIO) -> None:
+    print(err.render(), file=stream)
+
+
+def check_files(paths: list[str], out: TextIO, err: TextIO, quiet: bool = False) -> int:
+    """Compile every file; print its errors (or `path: ok`); 0 if all are fine, else 1."""
+    status = EXIT_OK
+    for path in paths:
+        try:
+            program = compile_file(path)
+        except SkillErrors as exc:
+            _errors(exc, err)
+            status = EXIT_FAILED
+            continue
+        if not quiet:
+            n_rules = sum(len(c.core_rules) for c in program.controllers.values())
+            print(f"{path}: ok ({len(program.controllers)} controllers, {n_rules} rules, "
+                  f"{len(program.tasks)} tasks, {len(program.curriculum)} stages)", file=out)
+    return status
+
+
+def cmd_check(args: argparse.Namespace) -> int:
+    return check_files(args.files, sys.stdout, sys.stderr, args.quiet)
+
+
+def cmd_show(args: argparse.Namespace) -> int:
+    try:
+        program = compile_file(args.file)
+    except SkillErrors as exc:
+        _errors(exc, sys.stderr)
+        return EXIT_FAILED
+    sys.stdout.write(show_program(program))
+    return EXIT_OK
+
+
+def write_atomic(path: Path, text: str) -> None:
+    """Replace `path` with `text` in one rename, so an interrupted write leaves the old file."""
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent or ".")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def fmt_files(paths: list[str], check: bool, out: TextIO, err: TextIO) -> int:
+    status = EXIT_OK
+    for path in paths:
+        try:
+            text = read_source(path)
+            formatted = format_skill(parse(text, path))
+        except SkillErrors as exc:
+            _errors(exc, err)
+            status = EXIT_FAILED
+            continue
+        if formatted == text:
+            continue
+        if check:
+            print(f"{path}: not in canonical layout (run skilllang fmt {path})", file=out)
+            status = EXIT_FAILED
+        else:
+            write_atomic(Path(path), formatted)
+            print(f"{path}: formatted", file=out)
+    return status
+
+
+def cmd_fmt(args: argparse.Namespace) -> int:
+    return fmt_files(args.files, args.check, sys.stdout, sys.stderr)
+
+
+def cmd_export(args: argparse.Namespace) -> int:
+    if not args.tolerance >= 0:
+        print("skilllang export: --tolerance must be a number >= 0", file=sys.stderr)
+        return EXIT_USAGE
+    try:
+        text = read_source(args.file)
+        file = parse(text, args.file)
+        program = compile_source(text, args.file)
+    except SkillErrors as exc:
+        _errors(exc, sys.stderr)
+        return EXIT_FAILED
+    shapes = {n: c.controller.vertices.shape for n, c in program.controllers.items()}
+    try:
+        vertices = load_vertices(args.vertices, program.source_hash)
+    except VertexFileError as exc:
+        print(f"skilllang export: {exc}", file=sys.stderr)
+        return EXIT_FAILED
+    for name, v in vertices.items():
+        if name in shapes and v.shape != shapes[name]:
+            print(f"skilllang export: {args.vertices}: controller {name!r} has vertices of shape "
+                  f"{v.shape}, the skill needs {shapes[name]}", file=sys.stderr)
+            return EXIT_FAILED
+    unknown = sorted(set(vertices) - set(shapes))
+    if unknown:
+        print(f"skilllang export: {args.vertices}: unknown controller(s) {', '.join(unknown)}",
+              file=sys.stderr)
+        return EXIT_FAILED
+    report = export_skill(file, program, vertices, args.tolerance)
+    header = (f"# Exported by skilllang from {args.file} with the vertices learned in "
+              f"{args.vertices}.\n")
+    if args.output:
+        try:
+            write_atomic(Path(args.output), header + report.text)
+        except OSError as exc:
+            print(f"skilllang export: cannot write {args.output}: {exc.strerror or exc}",
+                  file=sys.stderr)
+            return EXIT_FAILED
+    else:
+        sys.stdout.write(header + report.text)
+    print(f"skilllang export: {report.new_singletons} new singletons", file=sys.stderr)
+    for name, loss in report.marginal_loss.items():
+        if loss > 0:
+            print(f"skilllang export: {name}: marginal vertices are regenerated from their core "
+                  f"neighbours (learned marginal values differ by up to {loss:.3g} SI)",
+                  file=sys.stderr)
+    return EXIT_OK

@@ -378,11 +378,11 @@ class Compiler:
                 core[combo] = out.singletons.get(singleton) or 0.0
         vertices = expand_marginal(core, parts)
         offsets = [p.n_virtual for p in parts]
-        core_rules = frozenset(tuple(c + o for c, o in zip(combo, offsets, strict=True))
-                               for combo in written)
+        named = {tuple(c + o for c, o in zip(combo, offsets, strict=True)): single
+                 for combo, (single, _rule) in written.items()}
         controller = Controller(decl.name.text, parts, vertices)
         return P.ControllerSpec(decl.name.text, tuple(i.var for i in ins_ok), out, controller,
-                                core_rules, learning, self.source_span(decl.span))
+                                frozenset(named), learning, self.source_span(decl.span), named)
 
     def rule_combos(self, rule: ast.Rule, decl: ast.ControllerDecl, ins: list[_Input],
                     out: P.OutputVar, position: dict[str, int]) -> list[tuple[int, ...]] | None:

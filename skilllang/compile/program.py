@@ -85,6 +85,8 @@ class ControllerSpec:
     core_rules: frozenset[tuple[int, ...]]  # basis-index tuples written by the user
     learning: LearningRule | None
     span: SourceSpan
+    # basis-index tuple -> singleton name the user's rule gives it (for show/export); additive
+    rule_singletons: dict[tuple[int, ...], str] = field(default_factory=dict)
 
 
 GuardKind = Literal["threshold", "impulse", "timeout"]

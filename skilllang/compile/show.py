@@ -1,0 +1,111 @@
+"""`skilllang show`: a compiled program's controllers as text (terms, rule table, vertices)."""
+
+from __future__ import annotations
+
+import itertools
+
+from skilllang.compile.program import ControllerSpec, InputVar, Program
+from skilllang.compile.units import parse_unit
+from skilllang.fuzzy import Partition
+
+
+def num(v: float) -> str:
+    """Short, stable number text for tables (4 significant digits, no '-0')."""
+    text = f"{v:.4g}"
+    return "0" if text in ("-0", "0") else text
+
+
+def scale_of(unit: str) -> float:
+    return parse_unit(unit).scale if unit else 1.0
+
+
+def term_names(var: InputVar, part: Partition) -> list[str]:
+    """Names of all basis functions of an input: the virtual end terms get `<lo>` / `<hi>`."""
+    nv = part.n_virtual
+    lo = [f"<lo{nv - j}>" if nv > 1 else "<lo>" for j in range(nv)]
+    hi = [f"<hi{j + 1}>" if nv > 1 else "<hi>" for j in range(nv)]
+    return lo + list(var.terms) + hi
+
+
+def singleton_of(spec: ControllerSpec, index: tuple[int, ...], value: float) -> str:
+    """The singleton a rule gives this vertex, or the known singleton equal to it, or ''."""
+    if index in spec.rule_singletons:
+        return spec.rule_singletons[index]
+    for name, v in spec.output.singletons.items():
+        if v is not None and abs(v - value) <= 1e-12 * max(1.0, abs(value)):
+            return name
+    return ""
+
+
+def marginal_source(parts: tuple[Partition, ...], index: tuple[int, ...]) -> tuple[int, ...]:
+    """The core vertex a marginal vertex copies: each index clamped into the core range."""
+    return tuple(min(max(i, p.core_range.start), p.core_range.stop - 1)
+                 for i, p in zip(index, parts, strict=True))
+
+
+def show_controller(spec: ControllerSpec) -> list[str]:
+    out_var = spec.output
+    oscale = scale_of(out_var.unit)
+    parts = spec.controller.partitions
+    axis = f" {out_var.axis}" if out_var.motion == "translate" else " about z"
+    lines = [f"controller {spec.name}: {out_var.name} = {out_var.motion} {out_var.arm}{axis} "
+             f"({out_var.unit} per cycle), {len(spec.core_rules)} rules written, "
+             f"{spec.controller.vertices.size} vertices"]
+    if spec.learning:
+        r = spec.learning
+        per = "rad/(N*m)" if out_var.motion == "rotate" else "m/N"
+        lines.append(f"  learning: rule {r.kind}, rate {num(r.rate)} {per}, min {num(r.rate_min)}, "
+                     f"halve every {r.halve_every or '-'} steps, gamma {num(r.gamma)}, "
+                     f"oscillation rate {num(r.rate_osc or r.rate)}, window {r.window}, "
+                     f"sign {'+' if r.sign > 0 else '-'}")
+    for var, part in zip(spec.inputs, parts, strict=True):
+        iscale = scale_of(var.unit)
+        lines.append(f"  input {var.name}: {var.signal.label()} in [{num(part.lo / iscale)}, "
+                     f"{num(part.hi / iscale)}] {var.unit}, order {part.order}, "
+                     f"{part.n_core} terms + {2 * part.n_virtual} virtual")
+        for i, name in enumerate(term_names(var, part)):
+            a, b = part.support(i)
+            kind = "core" if i in part.core_range else "virtual"
+            lines.append(f"    {i:>3} {name:<14} ({num(a / iscale)}, {num(b / iscale)}) "
+                         f"{var.unit}  {kind}")
+    singles = ", ".join(f"{k} = {num(v / oscale) if v is not None else '?'}"
+                        for k, v in out_var.singletons.items())
+    lines.append(f"  output {out_var.name} singletons ({out_var.unit}): {singles}")
+    lines.append("  rule table (rule: written; core: not written, starts at 0; "
+                 "marginal: copies its nearest core rule):")
+    names = [term_names(var, part) for var, part in zip(spec.inputs, parts, strict=True)]
+    header = "    " + "  ".join(f"{v.name:<10}" for v in spec.inputs) + f"  {out_var.name}"
+    lines.append(header)
+    mask = spec.controller.core_mask()
+    vertices = spec.controller.vertices
+    for index in itertools.product(*(range(p.n_basis) for p in parts)):
+        value = float(vertices[index])
+        if index in spec.core_rules:
+            mark = "rule"
+        elif mask[index]:
+            mark = "core"
+        else:
+            source = marginal_source(parts, index)
+            mark = "marginal <- " + ", ".join(names[j][i] for j, i in enumerate(source))
+        terms = "  ".join(f"{names[j][i]:<10}" for j, i in enumerate(index))
+        single = singleton_of(spec, marginal_source(parts, index), value)
+        shown = f"{num(value / oscale)} {out_var.unit}" + (f" ({single})" if single else "")
+        lines.append(f"    {terms}  {shown:<28} {mark}")
+    return lines
+
+
+def show_program(program: Program) -> str:
+    lines = [f"skill {program.name} ({program.source_path}), main task {program.main_task}"]
+    for spec in program.controllers.values():
+        lines.append("")
+        lines.extend(show_controller(spec))
+    lines.append("")
+    for task in program.tasks.values():
+        phases = ", ".join(p.name for p in task.phases)
+        term = f"; terminate on {', '.join(g.label for g in task.terminate)}" if task.terminate \
+            else ""
+        lines.append(f"task {task.name}: {phases}{term}")
+    for stage in program.curriculum:
+        learn = ", ".join(stage.learn) or "nothing"
+        lines.append(f"stage {stage.name}: task {stage.task} x{stage.repeat}, learns {learn}")
+    return "\n".join(lines) + "\n"
