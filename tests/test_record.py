@@ -374,3 +374,21 @@ def test_arrays_changed_after_logging_do_not_change_the_recording(tmp_path: Path
         rec.log_cycle(frame)
     fz = load_recording(tmp_path / "m.rrd").scalars("arms/bolt_hand/force/z")
     np.testing.assert_array_equal(fz.values, [first, first + 100.0])
+
+
+def test_decimated_poses_keep_every_nth_cycle_and_all_signals(tmp_path: Path) -> None:
+    rng = np.random.default_rng(11)
+    frames = [make_frame(rng, 0, k, 10) for k in range(10)]
+    with Recorder(tmp_path / "d.rrd", {}, pose_every=3) as rec:
+        for f in frames:
+            rec.log_cycle(f)
+    out = load_recording(tmp_path / "d.rrd")
+    translation, _ = out.transforms("parts/bolt")
+    kept = frames[::3]
+    np.testing.assert_allclose(translation.sim_time, [f.time for f in kept], atol=NS)
+    np.testing.assert_allclose(
+        translation.values, [f.poses["parts/bolt"].position for f in kept], rtol=1e-6
+    )
+    assert len(out.scalars("arms/bolt_hand/force/x")) == len(frames)
+    with pytest.raises(ValueError, match="pose_every must be a positive"):
+        Recorder(tmp_path / "e.rrd", {}, pose_every=0)

@@ -21,16 +21,6 @@ class StepLayout:
     arms: tuple[str, ...]
     bodies: tuple[str, ...]
 
-    @property
-    def width(self) -> int:
-        return ARM_WIDTH * len(self.arms) + POSE_WIDTH * len(self.bodies)
-
-    def arm_offset(self, arm_index: int) -> int:
-        return ARM_WIDTH * arm_index
-
-    def body_offset(self, body_index: int) -> int:
-        return ARM_WIDTH * len(self.arms) + POSE_WIDTH * body_index
-
 
 @dataclass
 class StepColumns:
@@ -40,30 +30,41 @@ class StepColumns:
     layout: StepLayout
     time: np.ndarray  # (n,) s within the step
     phase_index: np.ndarray  # (n,) int
-    data: np.ndarray  # (n, layout.width)
+    arms: np.ndarray  # (n, ARM_WIDTH * n_arms)
     wrist_angle: np.ndarray  # (n, n_arms)
+    pose_rows: np.ndarray  # (m,) the cycles whose body poses were kept
+    poses: np.ndarray  # (m, POSE_WIDTH * n_bodies)
     phase_changes: list[tuple[int, int, str]]  # (row, phase index, phase name)
     outputs: dict[tuple[str, str], tuple[np.ndarray, np.ndarray]]  # (arm, ctrl) -> (rows, values)
 
     def arm_block(self, arm_index: int) -> np.ndarray:
-        o = self.layout.arm_offset(arm_index)
-        return self.data[:, o : o + ARM_WIDTH]
+        o = ARM_WIDTH * arm_index
+        return self.arms[:, o : o + ARM_WIDTH]
 
     def body_block(self, body_index: int) -> np.ndarray:
-        o = self.layout.body_offset(body_index)
-        return self.data[:, o : o + POSE_WIDTH]
+        o = POSE_WIDTH * body_index
+        return self.poses[:, o : o + POSE_WIDTH]
 
 
 class StepBuffer:
-    """Rows of one practice step; `append` copies the frame's arrays into a preallocated row."""
+    """Rows of one practice step; `append` copies the frame's arrays into preallocated rows.
 
-    def __init__(self, practice: int, first: CycleFrame) -> None:
+    Body poses are kept every `pose_every`-th cycle of the step (1 = every cycle): they are
+    most of the per-cycle cost and the 3D view needs no more than the viewer's frame rate.
+    """
+
+    def __init__(self, practice: int, first: CycleFrame, pose_every: int = 1) -> None:
+        if pose_every < 1:
+            raise ValueError(f"pose_every must be a positive number of cycles, got {pose_every}")
         self.practice = practice
+        self.pose_every = pose_every
         self.layout = StepLayout(arms=tuple(first.arms), bodies=tuple(first.poses))
-        n_arms = len(self.layout.arms)
-        self._data = np.empty((_INITIAL_ROWS, self.layout.width))
+        n_arms, n_bodies = len(self.layout.arms), len(self.layout.bodies)
+        self._arms = np.empty((_INITIAL_ROWS, ARM_WIDTH * n_arms))
         self._meta = np.empty((_INITIAL_ROWS, 2 + n_arms))  # time, phase index, wrist angles
+        self._poses = np.empty((_INITIAL_ROWS // pose_every + 1, POSE_WIDTH * n_bodies))
         self._n = 0
+        self._m = 0  # pose rows
         self._last_phase: int | None = None
         self._phase_changes: list[tuple[int, int, str]] = []
         self._outputs: dict[tuple[str, str], tuple[list[int], list[float]]] = {}
@@ -73,8 +74,6 @@ class StepBuffer:
 
     def append(self, frame: CycleFrame) -> None:
         i = self._n
-        if i == self._data.shape[0]:
-            self._grow()
         layout = self.layout
         if len(frame.arms) != len(layout.arms) or len(frame.poses) != len(layout.bodies):
             raise ValueError(
@@ -82,19 +81,27 @@ class StepBuffer:
                 f"arms or bodies than the step's first frame (arms {layout.arms}, "
                 f"{len(layout.bodies)} bodies)"
             )
+        if i == self._arms.shape[0]:
+            self._arms = _grown(self._arms)
+            self._meta = _grown(self._meta)
+        keep_pose = i % self.pose_every == 0
+        if keep_pose and self._m == self._poses.shape[0]:
+            self._poses = _grown(self._poses)
         # Copy (not keep references): the caller may reuse its arrays in place next cycle.
-        parts: list[np.ndarray] = []
         meta = self._meta[i]
         meta[0] = frame.time
         meta[1] = frame.phase_index
+        arm_parts: list[np.ndarray] = []
         try:
             for k, arm in enumerate(layout.arms):
                 a = frame.arms[arm]
-                parts += (a.wrench, a.desired, a.error, a.tool_position)
+                arm_parts += (a.wrench, a.desired, a.error, a.tool_position)
                 meta[2 + k] = a.wrist_angle
-            for name in layout.bodies:
-                p = frame.poses[name]
-                parts += (p.position, p.quaternion)
+            pose_parts: list[np.ndarray] = []
+            if keep_pose:
+                for name in layout.bodies:
+                    p = frame.poses[name]
+                    pose_parts += (p.position, p.quaternion)
         except KeyError as missing:
             raise ValueError(
                 f"cycle at t={frame.time:.3f} s of practice step {frame.practice} lacks "
@@ -102,13 +109,15 @@ class StepBuffer:
                 f"as its first (arms {layout.arms}, {len(layout.bodies)} bodies)"
             ) from None
         try:
-            np.concatenate(parts, out=self._data[i])
+            np.concatenate(arm_parts, out=self._arms[i])
+            if keep_pose and pose_parts:
+                np.concatenate(pose_parts, out=self._poses[self._m])
         except ValueError as bad:
             raise ValueError(
                 f"cycle at t={frame.time:.3f} s: wrench/desired/error must be (6,), "
                 f"tool_position and pose positions (3,), quaternions (4,): {bad}"
             ) from None
-        # Only after the row is complete, so a rejected frame leaves no output samples behind.
+        # Only after the row is complete, so a rejected frame leaves no samples behind.
         for arm in layout.arms:
             for name, value in frame.arms[arm].outputs.items():
                 series = self._outputs.get((arm, name))
@@ -119,25 +128,30 @@ class StepBuffer:
         if frame.phase_index != self._last_phase:
             self._last_phase = frame.phase_index
             self._phase_changes.append((i, frame.phase_index, frame.phase))
+        if keep_pose:
+            self._m += 1
         self._n = i + 1
 
-    def _grow(self) -> None:
-        self._data = np.concatenate([self._data, np.empty_like(self._data)])
-        self._meta = np.concatenate([self._meta, np.empty_like(self._meta)])
-
     def columns(self) -> StepColumns:
-        n = self._n
+        n, m = self._n, self._m
         meta = self._meta[:n]
         return StepColumns(
             practice=self.practice,
             layout=self.layout,
             time=meta[:, 0].copy(),
             phase_index=meta[:, 1].astype(np.int64),
-            data=self._data[:n],
+            arms=self._arms[:n],
             wrist_angle=meta[:, 2:],
+            pose_rows=np.arange(m, dtype=np.int64) * self.pose_every,
+            poses=self._poses[:m],
             phase_changes=list(self._phase_changes),
             outputs={
                 key: (np.asarray(rows, dtype=np.int64), np.asarray(vals, dtype=np.float64))
                 for key, (rows, vals) in self._outputs.items()
             },
         )
+
+
+def _grown(a: np.ndarray) -> np.ndarray:
+    """Double the rows (amortised O(1) appends); the new rows are uninitialised."""
+    return np.concatenate([a, np.empty_like(a)])

@@ -12,7 +12,7 @@ import numpy as np
 import rerun as rr
 
 from skilllang.cell.api import VisualShape
-from skilllang.record import paths
+from skilllang.record import columns, paths
 from skilllang.record.blueprint import default_blueprint
 from skilllang.record.buffer import StepBuffer, StepColumns
 from skilllang.record.frames import CycleFrame, Surface
@@ -107,6 +107,8 @@ class Recorder:
     Per cycle `log_cycle` only copies numbers into a buffer; the step's columns are sent at
     `end_practice` (or when a frame of another practice step arrives) and at `close`, so a run
     that aborts and then closes still leaves a complete file. Also a context manager.
+    `pose_every=N` keeps the bodies' poses every N-th cycle only (the 3D view; all the
+    signals are kept every cycle); `arms` names the per-arm tabs of the default blueprint.
     """
 
     def __init__(
@@ -117,7 +119,11 @@ class Recorder:
         *,
         arms: Sequence[str] = DEFAULT_ARMS,
         recording_id: str | None = None,
+        pose_every: int = 1,
     ) -> None:
+        if pose_every < 1:
+            raise ValueError(f"pose_every must be a positive number of cycles, got {pose_every}")
+        self._pose_every = pose_every
         self.path = Path(path)
         if self.path.is_dir():
             raise ValueError(f"recording path {self.path} is a directory, expected a .rrd file")
@@ -154,7 +160,7 @@ class Recorder:
             self._check_open()
             self._flush_step()
             self._offset(frame.practice)
-            buf = self._buffer = StepBuffer(frame.practice, frame)
+            buf = self._buffer = StepBuffer(frame.practice, frame, self._pose_every)
         buf.append(frame)
 
     def log_event(
@@ -304,40 +310,30 @@ class Recorder:
             self._period = float(np.median(np.diff(cols.time)))
 
     def _send_step(self, cols: StepColumns, run: np.ndarray) -> None:
-        """One send_columns per entity for the whole practice step."""
-        practice = np.full(len(cols.time), cols.practice, dtype=np.int64)
-
-        def indexes(rows: np.ndarray | slice = slice(None)) -> list[rr.TimeColumn]:
-            return [
-                rr.TimeColumn(paths.SIM_TIME, duration=cols.time[rows]),
-                rr.TimeColumn(paths.RUN_TIME, duration=run[rows]),
-                rr.TimeColumn(paths.PRACTICE, sequence=practice[rows]),
-            ]
-
-        every = indexes()
-        send = self._stream.send_columns
+        """The whole practice step: one record batch for every entity with a row per cycle,
+        one small batch per controller that was active in only some cycles, the phase log."""
+        n = len(cols.time)
+        practice = np.full(n, cols.practice, dtype=np.int64)
+        batch = columns.index_columns(cols.time, run, practice)
         for k, arm in enumerate(cols.layout.arms):
             block = cols.arm_block(k)
             for j, (quantity, axis) in enumerate(paths.WRENCH_PARTS):
                 for m, kind in enumerate(paths.signal_kinds(quantity)):
-                    send(
-                        paths.arm_signal(arm, kind, axis),
-                        every,
-                        rr.Scalars.columns(scalars=block[:, 6 * m + j]),
-                        strict=True,
-                    )
-            send(
-                paths.arm_tool_position(arm),
-                every,
-                rr.Scalars.columns(scalars=block[:, 18:21]),
-                strict=True,
-            )
-            send(
-                paths.arm_wrist_angle(arm),
-                every,
-                rr.Scalars.columns(scalars=cols.wrist_angle[:, k]),
-                strict=True,
-            )
+                    entity = paths.arm_signal(arm, kind, axis)
+                    batch.append(columns.scalar_column(entity, block[:, 6 * m + j]))
+            batch.append(columns.scalar_column(paths.arm_tool_position(arm), block[:, 18:21]))
+            batch.append(columns.scalar_column(paths.arm_wrist_angle(arm), cols.wrist_angle[:, k]))
+        poses: list[columns.Column] = []
+        for b, name in enumerate(cols.layout.bodies):
+            pose = cols.body_block(b)
+            poses += columns.transform_columns(paths.body(name), pose[:, :3], pose[:, 3:7])
+        if len(cols.pose_rows) == n:
+            batch += poses
+        elif poses:  # decimated poses (pose_every > 1): their own rows
+            r = cols.pose_rows
+            index = columns.index_columns(cols.time[r], run[r], practice[r])
+            self._stream.send_record_batch(columns.record_batch(index + poses))
+        batch.append(columns.scalar_column(paths.PHASE_INDEX, cols.phase_index))
         for (arm, name), (rows, values) in cols.outputs.items():
             owner = self._controller_arm.setdefault(name, arm)
             if owner != arm:
@@ -345,30 +341,22 @@ class Recorder:
                     f"controller {name!r} reported by both {owner!r} and {arm!r}; "
                     f"controller names must be unique in a run"
                 )
-            send(
-                paths.controller_output(name),
-                indexes(rows),
-                rr.Scalars.columns(scalars=values),
-                strict=True,
-            )
-        for b, name in enumerate(cols.layout.bodies):
-            pose = cols.body_block(b)
-            send(
-                paths.body(name),
-                every,
-                rr.Transform3D.columns(translation=pose[:, :3], quaternion=pose[:, 3:7]),
-                strict=True,
-            )
-        send(
-            paths.PHASE_INDEX,
-            every,
-            rr.Scalars.columns(scalars=cols.phase_index.astype(np.float64)),
-            strict=True,
-        )
+            entity = paths.controller_output(name)
+            if len(rows) == n:
+                batch.append(columns.scalar_column(entity, values))
+            else:  # active in some phases only: its own rows
+                sparse = columns.index_columns(cols.time[rows], run[rows], practice[rows])
+                sparse.append(columns.scalar_column(entity, values))
+                self._stream.send_record_batch(columns.record_batch(sparse))
+        self._stream.send_record_batch(columns.record_batch(batch))
         rows = np.asarray([r for r, _, _ in cols.phase_changes], dtype=np.int64)
-        send(
+        self._stream.send_columns(
             paths.PHASE,
-            indexes(rows),
+            [
+                rr.TimeColumn(paths.SIM_TIME, duration=cols.time[rows]),
+                rr.TimeColumn(paths.RUN_TIME, duration=run[rows]),
+                rr.TimeColumn(paths.PRACTICE, sequence=practice[rows]),
+            ],
             [
                 *rr.TextLog.columns(
                     text=[f"phase {i}: {name}" for _, i, name in cols.phase_changes],
