@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -141,7 +143,7 @@ def test_entities_and_timelines_exist(recorded: tuple[SyntheticRun, Path]) -> No
         "run/summary",
         "cell",
     } | {paths.body(b).lstrip("/") for b in BODIES}
-    missing = expected - rec.entity_paths
+    missing = expected - rec.entity_paths()
     assert not missing, f"missing entities: {sorted(missing)}"
 
 
@@ -392,3 +394,28 @@ def test_decimated_poses_keep_every_nth_cycle_and_all_signals(tmp_path: Path) ->
     assert len(out.scalars("arms/bolt_hand/force/x")) == len(frames)
     with pytest.raises(ValueError, match="pose_every must be a positive"):
         Recorder(tmp_path / "e.rrd", {}, pose_every=0)
+
+
+def test_series_carry_legend_names(recorded: tuple[SyntheticRun, Path]) -> None:
+    _, path = recorded
+    rec = load_recording(path)
+    assert rec.static_components("arms/bolt_hand/force/z")["SeriesLines:names"] == ["force z"]
+    desired = rec.static_components("arms/nut_hand/desired_torque/x")
+    assert desired["SeriesLines:names"] == ["desired torque x"]
+    assert rec.static_components("controllers/bolt_hand_rot/output")["SeriesLines:names"] == [
+        "bolt_hand_rot"
+    ]
+    assert "SeriesPoints:markers" in rec.static_components("learning/mse_force/bolt_hand.z")
+
+
+def test_rerun_cli_verifies_the_file(recorded: tuple[SyntheticRun, Path]) -> None:
+    """The viewer's own loader accepts the file (`rerun rrd verify`, shipped with rerun-sdk)."""
+    _, path = recorded
+    cli = Path(sys.executable).parent / "rerun"
+    if not cli.is_file():
+        pytest.skip("the rerun CLI is not installed next to this Python")
+    done = subprocess.run(
+        [str(cli), "rrd", "verify", str(path)], capture_output=True, text=True, timeout=120
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert "verified without error" in done.stdout + done.stderr

@@ -154,13 +154,13 @@ class Recording:
 
     # -- what is there ---------------------------------------------------------------------
 
-    @property
     def entity_paths(self) -> set[str]:
+        """Every entity with data (written without the leading slash)."""
         return {e for e in (*self._temporal, *self._static) if not e.startswith("__")}
 
     def entities_under(self, prefix: str) -> set[str]:
         p = paths.normalize(prefix).lstrip("/").rstrip("/")
-        return {e for e in self.entity_paths if e == p or e.startswith(p + "/")}
+        return {e for e in self.entity_paths() if e == p or e.startswith(p + "/")}
 
     def components(self, entity: str) -> set[str]:
         e = _key(entity)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 import uuid
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
 from types import TracebackType
 
@@ -20,6 +20,41 @@ from skilllang.record.frames import CycleFrame, Surface
 DEFAULT_ARMS: tuple[str, ...] = ("bolt_hand", "nut_hand")
 # Event labels shown as errors in the viewer's text log; everything else is INFO.
 ERROR_LABELS: frozenset[str] = frozenset({"abort", "fail", "failure", "error", "safety"})
+
+
+AXIS_COLORS: dict[str, tuple[int, int, int]] = {
+    "x": (230, 80, 80),
+    "y": (80, 180, 80),
+    "z": (80, 120, 230),
+}
+
+
+def series_style(kind: str, axis: str) -> rr.SeriesLines:
+    """Legend name and colour of one arm signal; desired values drawn thin and pale."""
+    color = AXIS_COLORS.get(axis, (160, 160, 160))
+    if kind.startswith("desired_"):
+        pale = tuple(int(c + (255 - c) * 0.5) for c in color)
+        return rr.SeriesLines(names=[f"{kind.replace('_', ' ')} {axis}"], colors=[pale], widths=[1])
+    return rr.SeriesLines(names=[f"{kind.replace('_', ' ')} {axis}"], colors=[color], widths=[2])
+
+
+def series_named(*names: str) -> rr.SeriesLines:
+    """Legend names of a series (one per scalar of the entity); x, y, z get the axis colours."""
+    colors = [AXIS_COLORS.get(n, (160, 160, 160)) for n in names]
+    return rr.SeriesLines(names=list(names), colors=colors)
+
+
+def phase_style() -> rr.SeriesLines:
+    """The phase index is piecewise constant: draw it as steps."""
+    return rr.SeriesLines(names=["phase index"], interpolation_mode="StepAfter")
+
+
+def learning_style(name: str) -> list[rr.AsComponents]:
+    """One point per practice step, joined by a line (seed 000 Fig. 4a)."""
+    return [
+        rr.SeriesLines(names=[name], widths=[1]),
+        rr.SeriesPoints(names=[name], markers=["circle"], marker_sizes=[4]),
+    ]
 
 
 def to_jsonable(value: object) -> object:
@@ -142,6 +177,7 @@ class Recorder:
         self._period = 0.0  # last seen control period, the gap between practice steps
         self._controller_arm: dict[str, str] = {}
         self._surface_slot: dict[str, int] = {}
+        self._styled: set[str] = set()
         self._log(paths.CELL, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         self._log_document(paths.RUN_PARAMS, "Run parameters", run_params, "params_json")
 
@@ -201,10 +237,14 @@ class Recorder:
         end = self._step_end.get(practice, self._offset(practice))
         at = {"run_time": end, "practice": practice}
         for key, value in mse_force.items():
-            self._log_at(paths.mse_force(key), [rr.Scalars(float(value))], **at)
+            entity = paths.mse_force(key)
+            self._style_once(entity, learning_style, key)
+            self._log_at(entity, [rr.Scalars(float(value))], **at)
         for key, value in summary.items():
             if isinstance(value, bool | int | float | np.number):
-                self._log_at(paths.practice_value(key), [rr.Scalars(float(value))], **at)
+                entity = paths.practice_value(key)
+                self._style_once(entity, learning_style, key)
+                self._log_at(entity, [rr.Scalars(float(value))], **at)
         doc = {"practice": practice, **summary, "mse_force": dict(mse_force)}
         self._log_at(
             paths.PRACTICE_SUMMARY,
@@ -255,6 +295,19 @@ class Recorder:
     def _check_open(self) -> None:
         if self._closed:
             raise RuntimeError(f"the recording {self.path} is closed")
+
+    def _style_once(
+        self,
+        entity: str,
+        style: Callable[..., rr.AsComponents | list[rr.AsComponents]],
+        *args: object,
+    ) -> None:
+        """Static series styling (legend name, colour), logged the first time an entity is."""
+        if entity in self._styled:
+            return
+        self._styled.add(entity)
+        made = style(*args)
+        self._log(entity, *(made if isinstance(made, list) else [made]), static=True)
 
     def _log(self, entity: str, *archetypes: rr.AsComponents, static: bool = False) -> None:
         self._stream.log(entity, *archetypes, static=static, strict=True)
@@ -320,8 +373,11 @@ class Recorder:
             for j, (quantity, axis) in enumerate(paths.WRENCH_PARTS):
                 for m, kind in enumerate(paths.signal_kinds(quantity)):
                     entity = paths.arm_signal(arm, kind, axis)
+                    self._style_once(entity, series_style, kind, axis)
                     batch.append(columns.scalar_column(entity, block[:, 6 * m + j]))
+            self._style_once(paths.arm_tool_position(arm), series_named, *paths.AXES)
             batch.append(columns.scalar_column(paths.arm_tool_position(arm), block[:, 18:21]))
+            self._style_once(paths.arm_wrist_angle(arm), series_named, "wrist angle")
             batch.append(columns.scalar_column(paths.arm_wrist_angle(arm), cols.wrist_angle[:, k]))
         poses: list[columns.Column] = []
         for b, name in enumerate(cols.layout.bodies):
@@ -333,6 +389,7 @@ class Recorder:
             r = cols.pose_rows
             index = columns.index_columns(cols.time[r], run[r], practice[r])
             self._stream.send_record_batch(columns.record_batch(index + poses))
+        self._style_once(paths.PHASE_INDEX, phase_style)
         batch.append(columns.scalar_column(paths.PHASE_INDEX, cols.phase_index))
         for (arm, name), (rows, values) in cols.outputs.items():
             owner = self._controller_arm.setdefault(name, arm)
@@ -342,6 +399,7 @@ class Recorder:
                     f"controller names must be unique in a run"
                 )
             entity = paths.controller_output(name)
+            self._style_once(entity, series_named, name)
             if len(rows) == n:
                 batch.append(columns.scalar_column(entity, values))
             else:  # active in some phases only: its own rows
