@@ -26,8 +26,9 @@ TERMINAL_WORDS: dict[str, str] = {
     "THEN": "'THEN'",
     "IS": "'IS'",
     "$END": "the end of the file",
+    "VBAR": "'|'",
 }
-_MAX_EXPECTED = 12  # beyond this the list stops helping
+_MAX_EXPECTED = 16  # beyond this the list stops helping
 
 
 @cache
@@ -49,17 +50,38 @@ def _describe(name: str, parser: Lark) -> str:
     return name.lower()
 
 
+# Keyword families that are summarised in one phrase when several of them are expected.
+GROUPS: tuple[tuple[str, frozenset[str]], ...] = (
+    ("a new declaration", frozenset({"skill", "scenario", "input", "output", "controller",
+                                     "task", "curriculum", "main"})),
+    ("another subtask", frozenset({"approach", "spiral_search", "notch_find", "screw_in",
+                                   "move", "rotate", "hold", "open", "close", "wait",
+                                   "terminate"})),
+    ("a guard", frozenset({"until", "fail"})),
+)
+
+
 def expected_words(names: set[str] | frozenset[str], parser: Lark) -> str:
-    """`expected a number, 'order' or 'terms'`: words first, then keywords, sorted."""
-    words = sorted({_describe(n, parser) for n in names}, key=lambda w: (w.startswith("'"), w))
-    if not words:
+    """`expected a number, 'order' or 'terms'`: words first, then keywords, then families."""
+    words = {_describe(n, parser) for n in names}
+    families = []
+    for phrase, members in GROUPS:
+        quoted = {f"'{m}'" for m in members}
+        present = words & quoted
+        if len(present) >= 2:
+            words -= present
+            listed = sorted(w.strip("'") for w in present)
+            shown = ", ".join(listed[:3]) + (", ..." if len(listed) > 3 else "")
+            families.append(f"{phrase} ({shown})")
+    ordered = sorted(words, key=lambda w: (w.startswith("'"), w)) + families
+    if not ordered:
         return ""
-    if len(words) > _MAX_EXPECTED:
-        words = words[:_MAX_EXPECTED] + ["..."]
-        return "expected one of " + ", ".join(words)
-    if len(words) == 1:
-        return "expected " + words[0]
-    return "expected " + ", ".join(words[:-1]) + " or " + words[-1]
+    if len(ordered) > _MAX_EXPECTED:
+        ordered = ordered[:_MAX_EXPECTED] + ["..."]
+        return "expected one of " + ", ".join(ordered)
+    if len(ordered) == 1:
+        return "expected " + ordered[0]
+    return "expected " + ", ".join(ordered[:-1]) + " or " + ordered[-1]
 
 
 def _token_text(tok: Token) -> str:

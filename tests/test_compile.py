@@ -1,0 +1,279 @@
+"""Compiler tests: SI conversion, rule tables, marginal rules, tasks, and every semantic check."""
+
+from __future__ import annotations
+
+import math
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from skilllang.compile import SkillErrors, compile_file, compile_source
+from skilllang.fuzzy import Partition
+
+REPO = Path(__file__).resolve().parents[1]
+SKILLS = sorted((REPO / "skills").glob("*.skill"))
+
+BASE = """\
+skill base
+input FzErr: force_error(bolt_hand, z) in [-10 N, 10 N] order 3
+    knots -10 N, -2 N, -0.5 N, 0.5 N, 2 N, 10 N
+    terms Neg, SmallNeg, Zero, SmallPos, Pos
+input Dist: distance(bolt_hand) in [300 mm, 500 mm] granularity 3
+    terms Near, Mid, Far
+output MoveZ: translate(bolt_hand, z) in mm
+    singletons Down = -0.2 mm, Slight = -0.05 mm, Stay = 0 mm, Up = 0.2 mm, Free = ?
+output Turn: rotate(bolt_hand) in deg
+    singletons Left = -0.5 deg, Right = 0.5 deg
+input TzErr: torque_error(bolt_hand, z) in [-1 N*m, 1 N*m] granularity 2
+    terms Neg, Pos
+controller ZCtl: MoveZ from FzErr, Dist
+    IF FzErr IS Neg AND Dist IS Near THEN MoveZ Down
+    IF FzErr IS Pos THEN MoveZ Up
+    IF FzErr IS Zero AND Dist IS Far THEN MoveZ IS Free
+    learn rule c rate 0.01 mm/N halve every 2 steps min 0.001 mm/N oscillation rate 0.03 mm/N
+        window 4 sign +
+controller RCtl: Turn from TzErr
+    IF TzErr IS Neg THEN Turn Left
+    learn rule a rate 0.5 deg/(N*m)
+task screw
+    approach bolt_hand speed 5 mm/s force z = -3 N using ZCtl
+        until force(bolt_hand, z) < -2 N as contact
+        fail after 10 s
+    spiral_search bolt_hand radius 3 mm pitch 0.5 mm speed 2 mm/s force z = -3 N using ZCtl
+        until |force(bolt_hand, z)| < 0.5 N as hole
+    notch_find bolt_hand speed 30 deg/s using ZCtl
+        until impulse force(bolt_hand, z) > 1.5 N within 0.1 s as notch
+    screw_in bolt_hand speed 60 deg/s force z = -4 N torque z = -0.1 N*m using ZCtl, RCtl
+        regrasp margin 5 deg back 170 deg
+    move both by x 10 mm, z -5 mm speed 10 mm/s in world
+    rotate nut_hand by -90 deg speed 45 deg/s
+    hold bolt_hand for 2 s
+    open bolt_hand
+    close bolt_hand
+    wait for 0.5 s
+    terminate on impulse |torque(bolt_hand, z)| > 0.3 N*m within 0.1 s as seated
+task other
+    hold bolt_hand for 1 s using ZCtl
+curriculum
+    stage one: task other learn ZCtl repeat 2
+    stage two: task screw learn ZCtl, RCtl
+main screw
+"""
+
+
+def errors(text: str) -> list[str]:
+    with pytest.raises(SkillErrors) as info:
+        compile_source(text, "t.skill")
+    return [f"{d.line}:{d.column}: {d.message}" for d in info.value.diagnostics]
+
+
+def one_error(text: str, pattern: str) -> str:
+    found = errors(text)
+    assert any(re.search(pattern, e) for e in found), found
+    return next(e for e in found if re.search(pattern, e))
+
+
+def mutate(old: str, new: str) -> str:
+    assert old in BASE, old
+    return BASE.replace(old, new, 1)
+
+
+@pytest.mark.parametrize("path", SKILLS, ids=lambda p: p.name)
+def test_example_skills_compile(path: Path) -> None:
+    program = compile_file(path)
+    assert program.main_task in program.tasks
+    assert program.controllers and program.tasks
+    for spec in program.controllers.values():
+        assert spec.controller.vertices.shape == tuple(p.n_basis for p in
+                                                       spec.controller.partitions)
+        # at most a millimetre or a degree per 20 ms cycle
+        limit = 0.001 if spec.output.motion == "translate" else math.radians(1)
+        assert np.all(np.abs(spec.controller.vertices) <= limit)
+    for stage in program.curriculum:
+        assert stage.task in program.tasks
+        assert all(program.controllers[c].learning for c in stage.learn)
+
+
+def test_screw_skill_follows_the_paper() -> None:
+    program = compile_file(REPO / "skills" / "screw.skill")
+    screw = program.tasks["screw"]
+    assert [p.kind for p in screw.phases] == ["approach", "spiral_search", "notch_find",
+                                               "screw_in"]
+    assert screw.terminate and screw.terminate[0].kind == "impulse"
+    assert screw.terminate[0].signal and screw.terminate[0].signal.kind == "torque"
+    axes = {(c.output.motion, c.output.axis) for c in program.controllers.values()}
+    assert axes == {("translate", "x"), ("translate", "y"), ("translate", "z"), ("rotate", "z")}
+    assert len(program.curriculum) == 3
+
+
+def test_si_conversion_and_phase_params() -> None:
+    program = compile_source(BASE, "t.skill")
+    phases = {p.name: p for p in program.tasks["screw"].phases}
+    assert phases["approach"].params == {"speed": pytest.approx(0.005)}
+    assert phases["approach"].desired_force == {("bolt_hand", "z"): -3.0}
+    sp = phases["spiral_search"].params
+    assert sp == {"radius": pytest.approx(0.003), "pitch": pytest.approx(0.0005),
+                  "speed": pytest.approx(0.002)}
+    assert phases["notch_find"].params["angular_speed"] == pytest.approx(math.radians(30))
+    si = phases["screw_in"].params
+    assert si["regrasp_margin"] == pytest.approx(math.radians(5))
+    assert si["regrasp_back"] == pytest.approx(math.radians(170))
+    assert phases["screw_in"].desired_torque == {("bolt_hand", "z"): pytest.approx(-0.1)}
+    assert phases["screw_in"].controllers == ("ZCtl", "RCtl")
+    mv = phases["move"]
+    assert mv.arms == ("bolt_hand", "nut_hand") and mv.frame == "world"
+    assert (mv.params["offset_x"], mv.params["offset_y"], mv.params["offset_z"]) == \
+        pytest.approx((0.01, 0.0, -0.005))
+    assert phases["rotate"].params["angle"] == pytest.approx(-math.pi / 2)
+    assert phases["hold"].params == {"duration": 2.0}
+    assert phases["wait"].arms == () and phases["wait"].params == {"duration": 0.5}
+    contact, timeout = phases["approach"].guards
+    assert (contact.kind, contact.op, contact.value, contact.label, contact.outcome) == \
+        ("threshold", "<", -2.0, "contact", "done")
+    assert contact.signal and contact.signal.label() == "force.bolt_hand.z"
+    assert (timeout.kind, timeout.value, timeout.outcome) == ("timeout", 10.0, "fail")
+    assert phases["spiral_search"].guards[0].op == "abs<"
+    notch = phases["notch_find"].guards[0]
+    assert (notch.kind, notch.op, notch.window) == ("impulse", ">", 0.1)
+    (seated,) = program.tasks["screw"].terminate
+    assert (seated.op, seated.label, seated.outcome) == ("abs>", "seated", "done")
+    assert [(s.name, s.task, s.learn, s.repeat) for s in program.curriculum] == [
+        ("one", "other", ("ZCtl",), 2), ("two", "screw", ("ZCtl", "RCtl"), 1)]
+
+
+def test_rule_table_core_zero_and_marginal_copies() -> None:
+    spec = compile_source(BASE, "t.skill").controllers["ZCtl"]
+    v = spec.controller.vertices
+    parts = spec.controller.partitions
+    assert v.shape == (7, 5)  # 5 + 2 virtual, 3 + 2 virtual
+    # IF FzErr IS Neg AND Dist IS Near -> Down: core index (0, 0) -> basis (1, 1)
+    assert v[1, 1] == pytest.approx(-0.0002)
+    # `IF FzErr IS Pos` mentions no Dist: it covers every Dist term
+    assert np.allclose(v[5, 1:4], 0.0002)
+    # an unknown singleton (`?`) starts at zero; uncovered core combinations too
+    assert v[3, 3] == 0.0 and v[2, 2] == 0.0
+    # marginal vertices copy the nearest core neighbour
+    assert v[0, 0] == v[1, 1] and v[6, 4] == v[5, 3] and v[0, 2] == v[1, 2]
+    assert spec.core_rules == {(1, 1), (5, 1), (5, 2), (5, 3), (3, 3)}
+    assert spec.rule_singletons[(3, 3)] == "Free"
+    assert parts[0].n_core == 5 and parts[1] == Partition.uniform(0.3, 0.5, 3)
+    rule = spec.learning
+    assert rule is not None
+    assert (rule.kind, rule.halve_every, rule.window, rule.sign) == ("c", 2, 4, 1.0)
+    assert rule.rate == pytest.approx(1e-5) and rule.rate_min == pytest.approx(1e-6)
+    assert rule.rate_osc == pytest.approx(3e-5)
+    rot = compile_source(BASE, "t.skill").controllers["RCtl"].learning
+    assert rot is not None and rot.rate == pytest.approx(math.radians(0.5))
+
+
+def test_rule_b_gamma_in_si() -> None:
+    text = mutate("learn rule a rate 0.5 deg/(N*m)", "learn rule a rate 0.5 deg/(N*m)")
+    text = text.replace("window 4 sign +", "sign -").replace("learn rule c", "learn rule b")
+    text = text.replace("oscillation rate 0.03 mm/N", "gamma 0.2 N/mm^3")
+    rule = compile_source(text, "t.skill").controllers["ZCtl"].learning
+    assert rule is not None and rule.kind == "b" and rule.sign == -1.0
+    assert rule.gamma == pytest.approx(0.2e9)
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "pattern"),
+    [
+        ("terms Near, Mid, Far", "terms Near, Far", r"3 terms .* but 2 names"),
+        ("-0.5 N, 0.5 N", "0.5 N, -0.5 N", r"knots must increase"),
+        ("order 3", "order 1", r"order must be between 2"),
+        ("[300 mm, 500 mm]", "[500 mm, 300 mm]", r"empty universe"),
+        ("[300 mm, 500 mm]", "[300 N, 500 N]", r"N is a force .* expected a length"),
+        ("IF FzErr IS Pos THEN", "IF Dist2 IS Pos THEN", r"ZCtl has no input 'Dist2'"),
+        ("IF TzErr IS Neg THEN Turn Left", "IF TzErr IS Neg THEN Turn Down",
+         r"'Down' is not a singleton of output Turn"),
+        ("IF TzErr IS Neg THEN Turn Left", "IF TzErr IS Neg THEN MoveZ Down",
+         r"RCtl drives Turn, not MoveZ"),
+        ("IF FzErr IS Pos THEN", "IF FzErr IS Huge THEN", r"'Huge' is not a term of input FzErr"),
+        ("speed 5 mm/s", "speed 5 N", r"approach speed: N is a force"),
+        ("speed 30 deg/s", "speed 30 mm/s", r"notch_find speed: mm/s is a speed"),
+        ("radius 3 mm", "radius 3", r"needs a unit"),
+        ("rate 0.01 mm/N", "rate 0.01 deg/N", r"learning rate"),
+        ("rate 0.5 deg/(N*m)", "rate 0.5 mm/N", r"learning rate"),
+        ("force(bolt_hand, z) < -2 N", "forse(bolt_hand, z) < -2 N", r"unknown signal 'forse'"),
+        ("force(bolt_hand, z) < -2 N", "force(bolt_hand, z) < -2 mm", r"mm is a length"),
+        ("force(bolt_hand, z) < -2 N", "force(left_hand, z) < -2 N", r"unknown arm 'left_hand'"),
+        ("force(bolt_hand, z) < -2 N", "force(bolt_hand, w) < -2 N", r"unknown axis 'w'"),
+        ("force(bolt_hand, z) < -2 N", "distance(bolt_hand, z) < -2 N", r"takes 1 argument"),
+        ("within 0.1 s as notch", "within 0.1 mm as notch", r"impulse window"),
+        ("using ZCtl, RCtl", "using ZCtl, QCtl", r"undefined controller 'QCtl'"),
+        ("main screw", "main nope", r"undefined task 'nope'"),
+        ("task other", "task screw", r"duplicate task 'screw'"),
+        ("input TzErr", "input FzErr", r"duplicate variable 'FzErr'"),
+        ("Free = ?", "Free = ?, Up = 1 mm", r"duplicate singleton of MoveZ 'Up'"),
+        ("stage two: task screw", "stage two: task nowhere", r"undefined task 'nowhere'"),
+        ("learn ZCtl, RCtl", "learn ZCtl, MissingCtl", r"undefined controller 'MissingCtl'"),
+        ("open bolt_hand", "open", r"open: which arm"),
+        ("wait for 0.5 s", "wait", r"wait needs 'for'"),
+        ("hold bolt_hand for 2 s", "hold bolt_hand for 2 s radius 3 mm", r"hold takes no 'radius'"),
+        ("learn rule a", "learn rule d", r"unknown learning rule 'd'"),
+        ("learn rule a rate 0.5 deg/(N*m)", "learn rule a rate 0.5 deg/(N*m) window 3",
+         r"'window' applies to learning rule c only"),
+        ("IF FzErr IS Zero AND Dist IS Far THEN MoveZ IS Free",
+         "IF FzErr IS Pos AND Dist IS Far THEN MoveZ Stay", r"gives Stay where the rule at line"),
+        ("regrasp margin 5 deg", "regrasp margin 5 kg", r"unknown unit 'kg'"),
+        ("granularity 3", "granularity 1e400", r"granularity must be a whole number"),
+        ("radius 3 mm", "radius 1e400 mm", r"out of range"),
+        ("translate(bolt_hand, z) in mm", "translate(bolt_hand, z) in deg", r"translate needs"),
+        ("from FzErr, Dist", "from FzErr, Dist, FzErr", r"duplicate input of ZCtl 'FzErr'"),
+        ("controller ZCtl: MoveZ", "controller ZCtl: FzErr", r"undefined output 'FzErr'"),
+        ("learn ZCtl repeat 2", "learn ZCtl repeat 0",
+         r"repeat must be between 1"),
+    ],
+)
+def test_semantic_errors(old: str, new: str, pattern: str) -> None:
+    one_error(mutate(old, new), pattern)
+
+
+def test_a_controller_without_learning_cannot_learn_in_a_stage() -> None:
+    text = mutate("    learn rule a rate 0.5 deg/(N*m)\n", "")
+    one_error(text, r"RCtl has no learn clause")
+
+
+def test_all_errors_in_one_pass_sorted_by_position() -> None:
+    text = (BASE.replace("terms Near, Mid, Far", "terms Near, Far")
+            .replace("speed 5 mm/s", "speed 5 N")
+            .replace("main screw", "main nope")
+            .replace("IF TzErr IS Neg THEN Turn Left", "IF TzErr IS Neg THEN Turn Down"))
+    found = errors(text)
+    assert len(found) >= 4
+    positions = [tuple(int(n) for n in e.split(":")[:2]) for e in found]
+    assert positions == sorted(positions)
+    with pytest.raises(SkillErrors) as info:
+        compile_source(text, "t.skill")
+    rendered = info.value.render().splitlines()
+    assert all(re.match(r"^t\.skill:\d+:\d+: ", line) for line in rendered
+               if not line.startswith(" "))
+
+
+def test_huge_partitions_are_refused_not_allocated() -> None:
+    text = mutate("granularity 3", "granularity 60").replace(
+        "terms Near, Mid, Far", "terms " + ", ".join(f"T{i}" for i in range(60)))
+    text = text.replace("order 3\n", "order 6\n")
+    found = errors(text.replace("from FzErr, Dist", "from FzErr, Dist, Dist2"))
+    assert found  # an undefined input is reported; the big one compiles on its own
+    big = "\n".join([
+        "input A: force(bolt_hand, x) in [-1 N, 1 N] granularity 60",
+        "    terms " + ", ".join(f"T{i}" for i in range(60)),
+        "input B: force(bolt_hand, y) in [-1 N, 1 N] granularity 60",
+        "    terms " + ", ".join(f"T{i}" for i in range(60)),
+        "input C: force(bolt_hand, z) in [-1 N, 1 N] granularity 60",
+        "    terms " + ", ".join(f"T{i}" for i in range(60)),
+        "output M: translate(bolt_hand, z) in mm",
+        "controller Big: M from A, B, C",
+        "task t",
+        "    hold bolt_hand for 1 s using Big",
+    ])
+    assert any("vertices (at most" in e for e in errors(big))
+
+
+def test_missing_main_with_several_tasks() -> None:
+    one_error(BASE.replace("main screw\n", ""), r"which task is the main one")
+    program = compile_source("task only\n    wait for 1 s\n", "only.skill")
+    assert program.main_task == "only" and program.name == "only"

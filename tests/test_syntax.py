@@ -1,0 +1,151 @@
+"""Parser tests: the AST of the example skills, spans, comments, and readable syntax errors."""
+
+from __future__ import annotations
+
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from skilllang.syntax import SkillErrors, ast, parse
+from skilllang.syntax.resources import data_candidates, data_path
+
+REPO = Path(__file__).resolve().parents[1]
+SKILLS = sorted((REPO / "skills").glob("*.skill"))
+FIRST_LINE = re.compile(r"^.+:\d+:\d+: .+")
+
+MINI = """\
+skill mini  # a trailing comment
+input FzErr: force_error(bolt_hand, z) in [-10 N, 10 N] granularity 3
+    terms Neg, Zero, Pos
+output MoveZ: translate(bolt_hand, z) in mm
+    singletons Down = -0.1 mm, Stay = 0 mm, Up = ?
+controller ZCtl: MoveZ from FzErr
+    IF FzErr IS Neg THEN MoveZ Down
+    if FzErr is Zero then MoveZ IS Stay
+task t
+    approach bolt_hand speed 5 mm/s force z = -3 N using ZCtl
+        until force(bolt_hand, z) < -2 N as contact
+        fail after 10 s
+"""
+
+
+def syntax_error(text: str) -> str:
+    with pytest.raises(SkillErrors) as info:
+        parse(text, "bad.skill")
+    return info.value.render()
+
+
+@pytest.mark.parametrize("path", SKILLS, ids=lambda p: p.name)
+def test_example_skills_parse(path: Path) -> None:
+    file = parse(path.read_text(encoding="utf-8"), str(path))
+    kinds = {type(it) for it in file.items}
+    assert {ast.InputDecl, ast.OutputDecl, ast.ControllerDecl, ast.TaskDecl} <= kinds
+    assert file.comments, "the example skills are commented"
+
+
+def test_ast_shape_and_spans() -> None:
+    file = parse(MINI, "mini.skill")
+    inp = next(it for it in file.items if isinstance(it, ast.InputDecl))
+    assert inp.name.text == "FzErr" and inp.name.span.line == 2 and inp.name.span.column == 7
+    assert inp.signal.name.text == "force_error"
+    assert [a.text for a in inp.signal.args] == ["bolt_hand", "z"]
+    assert (inp.lo.value, inp.lo.unit, inp.hi.value) == (-10.0, "N", 10.0)
+    out = next(it for it in file.items if isinstance(it, ast.OutputDecl))
+    assert [s.value.text if s.value else None for s in out.singletons] == ["-0.1", "0", None]
+    ctl = next(it for it in file.items if isinstance(it, ast.ControllerDecl))
+    # lower-case keywords and FCL's `THEN Out IS Singleton` read the same
+    assert [(r.conditions[0].term.text, r.output.text, r.singleton.text) for r in ctl.rules] == [
+        ("Neg", "MoveZ", "Down"), ("Zero", "MoveZ", "Stay")]
+    task = next(it for it in file.items if isinstance(it, ast.TaskDecl))
+    phase = task.steps[0]
+    assert isinstance(phase, ast.PhaseDecl) and phase.arm and phase.arm.text == "bolt_hand"
+    assert [g.outcome for g in phase.guards] == ["done", "fail"]
+    assert phase.guards[0].label and phase.guards[0].label.text == "contact"
+    assert [(c.line, c.text) for c in file.comments] == [(1, "# a trailing comment")]
+
+
+def test_keywords_are_free_as_names_where_no_keyword_fits() -> None:
+    file = parse("task hold\n    hold bolt_hand for 1 s\nmain hold\n", "k.skill")
+    task = file.items[0]
+    assert isinstance(task, ast.TaskDecl) and task.name.text == "hold"
+
+
+@pytest.mark.parametrize(
+    ("text", "where", "words"),
+    [
+        ("skill", "bad.skill:1:6:", "expected a name"),
+        ("input X: force(a) in [1 N 2 N]", "bad.skill:1:27:", "expected ','"),
+        ("task t\n  approach bolt_hand until force(bolt_hand, z) <", "bad.skill:2:",
+         "expected a number"),
+        ("skill x $", "bad.skill:1:9: unexpected character '$'", "expected"),
+        ("controller C: M from I\n  IF I IS A THEN", "bad.skill:2:", "expected a name"),
+        ("task t\n  approach bolt_hand speed 5 mm/s bogus", "bad.skill:2:", "'speed'"),
+    ],
+)
+def test_syntax_errors_read_like_words(text: str, where: str, words: str) -> None:
+    message = syntax_error(text)
+    first = message.splitlines()[0]
+    assert FIRST_LINE.match(first) and first.startswith(where), message
+    assert words in message
+    assert "__ANON" not in message and "$END" not in message
+    assert "^" in message.splitlines()[2]  # the caret under the source line
+
+
+def test_caret_sits_under_the_offending_token() -> None:
+    lines = syntax_error("skill ok\ninput X: force(a) in [1 N 2 N]").splitlines()
+    source, caret = lines[1], lines[2]
+    assert source.strip() == "input X: force(a) in [1 N 2 N]"
+    assert source[caret.index("^")] == "2"
+
+
+def test_non_utf8_reports_the_byte_position() -> None:
+    with pytest.raises(SkillErrors) as info:
+        parse(b"skill x\n# caf\xe9 \xff\n", "latin.skill")
+    first = info.value.render().splitlines()[0]
+    assert first.startswith("latin.skill:2:6: ") and "UTF-8" in first and "0xe9" in first
+
+
+def test_data_lookup_prefers_the_installed_copy(tmp_path: Path) -> None:
+    pkg, repo = tmp_path / "site" / "skilllang", tmp_path / "repo"
+    assert data_candidates("grammar/skill.lark", pkg, repo) == (
+        pkg / "_data" / "grammar" / "skill.lark", repo / "grammar" / "skill.lark")
+    (repo / "grammar").mkdir(parents=True)
+    (repo / "grammar" / "skill.lark").write_text("repo")
+    assert data_path("grammar/skill.lark", pkg, repo) == repo / "grammar" / "skill.lark"
+    (pkg / "_data" / "grammar").mkdir(parents=True)
+    (pkg / "_data" / "grammar" / "skill.lark").write_text("wheel")
+    assert data_path("grammar/skill.lark", pkg, repo).read_text() == "wheel"
+    with pytest.raises(FileNotFoundError, match="tried"):
+        data_path("grammar/missing.lark", pkg, repo)
+
+
+def test_installed_layout_without_the_source_tree(tmp_path: Path) -> None:
+    """The package copied as a wheel lays it out (force-include -> skilllang/_data) parses."""
+    site = tmp_path / "site"
+    shutil.copytree(REPO / "skilllang", site / "skilllang",
+                    ignore=shutil.ignore_patterns("__pycache__", "_data"))
+    shutil.copytree(REPO / "grammar", site / "skilllang" / "_data" / "grammar")
+    shutil.copytree(REPO / "skills", site / "skilllang" / "_data" / "skills")
+    code = ("import skilllang.syntax.resources as r, skilllang.syntax as s; "
+            "p = r.data_path('grammar/skill.lark'); assert '_data' in str(p), p; "
+            "s.parse(r.data_path('skills/screw.skill').read_text(), 'screw.skill'); print('ok')")
+    done = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True,
+                          text=True, env={"PYTHONPATH": str(site)}, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == "ok"
+
+
+def test_real_wheel_carries_the_grammar(tmp_path: Path) -> None:
+    pytest.importorskip("hatchling")  # not in the project venv; the layout test above covers it
+    done = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps",
+                           "--no-build-isolation", "-w", str(tmp_path), str(REPO)],
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    import zipfile
+
+    wheel = next(tmp_path.glob("skilllang-*.whl"))
+    assert "skilllang/_data/grammar/skill.lark" in zipfile.ZipFile(wheel).namelist()
