@@ -269,7 +269,7 @@ def test_params_summaries_and_documents(recorded: tuple[SyntheticRun, Path]) -> 
 def test_scene_geometry_and_body_poses(recorded: tuple[SyntheticRun, Path]) -> None:
     run, path = recorded
     rec = load_recording(path)
-    box = rec.static_components(paths.body("bolt_hand/link1"))
+    box = rec.body_geometry("bolt_hand/link1")
     np.testing.assert_allclose(box["Boxes3D:half_sizes"], [[0.02, 0.03, 0.1]], rtol=1e-6)
     cyl = rec.static_components(paths.body("bolt_hand/link2"))
     assert cyl["Cylinders3D:radii"] == pytest.approx([0.02])

@@ -214,6 +214,10 @@ class Recording:
             raise KeyError(f"no static data at {entity!r}; static entities: {sorted(self._static)}")
         return {n: col[-1] for n, col in table.columns.items() if n != _ROW_ID}
 
+    def body_geometry(self, body_name: str) -> dict[str, Any]:
+        """The static geometry logged by `log_scene` for one body (by its VisualShape name)."""
+        return self.static_components(paths.body(body_name))
+
     def events(self) -> list[Event]:
         if paths.EVENTS not in self._temporal:
             return []
