@@ -1,0 +1,83 @@
+"""`skilllang check` and `skilllang show` through the real CLI entry point, in-process."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import pytest
+
+from skilllang.cli import main
+
+REPO = Path(__file__).resolve().parents[1]
+SKILLS = sorted(str(p) for p in (REPO / "skills").glob("*.skill"))
+
+
+def test_check_all_examples_ok(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["check", *SKILLS]) == 0
+    out = capsys.readouterr().out
+    assert out.count(": ok (") == len(SKILLS)
+
+
+def test_check_reports_errors_and_exits_1(tmp_path: Path,
+                                          capsys: pytest.CaptureFixture[str]) -> None:
+    bad = tmp_path / "bad.skill"
+    bad.write_text("task t\n    approach bolt_hand speed 5 N\n    wait for 1 mm\n")
+    assert main(["check", SKILLS[0], str(bad)]) == 1
+    err = capsys.readouterr().err.splitlines()
+    heads = [line for line in err if not line.startswith(" ")]
+    assert len(heads) == 2
+    assert heads[0].startswith(f"{bad}:2:30: approach speed: N is a force")
+    assert heads[1].startswith(f"{bad}:3:14: wait duration: mm is a length")
+
+
+def test_unreadable_file_is_an_error_of_that_file(tmp_path: Path,
+                                                  capsys: pytest.CaptureFixture[str]) -> None:
+    missing = tmp_path / "missing.skill"
+    assert main(["check", str(missing)]) == 1
+    first = capsys.readouterr().err.splitlines()[0]
+    assert re.match(rf"^{re.escape(str(missing))}:1:1: cannot read the file", first)
+    assert main(["check", str(tmp_path)]) == 1  # a directory is not a skill either
+
+
+def test_usage_errors_exit_2(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["check"]) == 2
+    assert main(["check", "--no-such-flag", SKILLS[0]]) == 2
+    assert main(["export", SKILLS[0]]) == 2  # --vertices is required
+    assert "usage:" in capsys.readouterr().err
+
+
+def test_show_prints_terms_intervals_rule_table_and_vertices(
+        capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["show", str(REPO / "skills" / "screw.skill")]) == 0
+    out = capsys.readouterr().out
+    assert "controller ZCtl" in out and "controller RCtl" in out
+    # terms with their knot intervals in source units; the virtual end terms are marked
+    assert re.search(r"0 <lo>\s+\(-18\.5, -4\) N\s+virtual", out)
+    assert re.search(r"4 Zero\s+\(-1\.5, 1\.5\) N\s+core", out)
+    # rule table: written rules, generated marginal ones with the core rule they copy
+    assert re.search(r"HighNeg\s+-0\.2 mm \(VeryHighNeg\)\s+rule", out)
+    assert re.search(r"<lo>\s+-0\.2 mm \(VeryHighNeg\)\s+marginal <- HighNeg", out)
+    assert "task screw: approach, spiral_search, notch_find, screw_in; terminate on seated" in out
+
+
+def test_show_marks_uncovered_core_combinations(tmp_path: Path,
+                                                capsys: pytest.CaptureFixture[str]) -> None:
+    skill = tmp_path / "s.skill"
+    skill.write_text(
+        "input E: force_error(bolt_hand, z) in [-1 N, 1 N] granularity 3 terms N, Z, P\n"
+        "output M: translate(bolt_hand, z) in mm singletons Up = 0.1 mm\n"
+        "controller C: M from E\n    IF E IS P THEN M Up\n"
+        "task t\n    hold bolt_hand for 1 s using C\n")
+    assert main(["show", str(skill)]) == 0
+    out = capsys.readouterr().out
+    assert re.search(r"\n    N\s+0 mm\s+core\n", out)
+    assert re.search(r"\n    P\s+0\.1 mm \(Up\)\s+rule\n", out)
+    assert re.search(r"\n    <hi>\s+0\.1 mm \(Up\)\s+marginal <- P\n", out)
+
+
+def test_show_of_a_bad_file_exits_1(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    bad = tmp_path / "bad.skill"
+    bad.write_bytes(b"skill \xff\n")
+    assert main(["show", str(bad)]) == 1
+    assert "not UTF-8" in capsys.readouterr().err

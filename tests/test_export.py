@@ -1,0 +1,101 @@
+"""`skilllang export`: learned vertices written back as rules; compiling them restores them."""
+
+from __future__ import annotations
+
+import re
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from skilllang.cli import main
+from skilllang.compile import compile_file
+from skilllang.compile.export import DECIMALS, name_vertex
+from skilllang.compile.show import scale_of
+from skilllang.fuzzy import expand_marginal, save_vertices
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def learned_like(program, seed: int) -> dict[str, np.ndarray]:
+    """Vertices as a practice run might leave them: initial ones plus seeded changes."""
+    rng = np.random.default_rng(seed)
+    out = {}
+    for name, spec in program.controllers.items():
+        v = spec.controller.vertices
+        scale = scale_of(spec.output.unit)
+        out[name] = v + rng.normal(0.0, 0.05, v.shape) * scale
+    return out
+
+
+@pytest.mark.parametrize("skill", ["screw.skill", "transport.skill"])
+def test_export_round_trip_reproduces_the_learned_vertices(
+        tmp_path: Path, skill: str, capsys: pytest.CaptureFixture[str]) -> None:
+    src = tmp_path / skill
+    shutil.copy(REPO / "skills" / skill, src)
+    program = compile_file(src)
+    learned = learned_like(program, seed=7)
+    first = next(iter(learned))
+    spec0 = program.controllers[first]
+    # one vertex left exactly at its singleton must keep that singleton's name
+    keep = tuple(i + p.n_virtual for i, p in zip((0,) * len(spec0.inputs),
+                                                  spec0.controller.partitions, strict=True))
+    learned[first][keep] = spec0.controller.vertices[keep]
+    vfile = tmp_path / "learned.json"
+    save_vertices(vfile, program.source_hash, learned)
+    out = tmp_path / "exported.skill"
+    assert main(["export", str(src), "--vertices", str(vfile), "-o", str(out)]) == 0
+    assert "new singletons" in capsys.readouterr().err
+    exported = compile_file(out)
+    for name, spec in program.controllers.items():
+        got = exported.controllers[name]
+        parts = got.controller.partitions
+        mask = got.controller.core_mask()
+        tol = 0.5 * 10.0**-DECIMALS * scale_of(spec.output.unit) * (1 + 1e-9)
+        assert np.max(np.abs(got.controller.vertices[mask] - learned[name][mask])) <= tol
+        # marginal vertices are regenerated from the (exported) core neighbours
+        core = got.controller.vertices[mask].reshape(tuple(p.n_core for p in parts))
+        assert np.array_equal(got.controller.vertices, expand_marginal(core, parts))
+        assert got.learning == spec.learning
+    text = out.read_text()
+    assert re.search(rf"_L\d+ = -?\d+\.\d{{{DECIMALS}}} (mm|deg)", text)  # new singletons
+    assert main(["check", str(out)]) == 0
+    rule_single = exported.controllers[first].rule_singletons[keep]
+    assert rule_single == program.controllers[first].rule_singletons[keep]
+
+
+def test_export_refuses_vertices_of_another_skill_version(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    src = tmp_path / "grind.skill"
+    shutil.copy(REPO / "skills" / "grind.skill", src)
+    program = compile_file(src)
+    vfile = tmp_path / "v.json"
+    save_vertices(vfile, program.source_hash, learned_like(program, 1))
+    src.write_text(src.read_text() + "# edited after learning\n")
+    assert main(["export", str(src), "--vertices", str(vfile)]) == 1
+    assert "another version of the skill" in capsys.readouterr().err
+    assert main(["export", str(src), "--vertices", str(tmp_path / "none.json")]) == 1
+    assert "no such vertex file" in capsys.readouterr().err
+
+
+def test_export_to_stdout_and_a_coarse_tolerance_reuses_singletons(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    src = REPO / "skills" / "hole_search.skill"
+    program = compile_file(src)
+    learned = {n: s.controller.vertices + 0.004 * scale_of(s.output.unit)
+               for n, s in program.controllers.items()}
+    vfile = tmp_path / "v.json"
+    save_vertices(vfile, program.source_hash, learned)
+    assert main(["export", str(src), "--vertices", str(vfile), "--tolerance", "0.005"]) == 0
+    captured = capsys.readouterr()
+    assert "_L1" not in captured.out  # every vertex is within 0.005 mm of its old singleton
+    assert "0 new singletons" in captured.err
+    assert main(["export", str(src), "--vertices", str(vfile), "--tolerance", "-1"]) == 2
+
+
+def test_name_vertex_picks_the_nearest_within_tolerance() -> None:
+    singles = {"Down": -0.2, "Stay": 0.0, "Up": 0.2}
+    assert name_vertex(0.19, singles, 0.02) == "Up"
+    assert name_vertex(0.1, singles, 0.02) is None
+    assert name_vertex(0.0, {}, 1.0) is None

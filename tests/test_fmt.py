@@ -1,0 +1,107 @@
+"""`skilllang fmt`: one canonical layout, idempotent, comments kept, compiled result unchanged."""
+
+from __future__ import annotations
+
+import dataclasses
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from skilllang.cli import main
+from skilllang.compile import compile_source
+from skilllang.compile.program import Program
+from skilllang.syntax import parse
+from skilllang.syntax.fmt import format_skill
+
+REPO = Path(__file__).resolve().parents[1]
+SKILLS = sorted((REPO / "skills").glob("*.skill"))
+
+MESSY = """# header comment
+skill   messy   scenario default
+input E: force_error( bolt_hand ,z ) in [ -10 N , 10 N ] terms Neg,Zero,Pos granularity 3
+output M: translate(bolt_hand,z) in mm singletons Down=-0.1 mm, Up = 0.1 mm, Q = ?
+controller C: M from E
+  if E is Neg then M is Down   # FCL style
+  IF E IS Pos THEN M Up
+  learn rule a rate 0.01 mm/N sign -
+task t approach bolt_hand speed 5 mm/s force z = -3 N using C until force(bolt_hand,z) < -2 N
+  as contact fail after 10 s
+  # before the terminate
+  terminate on impulse |torque(bolt_hand, z)| > 0.3 N*m within 0.1 s
+main t
+"""
+
+
+def _strip(value: object) -> object:
+    """Plain data of a compiled object without source spans, paths and hashes."""
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return {f.name: _strip(getattr(value, f.name)) for f in dataclasses.fields(value)
+                if f.name not in ("span", "source_path", "source_hash")}
+    if isinstance(value, dict):
+        return {k: _strip(v) for k, v in value.items()}
+    if isinstance(value, tuple | list):
+        return [_strip(v) for v in value]
+    if isinstance(value, frozenset):
+        return sorted(value)
+    if hasattr(value, "partitions") and hasattr(value, "vertices"):
+        return {"knots": [p.knots.tolist() for p in value.partitions],
+                "order": [p.order for p in value.partitions],
+                "vertices": np.asarray(value.vertices).tolist()}
+    return value
+
+
+def same_program(a: Program, b: Program) -> None:
+    assert _strip(a) == _strip(b)
+
+
+@pytest.mark.parametrize("path", SKILLS, ids=lambda p: p.name)
+def test_examples_are_canonical_and_fmt_keeps_the_program(path: Path) -> None:
+    text = path.read_text(encoding="utf-8")
+    formatted = format_skill(parse(text, str(path)))
+    assert formatted == text, "the shipped examples are kept in canonical layout"
+    assert format_skill(parse(formatted, str(path))) == formatted
+    same_program(compile_source(text, str(path)), compile_source(formatted, str(path)))
+
+
+def test_messy_layout_becomes_canonical_with_comments_kept() -> None:
+    once = format_skill(parse(MESSY, "messy.skill"))
+    assert format_skill(parse(once, "messy.skill")) == once
+    same_program(compile_source(MESSY, "messy.skill"), compile_source(once, "messy.skill"))
+    lines = once.splitlines()
+    assert lines[0] == "# header comment"
+    assert "    IF E IS Neg THEN M Down  # FCL style" in lines
+    assert lines.index("    # before the terminate") + 1 == lines.index(
+        "    terminate on impulse |torque(bolt_hand, z)| > 0.3 N*m within 0.1 s")
+    assert "input E: force_error(bolt_hand, z) in [-10 N, 10 N] granularity 3" in lines
+    assert "    singletons Down = -0.1 mm, Up = 0.1 mm, Q = ?" in lines
+    assert "        until force(bolt_hand, z) < -2 N as contact" in lines
+    assert all(len(line) <= 100 for line in lines)
+
+
+def test_long_lists_wrap_within_the_line_length() -> None:
+    terms = ", ".join(f"Term{i:02d}" for i in range(30))
+    text = f"input E: force(bolt_hand, z) in [-1 N, 1 N] granularity 30 terms {terms}\n"
+    once = format_skill(parse(text, "w.skill"))
+    assert len(once.splitlines()) > 2 and all(len(x) <= 100 for x in once.splitlines())
+    assert format_skill(parse(once, "w.skill")) == once
+    names = [t.text for t in parse(once, "w.skill").items[0].options[1].names]
+    assert names == [f"Term{i:02d}" for i in range(30)]
+
+
+def test_fmt_command_rewrites_and_check_mode(tmp_path: Path,
+                                             capsys: pytest.CaptureFixture[str]) -> None:
+    messy = tmp_path / "messy.skill"
+    messy.write_text(MESSY)
+    clean = tmp_path / "screw.skill"
+    shutil.copy(REPO / "skills" / "screw.skill", clean)
+    assert main(["fmt", "--check", str(messy), str(clean)]) == 1
+    assert messy.read_text() == MESSY  # --check changes nothing
+    assert main(["fmt", str(messy)]) == 0
+    assert main(["fmt", "--check", str(messy), str(clean)]) == 0
+    broken = tmp_path / "broken.skill"
+    broken.write_text("skill\n")
+    assert main(["fmt", str(broken)]) == 1
+    assert broken.read_text() == "skill\n"
+    assert "broken.skill:1:6:" in capsys.readouterr().err
