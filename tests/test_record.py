@@ -100,6 +100,10 @@ def record_run(path: Path, steps: tuple[int, ...] = (40, 30), seed: int = 1) -> 
                     ev = (frame.time, p, "contact", f"force below -2 N in step {p}", "bolt_hand")
                     run.events.append(ev)
                     rec.log_event(*ev)
+                if k == n - 1:  # an event of no particular arm, with no message
+                    ev = (frame.time, p, "seated", "", None)
+                    run.events.append(ev)
+                    rec.log_event(*ev)
             run.mse[p] = {"bolt_hand.z": float(rng.uniform()), "nut_hand.z": float(rng.uniform())}
             run.surfaces[p] = make_surface(rng)
             run.summaries[p] = {"success": True, "cycles": n, "rms_force": float(rng.uniform())}

@@ -115,9 +115,10 @@ class _Table:
             raise KeyError(name)
         return self.columns[name]
 
-    def first(self, name: str) -> Any:
-        """The single value of a one-element component in each row, as a list."""
-        return [None if v is None else v[0] for v in self.component(name)]
+    def first(self, name: str) -> list[Any]:
+        """The single value of a one-element component in each row (None where absent)."""
+        col = self.columns.get(name, [None] * self.n)
+        return [v[0] if v else None for v in col]
 
 
 def _seconds(value: Any) -> float:
@@ -229,7 +230,7 @@ class Recording:
                 run_time=float(run[i]),
                 practice=int(practice[i]),
                 label=label,
-                message=message,
+                message=message or "",
                 arm=arm or None,
                 level=level,
             )

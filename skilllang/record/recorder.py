@@ -210,6 +210,8 @@ class Recorder:
     ) -> None:
         """A guard event (contact, hole_found, notch, regrasp, seated, abort...) at its time."""
         self._check_open()
+        if not label:
+            raise ValueError("an event needs a label (contact, hole_found, notch, ...)")
         lvl = level or ("ERROR" if label in ERROR_LABELS else "INFO")
         text = f"{label} [{arm}]: {message}" if arm else f"{label}: {message}"
         run = self._offset(practice) + time
@@ -217,6 +219,7 @@ class Recorder:
             paths.EVENTS,
             [
                 rr.TextLog(text, level=lvl),
+                # AnyValues drops empty strings: no arm (or message) means the value is absent.
                 rr.AnyValues(label=label, message=message, arm=arm or ""),
             ],
             sim_time=time,
