@@ -112,6 +112,7 @@ def test_force_stats() -> None:
     s.add(np.array([-1.0, 0.0, 4.0, 9.0, 9.0, 9.0]))
     assert s.mse() == {"x": 1.0, "y": 2.0, "z": 8.0}
     assert s.peaks() == {"x": 1.0, "y": 2.0, "z": 4.0}
+    assert s.mean() == {"x": 0.0, "y": -1.0, "z": 2.0}
     both = s.merge(s)
     assert both.n == 4 and both.mse() == s.mse()
 

@@ -16,17 +16,22 @@ class ForceStats:
     n: int = 0
     sumsq: np.ndarray = field(default_factory=lambda: np.zeros(3))
     peak: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    total: np.ndarray = field(default_factory=lambda: np.zeros(3))
 
     def add(self, error: np.ndarray) -> None:
         e = np.asarray(error[:3], dtype=float)
         self.n += 1
         self.sumsq += e * e
+        self.total += e
         np.maximum(self.peak, np.abs(e), out=self.peak)
 
     def merge(self, other: ForceStats) -> ForceStats:
-        out = ForceStats(self.n + other.n, self.sumsq + other.sumsq)
-        out.peak = np.maximum(self.peak, other.peak)
-        return out
+        return ForceStats(self.n + other.n, self.sumsq + other.sumsq,
+                          np.maximum(self.peak, other.peak), self.total + other.total)
+
+    def mean(self) -> dict[str, float]:
+        m = self.total / max(self.n, 1)
+        return {a: float(m[i]) for i, a in enumerate(AXES)}
 
     def mse(self) -> dict[str, float]:
         m = self.sumsq / max(self.n, 1)
@@ -93,7 +98,8 @@ class PracticeResult:
                 a: {"rms_force_error_n": s.rms(), "peak_force_error_n": s.peaks()}
                 for a, s in self.force.items()
             },
-            "phases": {p: {"rms_force_error_n": s.rms(), "cycles": s.n}
+            "phases": {p: {"rms_force_error_n": s.rms(), "mean_force_error_n": s.mean(),
+                           "peak_force_error_n": s.peaks(), "cycles": s.n}
                        for p, s in self.phases.items()},
             "events": [
                 {"time": round(e.time, 6), "label": e.label, "message": e.message, "arm": e.arm}
