@@ -18,13 +18,18 @@ class Diagnostic:
         return (self.line, self.column, self.message)
 
 
+def printable(text: str) -> str:
+    """The line as shown under a message: one column per character, no control characters."""
+    return "".join(c if c.isprintable() else " " for c in text)
+
+
 def render(diag: Diagnostic, source: str | None) -> str:
     """`path:line:col: message`, then the source line and a caret under the column."""
     out = [f"{diag.path}:{diag.line}:{diag.column}: {diag.message}"]
     if source is not None:
-        lines = source.splitlines()
+        lines = source.split("\n")  # the parser counts lines by '\n' only
         if 1 <= diag.line <= len(lines):
-            text = lines[diag.line - 1].replace("\t", " ")
+            text = printable(lines[diag.line - 1])
             out.append("    " + text)
             out.append("    " + " " * max(diag.column - 1, 0) + "^")
     if diag.note:

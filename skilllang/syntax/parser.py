@@ -143,6 +143,7 @@ def parse(text: str | bytes, path: str = "<string>") -> ast.SkillFile:
     """Parse a whole .skill file; raises SkillErrors (one syntax error) on bad input."""
     if isinstance(text, bytes):
         text = decode(text, path)
+    text = text.removeprefix("\ufeff")  # a byte-order mark some editors write is not content
     parser = _lark()
     try:
         tree = parser.parse(text)
