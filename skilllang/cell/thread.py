@@ -47,15 +47,18 @@ class ThreadParams:
     engage_window: float = 0.5  # pitches: the tip must be this close to the start flank to engage
     face_depth_limit: float = 0.004  # m, deeper "penetrations" of the face are not contacts
     held_mass: float = 0.5  # kg, effective mass of a hand (or fixture) holding a part
-    held_inertia: float = 1e-3  # kg*m^2, its effective rotational inertia
+    held_inertia: float = 5e-4  # kg*m^2, its effective rotational inertia about the axis
+    lock_force: float = 20.0  # N (and N*m), what a released bolt's self-locking thread holds
     max_omega_dt: float = 0.5  # stability bound on omega*dt for every penalty
-    stiction: float = 0.5  # fraction of the relative spin the friction removes per step
+    stiction: float = 0.5  # fraction of the relative slide the face friction removes per step
+    k_bristle: float = 50.0  # N*m/rad, torsional stiffness of sticking thread friction
     time_step: float | None = None  # s; None: read PyBullet's fixedTimeStep
 
     def __post_init__(self) -> None:
         for name in (
             "k_axial", "k_radial", "k_face", "k_seat_torsion", "mu", "tilt_jam",
             "radial_jam_force", "held_mass", "held_inertia", "max_omega_dt", "engage_window",
+            "lock_force", "k_bristle",
             "face_depth_limit",
         ):
             value = getattr(self, name)
@@ -281,18 +284,28 @@ def clip(x: float, limit: float) -> float:
     return max(-limit, min(limit, x))
 
 
-def friction_torque(
-    theta_dot: float, other: float, inertia: float, dt: float, limit: float, stiction: float
-) -> float:
-    """Coulomb friction about the axis for an explicit step, generalised on the clockwise angle.
+def self_locking(mu: float, pitch: float, radius: float) -> bool:
+    """A thread holds an axial load without turning when friction beats the lead angle."""
+    return mu * radius > pitch / TWO_PI
 
-    Sliding (the spin is more than the limit can stop in one step): -sign(spin) * limit.
-    Sticking: the torque that removes `stiction` of the spin and cancels the `other` torques of
-    the coupling, as far as the limit allows; so a loaded thread holds a released bolt still."""
-    stop = -stiction * inertia * theta_dot / dt
-    if abs(stop) >= limit:
-        return -math.copysign(limit, theta_dot)
-    return clip(stop - other, limit)
+
+def bristle_friction(
+    theta: float, anchor: float, theta_dot: float, k: float, c: float, limit: float
+) -> tuple[float, float]:
+    """Coulomb friction about the axis as a stiff torsional bristle (Dahl-like), generalised on
+    the clockwise angle: returns (torque, new anchor).
+
+    The bristle, anchored at `anchor`, resists any turn with -k (theta - anchor) - c theta_dot;
+    beyond `limit` it slips, dragging the anchor along. So a turn forced by a hand meets the
+    full limit after limit / k of rotation, and a torque below the limit holds the bolt still."""
+    spring = -k * (theta - anchor)
+    if spring > limit:
+        anchor = theta + limit / k
+        spring = limit
+    elif spring < -limit:
+        anchor = theta - limit / k
+        spring = -limit
+    return clip(spring - c * theta_dot, limit), anchor
 
 
 def next_state(
@@ -404,6 +417,8 @@ class ThreadCoupling:
         self.geometry = ThreadGeometry.of(bolt, block, self.params)
         pb.setCollisionFilterPair(bolt_id, block_id, -1, -1, 0, physicsClientId=client)
         self._held_override: tuple[bool | None, bool | None] = (None, None)
+        self._self_locking = self_locking(self.params.mu, bolt.pitch, bolt.shank_radius)
+        self._lock: int | None = None
         self.reset()
 
     # -- set-up ------------------------------------------------------------------------------
@@ -424,6 +439,9 @@ class ThreadCoupling:
         hp = self.block.hole_position
         com_k = info_k[3]
         self._hole_in_block = (hp[0] - com_k[0], hp[1] - com_k[1], hp[2] - com_k[2])
+        if self._lock is not None:
+            pb.removeConstraint(self._lock, physicsClientId=c)
+            self._lock = None
         self._n_constraints = -1
         self._held = (False, False)
         self.state = "free"
@@ -434,6 +452,7 @@ class ThreadCoupling:
         self._last_torque_world: Vec3 = (0.0, 0.0, 0.0)
         pose = self._poses()
         self.theta = clockwise_angle(pose.q_rel)
+        self._anchor = self.theta
         self._update_diag(pose, 0.0, (0.0, 0.0), 0.0, 0.0)
 
     def set_held(self, bolt: bool | None = None, block: bool | None = None) -> None:
@@ -495,21 +514,44 @@ class ThreadCoupling:
         w = (w_b[0] - w_k[0], w_b[1] - w_k[1], w_b[2] - w_k[2])
         return quat_rotate(qi, v), quat_rotate(qi, w)
 
-    def _effective_masses(self, pose: _Pose) -> tuple[float, float]:
-        """Effective mass at the tip and effective inertia about the axis of the coupled pair."""
+    def _effective_masses(
+        self, pose: _Pose, held_b: bool, held_k: bool
+    ) -> tuple[float, float, float]:
+        """Effective masses of the coupled pair at the tip, along the axis and across it, and
+        the effective inertia about the axis."""
         p = self.params
-        held_b, held_k = self._detect_held()
-        if held_b:
-            m_b = self._m_bolt + p.held_mass
-        else:
-            # a push at the tip of a free bolt also turns it about its centre of mass
-            r = (pose.tip[0] - pose.com[0], pose.tip[1] - pose.com[1], pose.tip[2] - pose.com[2])
-            lever2 = r[0] * r[0] + r[1] * r[1] + r[2] * r[2]
-            m_b = 1.0 / (1.0 / self._m_bolt + lever2 / self._i_bolt[0])
         m_k = self._m_block + (p.held_mass if held_k else 0.0)
         i_b = self._i_bolt[2] + (p.held_inertia if held_b else 0.0)
         i_k = self._i_block[2] + (p.held_inertia if held_k else 0.0)
-        return reduced_mass(m_b, m_k), reduced_mass(i_b, i_k)
+        if held_b:
+            m_b = m_perp = self._m_bolt + p.held_mass
+        else:
+            # a sideways push at the tip of a free bolt also turns it about its centre of mass
+            m_b = self._m_bolt
+            r = (pose.tip[0] - pose.com[0], pose.tip[1] - pose.com[1], pose.tip[2] - pose.com[2])
+            lever2 = r[0] * r[0] + r[1] * r[1] + r[2] * r[2]
+            m_perp = 1.0 / (1.0 / self._m_bolt + lever2 / self._i_bolt[0])
+        return reduced_mass(m_b, m_k), reduced_mass(m_perp, m_k), reduced_mass(i_b, i_k)
+
+    def _update_lock(self, held_b: bool) -> bool:
+        """A released bolt in a self-locking thread stays where it is: hold it to the block with
+        a fixed constraint of finite force until a hand takes it again. Returns locked."""
+        c = self.client
+        want = (not held_b) and self._self_locking and self.state in ("engaged", "jammed", "seated")
+        if want and self._lock is None:
+            pos_k, q_k = pb.getBasePositionAndOrientation(self.block_id, physicsClientId=c)
+            pos_b, q_b = pb.getBasePositionAndOrientation(self.bolt_id, physicsClientId=c)
+            inv_p, inv_q = pb.invertTransform(pos_k, q_k)
+            rel_p, rel_q = pb.multiplyTransforms(inv_p, inv_q, pos_b, q_b)
+            self._lock = pb.createConstraint(
+                self.block_id, -1, self.bolt_id, -1, pb.JOINT_FIXED, [0, 0, 0], rel_p, [0, 0, 0],
+                parentFrameOrientation=rel_q, physicsClientId=c,
+            )
+            pb.changeConstraint(self._lock, maxForce=self.params.lock_force, physicsClientId=c)
+        elif not want and self._lock is not None:
+            pb.removeConstraint(self._lock, physicsClientId=c)
+            self._lock = None
+        return self._lock is not None
 
     def apply(self) -> None:
         """Compute this physics step's thread wrench and apply it (call before stepSimulation)."""
@@ -526,14 +568,19 @@ class ThreadCoupling:
             g, p, self.state, self.theta_e, rho=rho, pz=tip[2], theta_prev=theta_prev,
             theta=self.theta, tilt=tilt, radial_force=self._radial_load,
         )
+        held_b, held_k = self._detect_held()
+        if self._update_lock(held_b):
+            self._last_force_world = self._last_torque_world = (0.0, 0.0, 0.0)
+            self._update_diag(pose, 0.0, (0.0, 0.0), 0.0, 0.0)
+            return
         v_rel, w_rel = self._relative_velocity(pose)
         theta_dot = -w_rel[2]
-        m_eff, i_eff = self._effective_masses(pose)
+        m_axial, m_perp, i_eff = self._effective_masses(pose, held_b, held_k)
         dt = self.dt
 
-        def spring(k: float) -> tuple[float, float]:
-            ks = stable_stiffness(k, m_eff, dt, p.max_omega_dt)
-            return ks, damping_coefficient(ks, m_eff, p.damping_ratio, dt)
+        def spring(k: float, m: float) -> tuple[float, float]:
+            ks = stable_stiffness(k, m, dt, p.max_omega_dt)
+            return ks, damping_coefficient(ks, m, p.damping_ratio, dt)
 
         wrench = _Wrench()
         f_axial = 0.0  # flank and face force along the hole axis on the bolt
@@ -551,13 +598,14 @@ class ThreadCoupling:
             if on_face and 0.0 < depth < p.face_depth_limit:
                 ux, uy = (tip[0] / rho, tip[1] / rho) if rho > 1e-12 else (1.0, 0.0)
                 n = (n_r * ux, n_r * uy, n_z)
-                k, d = spring(p.k_face)
+                k, d = spring(p.k_face, m_perp)
                 vn = v_rel[0] * n[0] + v_rel[1] * n[1] + v_rel[2] * n[2]
                 fn = max(0.0, k * depth - d * vn)
                 # Coulomb friction along the surface, never more than stops the slide this step
                 vt = (v_rel[0] - vn * n[0], v_rel[1] - vn * n[1], v_rel[2] - vn * n[2])
                 speed = math.sqrt(vt[0] ** 2 + vt[1] ** 2 + vt[2] ** 2)
-                ft = min(p.mu * fn, p.stiction * m_eff * speed / dt) / speed if speed > 0 else 0.0
+                stop = p.stiction * m_perp * speed / dt
+                ft = min(p.mu * fn, stop) / speed if speed > 0 else 0.0
                 f = (fn * n[0] - ft * vt[0], fn * n[1] - ft * vt[1], fn * n[2] - ft * vt[2])
                 wrench.add(f, tip, com)
                 f_axial += f[2]
@@ -567,7 +615,7 @@ class ThreadCoupling:
                 support = sawtooth_support(self.theta, g.start_angle, g.pitch, g.top)
                 depth = support - tip[2]
                 if depth > 0.0:
-                    k, d = spring(p.k_axial)
+                    k, d = spring(p.k_axial, m_axial)
                     # the ramp sinks as the bolt turns clockwise
                     rate = -lead * theta_dot - v_rel[2]
                     fz = max(0.0, k * depth + d * rate)
@@ -581,14 +629,14 @@ class ThreadCoupling:
             )
             e = tip[2] - z_ref
             e_dot = v_rel[2] + (0.0 if seated else lead * theta_dot)
-            k, d = spring(p.k_axial)
+            k, d = spring(p.k_axial, m_axial)
             f_axial = -k * e - d * e_dot
             wrench.add((0.0, 0.0, f_axial), tip, com)
             if not seated:
                 tau_theta += f_axial * lead  # the flank's slope turns an axial push into torque
             # radial centring at the tip and where the axis crosses the thread top: the pair
             # gives the cross force for an offset and the restoring moment for a tilt
-            kr, dr = spring(p.k_radial)
+            kr, dr = spring(p.k_radial, m_perp)
             points = [tip]
             if tip[2] < g.top and axis[2] > 1e-6:
                 t = (g.top - tip[2]) / axis[2]
@@ -609,7 +657,7 @@ class ThreadCoupling:
             lh = g.thread_length
             head = (tip[0] + lh * axis[0], tip[1] + lh * axis[1], tip[2] + lh * axis[2])
             if head[2] < 0.0:
-                kf, df = spring(p.k_face)
+                kf, df = spring(p.k_face, m_axial)
                 wh = cross(w_rel, (head[0] - tip[0], head[1] - tip[1], head[2] - tip[2]))
                 f_head = max(0.0, -kf * head[2] - df * (v_rel[2] + wh[2]))
                 wrench.add((0.0, 0.0, f_head), head, com)
@@ -627,7 +675,9 @@ class ThreadCoupling:
             limit += p.base_torque
         if state == "jammed":
             limit += p.jam_torque
-        tau_f = friction_torque(theta_dot, tau_theta, i_eff, dt, limit, p.stiction)
+        kb = stable_stiffness(p.k_bristle, i_eff, dt, p.max_omega_dt)
+        cb = damping_coefficient(kb, i_eff, p.damping_ratio, dt)
+        tau_f, self._anchor = bristle_friction(self.theta, self._anchor, theta_dot, kb, cb, limit)
         wrench.torque[2] -= tau_theta + tau_f  # clockwise is about the hole's -z
         self._radial_load = radial_sum
 

@@ -1,0 +1,298 @@
+"""The thread coupling in a minimal real PyBullet scene: a fixed block and a bolt held by a
+driven 'gripper' body (a stand-in for the cell's hand, not for the thread)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pybullet as pb
+import pytest
+
+from skilllang.cell.parts import BlockGeometry, BoltGeometry, create_block, create_bolt
+from skilllang.cell.thread import STATE_CODE, ThreadCoupling, ThreadParams
+
+DT = 1.0 / 240.0
+G = 9.81
+
+
+class Rig:
+    """Block fixed with its hole axis along world +z (hole entrance at the origin); the bolt is
+    grasped by a 0.5 kg gripper body through a fixed constraint with a finite maximum force; the
+    gripper slides freely along its own z axis (a prismatic constraint to the world, whose pivot
+    and orientation are moved each step) and is pushed down with a set force."""
+
+    GRIPPER_MASS = 0.5
+    GRASP_FORCE = 200.0  # N, maximum force of the grasp constraint
+
+    def __init__(
+        self,
+        params: ThreadParams | None = None,
+        bolt: BoltGeometry | None = None,
+        block: BlockGeometry | None = None,
+        tip: tuple[float, float, float] = (0.0, 0.0, 0.004),
+        dt: float = DT,
+    ) -> None:
+        self.c = pb.connect(pb.DIRECT)
+        pb.setGravity(0, 0, -G, physicsClientId=self.c)
+        pb.setTimeStep(dt, physicsClientId=self.c)
+        self.bolt_geom = bolt or BoltGeometry()
+        self.block_geom = block or BlockGeometry()
+        thick = self.block_geom.size[2]
+        self.block = create_block(self.c, self.block_geom, (0.0, 0.0, -thick / 2), fixed=True)
+        self.bolt = create_bolt(self.c, self.bolt_geom, tip)
+        half = 0.015
+        col = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=[half] * 3, physicsClientId=self.c)
+        top = tip[2] + self.bolt_geom.length + half
+        self.gripper = pb.createMultiBody(
+            self.GRIPPER_MASS, col, -1, basePosition=[tip[0], tip[1], top], physicsClientId=self.c
+        )
+        pb.setCollisionFilterPair(self.gripper, self.bolt, -1, -1, 0, physicsClientId=self.c)
+        pb.setCollisionFilterPair(self.gripper, self.block, -1, -1, 0, physicsClientId=self.c)
+        self.x, self.y = tip[0], tip[1]
+        self.angle = 0.0  # clockwise seen from above (the head), rad
+        self.tilt = 0.0  # about world x, rad
+        self.push = 0.0  # N, downward on the gripper (its weight is compensated)
+        self.slide = pb.createConstraint(
+            self.gripper, -1, -1, -1, pb.JOINT_PRISMATIC, [0, 0, 1], [0, 0, 0],
+            [self.x, self.y, top], physicsClientId=self.c,
+        )
+        self.grasp: int | None = None
+        self.regrasp()
+        self.coupling = ThreadCoupling(
+            self.c, self.bolt, self.block, self.bolt_geom, self.block_geom, params
+        )
+        self.log: list[dict[str, float]] = []
+
+    def regrasp(self) -> None:
+        """Fix the bolt to the gripper where it is now (the cell's close_gripper)."""
+        c = self.c
+        if self.grasp is not None:
+            pb.removeConstraint(self.grasp, physicsClientId=c)
+        pg, qg = pb.getBasePositionAndOrientation(self.gripper, physicsClientId=c)
+        pbolt, qb = pb.getBasePositionAndOrientation(self.bolt, physicsClientId=c)
+        inv_p, inv_q = pb.invertTransform(pg, qg)
+        rel_p, rel_q = pb.multiplyTransforms(inv_p, inv_q, pbolt, qb)
+        self.grasp = pb.createConstraint(
+            self.gripper, -1, self.bolt, -1, pb.JOINT_FIXED, [0, 0, 0], rel_p, [0, 0, 0],
+            parentFrameOrientation=rel_q, physicsClientId=c,
+        )
+        pb.changeConstraint(self.grasp, maxForce=self.GRASP_FORCE, physicsClientId=c)
+
+    def release(self) -> None:
+        """Open the hand: the bolt is let go and the push stops (the gripper floats)."""
+        self.push = 0.0
+        if self.grasp is not None:
+            pb.removeConstraint(self.grasp, physicsClientId=self.c)
+            self.grasp = None
+
+    def step(self, n: int = 1) -> None:
+        c = self.c
+        for _ in range(n):
+            q = pb.getQuaternionFromEuler([self.tilt, 0.0, -self.angle])
+            pg = pb.getBasePositionAndOrientation(self.gripper, physicsClientId=c)[0]
+            pb.changeConstraint(
+                self.slide, jointChildPivot=[self.x, self.y, pg[2]], jointChildFrameOrientation=q,
+                maxForce=2000.0, physicsClientId=c,
+            )
+            up = self.GRIPPER_MASS * G - self.push
+            pb.applyExternalForce(
+                self.gripper, -1, [0, 0, up], pg, pb.WORLD_FRAME, physicsClientId=c
+            )
+            self.coupling.apply()
+            pb.stepSimulation(physicsClientId=c)
+            d = self.coupling.diagnostics()
+            d["state"] = float(STATE_CODE[self.coupling.state])
+            d["angle"] = self.angle
+            self.log.append(d)
+
+    def turn(self, radians: float, speed: float = 2.0) -> None:
+        """Turn the gripper by `radians` (clockwise positive) at `speed` rad/s."""
+        n = max(1, int(abs(radians) / (speed * DT)))
+        for _ in range(n):
+            self.angle += radians / n
+            self.step()
+
+    def series(self, key: str, start: int = 0) -> np.ndarray:
+        return np.array([d[key] for d in self.log[start:]])
+
+    def close(self) -> None:
+        pb.disconnect(self.c)
+
+
+@pytest.fixture
+def rig():
+    r = Rig()
+    yield r
+    r.close()
+
+
+def start_on_thread(r: Rig, push: float = 3.0) -> None:
+    """Centre the bolt over the hole and let it drop onto the thread start."""
+    r.push = push
+    r.step(120)
+
+
+def notch_and_engage(r: Rig) -> None:
+    """Notch find (counterclockwise until the start drops) then screw in one turn clockwise."""
+    start_on_thread(r)
+    r.turn(-1.2 * math.tau, speed=3.0)
+    r.turn(1.0 * math.tau, speed=3.0)
+    assert r.coupling.state == "engaged"
+
+
+def test_face_contact_force_before_insertion():
+    r = Rig(tip=(0.004, 0.0, 0.003))  # 4 mm off the axis: beyond hole and chamfer
+    try:
+        r.push = 3.0
+        r.step(240)
+        d = r.log[-1]
+        assert r.coupling.state == "free"
+        weight = r.bolt_geom.mass * G
+        assert d["axial_force"] == pytest.approx(3.0 + weight, rel=0.02)
+        assert 0.0 < d["depth"] < 1e-3  # a fraction of a mm into the face
+        # the grasp feels the push as the face's reaction
+        fz = pb.getConstraintState(r.grasp, physicsClientId=r.c)[2]
+        assert fz == pytest.approx(3.0, rel=0.02)
+        # without a push the face only carries the bolt's weight
+        r.push = 0.0
+        r.step(240)
+        assert r.log[-1]["axial_force"] == pytest.approx(weight, rel=0.05)
+    finally:
+        r.close()
+
+
+def test_bolt_drops_into_the_hole_over_its_axis(rig):
+    start_on_thread(rig)
+    d = rig.log[-1]
+    assert rig.coupling.state == "on_start"
+    assert d["depth"] > rig.block_geom.chamfer  # below the chamfer, resting on the start flank
+
+
+def test_counterclockwise_on_the_start_gives_one_impulse_per_turn():
+    r = Rig(params=ThreadParams(start_angle=math.pi))  # start mid-ramp, half a turn from a drop
+    try:
+        start_on_thread(r)
+        i0 = len(r.log)
+        r.turn(-3 * math.tau, speed=3.0)
+        fa = r.series("axial_force", i0)
+        states = set(r.series("state", i0))
+        assert states == {STATE_CODE["on_start"]}
+        high = fa > 2.0 * r.push
+        rises = int(np.sum(high[1:] & ~high[:-1]))
+        assert rises == 3
+        # before each impulse the support fell away: the bolt dropped by about one pitch
+        depth = r.series("depth", i0)
+        assert depth.max() - depth.min() == pytest.approx(r.bolt_geom.pitch, rel=0.15)
+    finally:
+        r.close()
+
+
+def test_clockwise_turns_advance_one_pitch_each(rig):
+    notch_and_engage(rig)
+    d0 = rig.log[-1]
+    rig.turn(3 * math.tau, speed=3.0)
+    d1 = rig.log[-1]
+    assert rig.coupling.state == "engaged"
+    turns = d1["turns"] - d0["turns"]
+    assert turns == pytest.approx(3.0, rel=0.01)
+    advance = d1["depth"] - d0["depth"]
+    assert advance == pytest.approx(turns * rig.bolt_geom.pitch, rel=0.05)
+    # screwing against friction: the thread's torque on the bolt is counterclockwise
+    assert d1["axis_torque"] < 0.0
+
+
+def test_seating_gives_a_torque_impulse_about_the_axis(rig):
+    notch_and_engage(rig)
+    i0 = len(rig.log)
+    while rig.coupling.state != "seated":
+        rig.turn(0.05, speed=3.0)
+        assert len(rig.log) - i0 < 20000, "never seated"
+    running = np.abs(rig.series("axis_torque", i0))
+    i1 = len(rig.log)
+    rig.turn(0.15, speed=3.0)
+    after = np.abs(rig.series("axis_torque", i1))
+    assert after.max() > 10.0 * np.median(running)
+    assert rig.log[-1]["head_force"] > 0.0
+    assert rig.log[-1]["depth"] == pytest.approx(rig.bolt_geom.thread_length, abs=5e-4)
+
+
+def cross_force_swing(offset: float) -> tuple[float, float]:
+    """Screw in, regrasp the bolt `offset` off the gripper's axis, turn; returns the amplitude
+    of the cross force (world x) and its dominant frequency over the rotation frequency."""
+    r = Rig()
+    try:
+        notch_and_engage(r)
+        r.release()
+        r.x += offset  # the gripper's axis moves; the bolt stays in the thread
+        r.step(60)
+        r.regrasp()
+        r.push = 3.0
+        speed = 2.0
+        i0 = len(r.log)
+        r.turn(3 * math.tau, speed=speed)
+        fx = r.series("radial_force_x", i0)
+        assert set(r.series("state", i0)) == {STATE_CODE["engaged"]}
+        spectrum = np.abs(np.fft.rfft(fx - fx.mean()))
+        freqs = np.fft.rfftfreq(len(fx), DT)
+        f_peak = freqs[int(np.argmax(spectrum))]
+        return 0.5 * (fx.max() - fx.min()), f_peak / (speed / math.tau)
+    finally:
+        r.close()
+
+
+def test_off_centre_grasp_gives_a_cross_force_at_the_rotation_frequency():
+    amp_2, ratio_2 = cross_force_swing(0.002)
+    amp_05, _ = cross_force_swing(0.0005)
+    assert ratio_2 == pytest.approx(1.0, abs=0.35)  # one FFT bin over three turns
+    assert amp_2 > 3.0 * amp_05
+    assert amp_2 == pytest.approx(0.002 * ThreadParams().k_radial, rel=0.25)
+
+
+def test_large_tilt_jams_and_resists_rotation(rig):
+    notch_and_engage(rig)
+    rig.turn(0.5 * math.tau, speed=3.0)
+    for _ in range(60):
+        rig.tilt += math.radians(10.0) / 60
+        rig.step()
+    assert rig.coupling.state == "jammed"
+    i0 = len(rig.log)
+    rig.turn(0.3, speed=1.0)
+    fric = rig.series("friction_torque", i0)
+    assert fric[-1] < -ThreadParams().jam_torque  # resists the clockwise turn
+    assert rig.coupling.state == "jammed"
+
+
+def test_counterclockwise_unscrews(rig):
+    notch_and_engage(rig)
+    rig.turn(2 * math.tau, speed=3.0)
+    d0 = rig.log[-1]
+    rig.turn(-2 * math.tau, speed=3.0)
+    d1 = rig.log[-1]
+    assert d0["depth"] - d1["depth"] == pytest.approx(2 * rig.bolt_geom.pitch, rel=0.05)
+    rig.turn(-1.5 * math.tau, speed=3.0)
+    assert rig.coupling.state == "on_start"  # out of the thread, back on its start
+
+
+def test_released_bolt_stays_put(rig):
+    notch_and_engage(rig)
+    rig.turn(1.5 * math.tau, speed=3.0)
+    rig.push = 0.0
+    rig.step(60)
+    d0 = rig.log[-1]
+    rig.release()
+    rig.x += 0.03  # the hand goes away
+    rig.step(480)
+    d1 = rig.log[-1]
+    assert rig.coupling.state == "engaged"
+    assert d1["depth"] == pytest.approx(d0["depth"], abs=2e-4)
+    assert d1["turns"] == pytest.approx(d0["turns"], abs=1e-3)
+    # taken again, it screws on from where it was
+    rig.x -= 0.03
+    rig.step(60)
+    rig.regrasp()
+    rig.push = 3.0
+    rig.turn(math.tau, speed=3.0)
+    squeeze = rig.push / ThreadParams().k_axial  # the push compresses the flank again
+    expected = d1["depth"] + rig.bolt_geom.pitch + squeeze
+    assert rig.log[-1]["depth"] == pytest.approx(expected, abs=1e-4)
