@@ -51,7 +51,9 @@ def test_the_same_controller_name_on_two_arms_is_rejected(tmp_path: Path) -> Non
     with pytest.raises(ValueError, match="controller 'z' reported by both"):
         rec.close()
     assert rec.closed
-    load_recording(tmp_path / "r.rrd")  # still a readable file
+    out = load_recording(tmp_path / "r.rrd")  # still a complete file with the rest of the step
+    assert len(out.scalars("arms/nut_hand/force/z")) == 1
+    assert len(out.scalars("controllers/z/output")) == 1  # the first arm's
 
 
 def test_unknown_shape_kind_and_bad_surface(tmp_path: Path) -> None:
@@ -108,3 +110,26 @@ def test_documents_and_json() -> None:
         "a": [0, 1],
         "3": [1.5, "x"],
     }
+
+
+def test_a_file_without_footer_is_still_read(tmp_path: Path) -> None:
+    """A writer killed before close leaves no manifest; the reader falls back to a scan."""
+    import rerun as rr
+
+    path = tmp_path / "nofooter.rrd"
+    stream = rr.RecordingStream("skilllang", recording_id="no-footer")
+    stream.save(path, write_footer=False)
+    stream.send_columns(
+        "arms/bolt_hand/force/z",
+        [
+            rr.TimeColumn("sim_time", duration=[0.0, 0.02]),
+            rr.TimeColumn("practice", sequence=[0, 0]),
+        ],
+        rr.Scalars.columns(scalars=[1.5, -2.5]),
+    )
+    stream.flush()
+    stream.disconnect()
+    with pytest.warns(Warning, match="no footer"):
+        fz = load_recording(path).scalars("arms/bolt_hand/force/z")
+    np.testing.assert_array_equal(fz.values, [1.5, -2.5])
+    np.testing.assert_allclose(fz.sim_time, [0.0, 0.02])

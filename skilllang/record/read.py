@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 import pyarrow as pa
-from rerun.chunk import RrdReader
+from rerun.chunk import LazyChunkStream, RrdReader
 
 from skilllang.record import paths
 from skilllang.record.frames import Surface
@@ -145,7 +145,7 @@ class Recording:
         temporal: dict[str, list[pa.RecordBatch]] = defaultdict(list)
         static: dict[str, list[pa.RecordBatch]] = defaultdict(list)
         self.timelines: set[str] = set()
-        for chunk in reader.store().stream():
+        for chunk in _chunks(reader):
             entity = chunk.entity_path.lstrip("/")
             (static if chunk.is_static else temporal)[entity].append(chunk.to_record_batch())
             self.timelines.update(chunk.timeline_names)
@@ -350,6 +350,15 @@ class Recording:
                             )
                         )
         return views
+
+
+def _chunks(reader: RrdReader) -> LazyChunkStream:
+    """The recording's chunks: via the footer's manifest, or by a plain scan of a file that
+    lacks one (a writer that was killed before `Recorder.close`)."""
+    try:
+        return reader.store().stream()
+    except (ValueError, RuntimeError, OSError):
+        return reader.stream()
 
 
 def _key(entity: str) -> str:

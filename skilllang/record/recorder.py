@@ -394,13 +394,12 @@ class Recorder:
             self._stream.send_record_batch(columns.record_batch(index + poses))
         self._style_once(paths.PHASE_INDEX, phase_style)
         batch.append(columns.scalar_column(paths.PHASE_INDEX, cols.phase_index))
+        clashes: list[str] = []
         for (arm, name), (rows, values) in cols.outputs.items():
             owner = self._controller_arm.setdefault(name, arm)
-            if owner != arm:
-                raise ValueError(
-                    f"controller {name!r} reported by both {owner!r} and {arm!r}; "
-                    f"controller names must be unique in a run"
-                )
+            if owner != arm:  # left out, reported once the rest of the step is sent
+                clashes.append(f"controller {name!r} reported by both {owner!r} and {arm!r}")
+                continue
             entity = paths.controller_output(name)
             self._style_once(entity, series_named, name)
             if len(rows) == n:
@@ -430,6 +429,8 @@ class Recorder:
             ],
             strict=True,
         )
+        if clashes:
+            raise ValueError("; ".join(clashes) + "; controller names must be unique in a run")
 
     def _log_surface(self, s: Surface, *, run_time: float, practice: int) -> None:
         """Mesh for the eye (one unit cube per controller, side by side) + exact grid values."""
