@@ -55,3 +55,58 @@ def basis_in_span_batch(t: np.ndarray, spans: np.ndarray, x: np.ndarray, degree:
             saved = left[j - r] * temp
         values[:, j] = saved
     return values
+
+
+def span_polynomials(t: list[float], span: int, degree: int) -> np.ndarray:
+    """Coefficients c[r, m] with N_{span-degree+r}(x) = sum_m c[r, m] * u**m on the span.
+
+    u = (x - t_span) / (t_{span+1} - t_span) is the local coordinate in [0, 1]. Same recursion
+    as `basis_in_span`, run on polynomials in u; it lets a scalar evaluation be k Horner steps.
+    """
+    P = np.polynomial.polynomial
+    h = t[span + 1] - t[span]
+    ts = t[span]
+    values = [np.array([1.0])]
+    for j in range(1, degree + 1):
+        saved = np.array([0.0])
+        new: list[np.ndarray] = []
+        for r in range(j):
+            # right[r+1] + left[j-r] is a knot difference: a constant, never zero
+            den = t[span + r + 1] - t[span + 1 - j + r]
+            temp = values[r] / den
+            right = np.array([t[span + r + 1] - ts, -h])  # t_{s+r+1} - x
+            left = np.array([ts - t[span + 1 - j + r], h])  # x - t_{s+1-j+r}
+            new.append(P.polyadd(saved, P.polymul(right, temp)))
+            saved = P.polymul(left, temp)
+        new.append(saved)
+        values = new
+    out = np.zeros((degree + 1, degree + 1))
+    for r, c in enumerate(values):
+        out[r, : len(c)] = c
+    return out
+
+
+def horner_rows(rows: tuple[tuple[float, ...], ...], u: float) -> list[float]:
+    """Evaluate each row's polynomial (ascending coefficients) at u, in plain floats."""
+    out = []
+    for row in rows:
+        acc = row[-1]
+        for c in row[-2::-1]:
+            acc = acc * u + c
+        out.append(acc)
+    return out
+
+
+def horner_rows_1(rows: tuple[tuple[float, ...], ...], u: float) -> list[float]:
+    return [c0 + u * c1 for c0, c1 in rows]
+
+
+def horner_rows_2(rows: tuple[tuple[float, ...], ...], u: float) -> list[float]:
+    return [c0 + u * (c1 + u * c2) for c0, c1, c2 in rows]
+
+
+def horner_rows_3(rows: tuple[tuple[float, ...], ...], u: float) -> list[float]:
+    return [c0 + u * (c1 + u * (c2 + u * c3)) for c0, c1, c2, c3 in rows]
+
+
+HORNER = {1: horner_rows_1, 2: horner_rows_2, 3: horner_rows_3}  # unrolled for speed

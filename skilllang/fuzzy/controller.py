@@ -12,9 +12,11 @@ touch only those.
 
 from __future__ import annotations
 
+from bisect import bisect_right
 from collections.abc import Sequence
 from dataclasses import dataclass
 from itertools import product
+from typing import NamedTuple
 
 import numpy as np
 
@@ -32,12 +34,55 @@ class Firing:
     weight: np.ndarray  # (k^q,) float64
 
 
-def block_offsets(shape: Sequence[int], orders: Sequence[int]) -> np.ndarray:
+def active_block_offsets(shape: Sequence[int], orders: Sequence[int]) -> np.ndarray:
     """Flat C-order offsets of the active block's vertices relative to its first corner."""
     strides = np.cumprod((1, *shape[::-1]))[:-1][::-1]
     grids = np.meshgrid(*[np.arange(k) * s for k, s in zip(orders, strides, strict=True)],
                         indexing="ij")
     return np.sum(grids, axis=0).reshape(-1).astype(np.int64)
+
+
+class Active(NamedTuple):
+    """The active block at a point: corner interval indices, flat index of its first vertex,
+    and weight factors wa (first n//2 inputs) and wb (the rest) with weight = wa (x) wb."""
+
+    base: int
+    corner: tuple[int, ...]
+    wa: list[float]
+    wb: list[float]
+
+
+def kronecker(factors: Sequence[Sequence[float]]) -> list[float]:
+    """Kronecker product of small vectors in plain floats (C order: last factor fastest)."""
+    n = len(factors)
+    if n == 2:  # the common case (4 inputs split 2 + 2): one comprehension
+        f0, f1 = factors
+        return [a * b for a in f0 for b in f1]
+    if n == 0:
+        return [1.0]
+    out = list(factors[0])
+    for f in factors[1:]:
+        out = [a * b for a in out for b in f]
+    return out
+
+
+def horner_flat(rows: Sequence[float], u: float, k: int) -> tuple[float, ...]:
+    """k polynomials of k ascending coefficients each, stored row after row, at u."""
+    out = []
+    for r in range(k):
+        acc = rows[r * k + k - 1]
+        for m in range(k - 2, -1, -1):
+            acc = acc * u + rows[r * k + m]
+        out.append(acc)
+    return tuple(out)
+
+
+def block_view(vertices: np.ndarray, partitions: Sequence[Partition]) -> np.ndarray:
+    """Read-only strided view V[i_1..i_q, r_1..r_q] = vertices[i_1 + r_1, .., i_q + r_q]."""
+    shape = tuple(p.n_intervals for p in partitions) + tuple(p.order for p in partitions)
+    view = np.lib.stride_tricks.as_strided(vertices, shape=shape, strides=vertices.strides * 2,
+                                           writeable=False)
+    return view
 
 
 def expand_marginal(vertices: np.ndarray, partitions: Sequence[Partition]) -> np.ndarray:
@@ -81,8 +126,19 @@ class Controller:
         self.vertices = vertices  # validated by the property setter
         self._orders = tuple(p.order for p in partitions)
         self._strides = tuple(int(s) for s in np.cumprod((1, *self.shape[::-1]))[:-1][::-1])
-        self._offsets = block_offsets(self.shape, self._orders)
-        self._parts = tuple(zip(partitions, self._strides, strict=True))
+        self._offsets = active_block_offsets(self.shape, self._orders)
+        self._offsets.setflags(write=False)
+        # The active block's weights are the Kronecker product wA (x) wB of the first `_half`
+        # inputs' bases and the rest's; y = wA . (V_block(nA, nB) . wB) needs two small dots.
+        self._half = len(partitions) // 2
+        self._nA = int(np.prod(self._orders[: self._half]))
+        self._nB = int(np.prod(self._orders[self._half:]))
+        self._fast = tuple(
+            (list(p.inner), p.lo, p.hi, p.n_intervals, p._inv_h, p._flat_rows, p.order - 1,
+             stride)
+            for p, stride in zip(partitions, self._strides, strict=True))
+        self._last_key: tuple[float, ...] | None = None  # memo of the last point's active block
+        self._last_active: Active = Active(0, (), [1.0], [1.0])
 
     @classmethod
     def zeros(cls, name: str, partitions: Sequence[Partition]) -> Controller:
@@ -96,6 +152,8 @@ class Controller:
 
     @vertices.setter
     def vertices(self, value: np.ndarray) -> None:
+        if value is getattr(self, "_vertices", None):  # `c.vertices += d` changed it in place
+            return
         v = np.array(value, dtype=np.float64, order="C", copy=True)
         if v.shape != self.shape:
             raise ValueError(f"controller {self.name!r}: vertices of shape {v.shape}, "
@@ -104,6 +162,14 @@ class Controller:
             raise ValueError(f"controller {self.name!r}: vertices must be finite")
         self._vertices = v
         self._flat = v.reshape(-1)  # a view: updates through it change `vertices`
+        # read-only view indexed by a block corner (i_1..i_q) -> that block's k_1 x .. x k_q
+        # vertices; a view, so in-place learning shows through without copying
+        self._blocks = block_view(v, self.partitions)
+
+    @property
+    def block_offsets(self) -> np.ndarray:
+        """Flat offsets of the active block's vertices from its first corner (read-only)."""
+        return self._offsets
 
     @property
     def n_inputs(self) -> int:
@@ -150,34 +216,55 @@ class Controller:
 
     # -- evaluation -------------------------------------------------------------------------
 
-    def _check_point(self, x: Sequence[float]) -> None:
-        if len(x) != len(self._parts):
-            raise ValueError(f"controller {self.name!r} takes {len(self._parts)} inputs, "
-                             f"got {len(x)}")
+    def active(self, x: Sequence[float]) -> Active:
+        """The active block at x: its corner, its flat base index and the two Kronecker
+        factors of its weights. Memoised for the last point, because a control cycle
+        evaluates and then learns at the same x."""
+        # plain floats: arithmetic on numpy scalars is several times slower
+        key = tuple(x.tolist()) if isinstance(x, np.ndarray) else tuple(x)
+        if key == self._last_key:
+            return self._last_active
+        if len(key) != len(self._fast):
+            raise ValueError(f"controller {self.name!r} takes {len(self._fast)} inputs, "
+                             f"got {len(key)}")
+        base = 0
+        corner: list[int] = []
+        per_input: list[tuple[float, ...]] = []
+        for j, (xj, (inner, lo, hi, n_int, inv_h, rows, degree, stride)) in enumerate(
+                zip(key, self._fast, strict=True)):
+            if not lo <= xj <= hi:  # clip to the universe; NaN fails both comparisons
+                if xj != xj:
+                    raise ValueError(f"controller {self.name!r}: input {j} is NaN")
+                xj = lo if xj < lo else hi
+            i = bisect_right(inner, xj, 0, n_int) - 1  # hi falls in the last interval
+            u = (xj - inner[i]) * inv_h[i]
+            # Horner on the interval's basis polynomials, unrolled for the common orders
+            if degree == 2:
+                a0, a1, a2, b0, b1, b2, c0, c1, c2 = rows[i]
+                per_input.append((a0 + u * (a1 + u * a2), b0 + u * (b1 + u * b2),
+                                  c0 + u * (c1 + u * c2)))
+            elif degree == 1:
+                a0, a1, b0, b1 = rows[i]
+                per_input.append((a0 + u * a1, b0 + u * b1))
+            else:
+                per_input.append(horner_flat(rows[i], u, degree + 1))
+            base += i * stride
+            corner.append(i)
+        self._last_key = key
+        self._last_active = Active(base, tuple(corner), kronecker(per_input[: self._half]),
+                                   kronecker(per_input[self._half:]))
+        return self._last_active
 
     def firing(self, x: Sequence[float]) -> Firing:
         """The active rules at x: flat vertex indices and product firing strengths."""
-        if len(x) != len(self._parts):
-            self._check_point(x)
-        base = 0
-        weight: list[float] = [1.0]
-        for (p, stride), xj in zip(self._parts, x, strict=True):
-            first, values = p.basis_list(xj)
-            base += first * stride
-            weight = [w * b for w in weight for b in values]
-        return Firing(self._offsets + base, np.array(weight))
+        a = self.active(x)
+        return Firing(self._offsets + a.base, np.multiply.outer(a.wa, a.wb).reshape(-1))
 
     def evaluate(self, x: Sequence[float]) -> float:
         """y(x): the weighted sum of the k^q active vertices."""
-        if len(x) != len(self._parts):
-            self._check_point(x)
-        base = 0
-        weight: list[float] = [1.0]
-        for (p, stride), xj in zip(self._parts, x, strict=True):
-            first, values = p.basis_list(xj)
-            base += first * stride
-            weight = [w * b for w in weight for b in values]
-        return float(np.dot(self._flat[self._offsets + base], weight))
+        a = self.active(x)
+        block = self._blocks[a.corner].reshape(self._nA, self._nB)
+        return float(block.dot(a.wb).dot(a.wa))
 
     def evaluate_batch(self, X: np.ndarray) -> np.ndarray:
         """y at each row of X (n, q), vectorised in blocks of BATCH_CHUNK points."""
@@ -195,13 +282,18 @@ class Controller:
     def _evaluate_block(self, X: np.ndarray) -> np.ndarray:
         n = X.shape[0]
         base = np.zeros(n, dtype=np.int64)
-        weight = np.ones((n, 1))
-        for j, (p, stride) in enumerate(self._parts):
+        wa = np.ones((n, 1))
+        wb = np.ones((n, 1))
+        for j, (p, stride) in enumerate(zip(self.partitions, self._strides, strict=True)):
             first, values = p.basis_batch(X[:, j])
             base += first * stride
-            weight = (weight[:, :, None] * values[:, None, :]).reshape(n, -1)
-        vals = self._flat[base[:, None] + self._offsets[None, :]]
-        return np.einsum("ij,ij->i", vals, weight)
+            if j < self._half:
+                wa = (wa[:, :, None] * values[:, None, :]).reshape(n, -1)
+            else:
+                wb = (wb[:, :, None] * values[:, None, :]).reshape(n, -1)
+        index = base[:, None] + self._offsets[None, :]
+        vals = self._flat.take(index).reshape(n, self._nA, self._nB)
+        return np.einsum("ni,nij,nj->n", wa, vals, wb, optimize=False)
 
     def surface(self, axes: tuple[int, int], at: Sequence[float], n: int = 41
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

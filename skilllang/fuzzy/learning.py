@@ -132,14 +132,20 @@ class Learner:
                firing: Firing | None = None) -> float:
         """One cycle: move the vertices fired by x(t - delay) by the rule, then buffer x_now.
 
-        Returns the scalar step c applied (0.0 while the buffer is still filling). `firing`
-        may pass controller.firing(x_now) when the caller already has it.
+        Returns the scalar step c applied (dd_i = c * N_i); 0.0 while the buffer is filling.
+        `firing` may pass controller.firing(x_now) when the caller already computed it.
         """
         applied = 0.0
         if len(self._firings) == self.delay:
             applied = self.step_size(float(error), float(drift))
             old = self._firings[0]
-            self.controller.flat_vertices[old.index] += applied * old.weight
+            if applied != 0.0:
+                # indices within one firing are distinct, so a fancy-index add is exact
+                self.controller.flat_vertices[old.index] += applied * old.weight
         self._errors.append(float(error))
         self._firings.append(firing if firing is not None else self.controller.firing(x_now))
         return applied
+
+    def pending(self) -> list[Firing]:
+        """The buffered firings, oldest first (the next update moves the first one's vertices)."""
+        return list(self._firings)

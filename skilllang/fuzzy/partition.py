@@ -8,7 +8,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from skilllang.fuzzy.bspline import basis_in_span, basis_in_span_batch
+from skilllang.fuzzy.bspline import (
+    HORNER,
+    basis_in_span_batch,
+    horner_rows,
+    span_polynomials,
+)
 
 
 def virtual_spacings(spacings: Sequence[float], count: int) -> list[float]:
@@ -44,6 +49,10 @@ class Partition:
     order: int = 3
     knots: np.ndarray = field(init=False, repr=False)
     _t: list[float] = field(init=False, repr=False)
+    # per interval: polynomial rows of the k active bases in the local coordinate u in [0, 1]
+    _rows: tuple[tuple[tuple[float, ...], ...], ...] = field(init=False, repr=False)
+    _inv_h: tuple[float, ...] = field(init=False, repr=False)
+    _flat_rows: tuple[tuple[float, ...], ...] = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         if not isinstance(self.order, int | np.integer) or self.order < 2:
@@ -61,6 +70,14 @@ class Partition:
         object.__setattr__(self, "order", int(self.order))
         object.__setattr__(self, "knots", knots)
         object.__setattr__(self, "_t", knots.tolist())
+        degree = self.order - 1
+        rows = tuple(tuple(tuple(r) for r in span_polynomials(self._t, j + degree, degree).tolist())
+                     for j in range(len(inner) - 1))
+        object.__setattr__(self, "_rows", rows)
+        flat_rows = tuple(tuple(c for r in rs for c in r) for rs in rows)
+        object.__setattr__(self, "_flat_rows", flat_rows)
+        widths = np.diff(inner)
+        object.__setattr__(self, "_inv_h", tuple((1.0 / widths).tolist()))
 
     # -- construction ---------------------------------------------------------------------
 
@@ -115,14 +132,18 @@ class Partition:
 
     def span_of(self, x: float) -> tuple[float, int]:
         """(clipped x, local interval index 0..n_intervals-1); hi belongs to the last interval."""
-        xc = min(max(float(x), self.inner[0]), self.inner[-1])
+        xf = float(x)
+        if xf != xf:
+            raise ValueError("partition input is NaN")
+        xc = min(max(xf, self.inner[0]), self.inner[-1])
         j = bisect.bisect_right(self.inner, xc) - 1
         return xc, min(j, len(self.inner) - 2)
 
     def basis_list(self, x: float) -> tuple[int, list[float]]:
         """`basis` with a plain list of floats (the controller's fast path)."""
         xc, j = self.span_of(x)
-        return j, basis_in_span(self._t, j + self.order - 1, xc, self.order - 1)
+        u = (xc - self.inner[j]) * self._inv_h[j]
+        return j, HORNER.get(self.order - 1, horner_rows)(self._rows[j], u)
 
     def basis(self, x: float) -> tuple[int, np.ndarray]:
         """(first_index, values[k]): the k non-zero basis functions at x are first..first+k-1."""
@@ -131,7 +152,10 @@ class Partition:
 
     def basis_batch(self, xs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Vectorised `basis`: xs (n,) -> first indices (n,) int, values (n, k)."""
-        x = np.clip(np.asarray(xs, dtype=float).reshape(-1), self.lo, self.hi)
+        x = np.asarray(xs, dtype=float).reshape(-1)
+        if np.isnan(x).any():
+            raise ValueError("partition input contains NaN")
+        x = np.clip(x, self.lo, self.hi)
         inner = np.asarray(self.inner)
         j = np.clip(np.searchsorted(inner, x, side="right") - 1, 0, self.n_intervals - 1)
         values = basis_in_span_batch(self.knots, j + self.order - 1, x, self.order - 1)

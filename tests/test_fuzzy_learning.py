@@ -1,0 +1,251 @@
+"""Learning rules (a), (b), (c): exact updates, rate schedule, delay buffer, analytic plants.
+
+The plants here are small analytic models (units mm and N, one call = one 20 ms cycle):
+
+- `press`: the tool starts touching a surface and must press with F_d = -5 N. The contact is
+  Hooke's law with a nonlinear stiffness the learner does not know, F = -(k1 d + k3 d^3) for
+  depth d (bilateral, so a retreat reads as a pull). The controller's one input is the force
+  error, its output a position correction per cycle; a correction shows in the force `delay`
+  cycles later. A positive correction presses deeper and lowers F, so sign = +1.
+- `chain`: the tool holds an object together with a second, yielding arm (a closed chain);
+  its sensor has a constant offset, so nulling the measured force means pushing the partner
+  away forever. Inputs: force error and drift (the accumulated correction).
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+
+from skilllang.fuzzy import Controller, Learner, LearningRule, Partition
+
+FORCE_KNOTS = (-10.0, -6.0, -3.0, -1.5, -0.5, 0.0, 0.5, 1.5, 3.0, 6.0, 10.0)  # finer near zero
+
+
+@dataclass(frozen=True)
+class PressPlant:
+    k1: float = 10.0  # N/mm
+    k3: float = 5.0  # N/mm^3
+    desired: float = -5.0  # N
+    delay: int = 1  # cycles between a correction and the force it causes
+    cycles: int = 100
+
+    def force(self, depth: float) -> float:
+        return -(self.k1 * depth + self.k3 * depth**3)
+
+
+def press_practice(plant: PressPlant, rule: LearningRule, steps: int,
+                   learner_delay: int | None = None) -> tuple[list[float], Controller]:
+    """RMS force error per practice step, from zero vertices.
+
+    The RMS is over cycles 1.. : the error of cycle 0 is measured before any correction could
+    act, is the same 5 N in every step and no controller can change it.
+    """
+    c = Controller.zeros("press", [Partition.from_knots(FORCE_KNOTS, 3)])
+    learner = Learner(c, rule, delay=learner_delay or plant.delay)
+    rms = []
+    for step in range(steps):
+        learner.begin_practice(step)
+        position = 0.0
+        visible = deque([position] * plant.delay, maxlen=plant.delay)  # not yet seen by the sensor
+        errors = []
+        for _ in range(plant.cycles):
+            e = plant.force(visible[0]) - plant.desired
+            y = c.evaluate([e])
+            learner.update([e], e)
+            position += y
+            visible.append(position)
+            errors.append(e)
+            if abs(position) > 100.0:  # the arm would have hit its safety limit
+                return [*rms, float("inf")], c
+        rms.append(float(np.sqrt(np.mean(np.square(errors[1:])))))
+    return rms, c
+
+
+# -- the rule objects -----------------------------------------------------------------------
+
+
+def test_rate_schedule_halves_and_floors():
+    rule = LearningRule("a", rate=0.01, rate_min=0.003, halve_every=2)
+    assert [rule.rate_at(s) for s in range(7)] == pytest.approx(
+        [0.01, 0.01, 0.005, 0.005, 0.003, 0.003, 0.003])
+    assert LearningRule("a", rate=0.01).rate_at(50) == 0.01
+    osc = LearningRule("c", rate=0.01, rate_osc=0.04, halve_every=1)
+    assert osc.rate_osc_at(2) == pytest.approx(0.01)
+    assert LearningRule("c", rate=0.02).rate_osc_at(0) == 0.02  # default eps_O = eps
+
+
+@pytest.mark.parametrize(("kwargs", "message"), [
+    ({"kind": "d"}, "kind"),
+    ({"rate": -0.1}, "rate"),
+    ({"rate": float("nan")}, "rate"),
+    ({"rate_min": -1.0}, "minimum"),
+    ({"halve_every": 0}, "halve_every"),
+    ({"rate_osc": -1.0}, "oscillation"),
+    ({"window": -1}, "window"),
+    ({"gamma": -1.0}, "gamma"),
+    ({"sign": 0.5}, "sign"),
+])
+def test_rule_validation(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        LearningRule(**kwargs)
+    with pytest.raises(ValueError, match="practice step"):
+        LearningRule().rate_at(-1)
+
+
+def test_learner_rejects_zero_delay():
+    c = Controller.zeros("c", [Partition.uniform(-1.0, 1.0, 3)])
+    with pytest.raises(ValueError, match="delay"):
+        Learner(c, LearningRule(), delay=0)
+
+
+# -- exact updates --------------------------------------------------------------------------
+
+
+def two_input_controller() -> Controller:
+    return Controller.zeros("c", [Partition.uniform(-10.0, 10.0, 5, 3),
+                                  Partition.from_knots([-1.0, -0.2, 0.0, 0.5, 1.0], 4)])
+
+
+@pytest.mark.parametrize("delay", [1, 2, 3])
+def test_update_moves_the_vertices_fired_delay_cycles_ago(delay):
+    c = two_input_controller()
+    rule = LearningRule("a", rate=0.02, sign=-1.0)
+    learner = Learner(c, rule, delay=delay)
+    rng = np.random.default_rng(delay)
+    xs = [rng.uniform([-12.0, -1.2], [12.0, 1.2]).tolist() for _ in range(delay + 4)]
+    errors = rng.normal(size=len(xs)).tolist()
+    expected = np.zeros(c.vertices.size)
+    for t, (x, e) in enumerate(zip(xs, errors, strict=True)):
+        applied = learner.update(x, e)
+        if t < delay:
+            assert applied == 0.0
+        else:
+            f = c.firing(xs[t - delay])
+            expected[f.index] += -1.0 * 0.02 * e * f.weight
+            assert applied == pytest.approx(-0.02 * e)
+        np.testing.assert_allclose(c.flat_vertices, expected, atol=1e-15)
+    assert len(learner.pending()) == delay
+    np.testing.assert_array_equal(learner.pending()[-1].index, c.firing(xs[-1]).index)
+
+
+def test_passing_the_firing_gives_the_same_update():
+    a, b = two_input_controller(), two_input_controller()
+    la, lb = Learner(a, LearningRule("a", 0.1)), Learner(b, LearningRule("a", 0.1))
+    for x, e in (([1.0, 0.3], 2.0), ([-3.0, -0.1], -1.0), ([7.0, 0.9], 0.5)):
+        la.update(x, e)
+        lb.update(x, e, firing=b.firing(x))
+    np.testing.assert_array_equal(a.vertices, b.vertices)
+    assert np.abs(a.vertices).max() > 0.0
+
+
+def test_begin_practice_sets_the_rate_and_empties_the_buffer():
+    c = two_input_controller()
+    learner = Learner(c, LearningRule("a", rate=0.04, halve_every=1))
+    learner.update([1.0, 0.0], 1.0)
+    learner.begin_practice(2)
+    assert learner.rate == pytest.approx(0.01)
+    assert learner.update([2.0, 0.1], 3.0) == 0.0  # nothing buffered from the old step
+    assert np.all(c.vertices == 0.0)
+    assert learner.update([2.0, 0.1], 3.0) == pytest.approx(0.03)
+
+
+def test_rule_b_adds_the_cubic_pull_back():
+    c = two_input_controller()
+    learner = Learner(c, LearningRule("b", rate=0.01, gamma=0.5))
+    learner.update([0.0, 0.4], 0.0, drift=0.4)
+    step = learner.update([1.0, 0.6], 2.0, drift=0.6)
+    assert step == pytest.approx(0.01 * 2.0 - 0.01 * 0.5 * 0.6**3)
+    # the pull-back has the drift's opposite sign whatever the error's sign convention
+    neg = Learner(two_input_controller(), LearningRule("b", rate=0.01, gamma=0.5, sign=-1.0))
+    neg.update([0.0, 0.0], 0.0)
+    assert neg.update([0.0, 0.0], 0.0, drift=2.0) == pytest.approx(-0.01 * 0.5 * 8.0)
+
+
+def test_rule_c_sums_the_window_on_a_sign_change():
+    c = Controller.zeros("c", [Partition.uniform(-10.0, 10.0, 5, 3)])
+    learner = Learner(c, LearningRule("c", rate=0.01, rate_osc=0.05, window=2))
+    steps = [learner.update([e], e) for e in (1.0, 2.0, 3.0, -1.0, -2.0, 4.0)]
+    assert steps[0] == 0.0  # buffer filling
+    assert steps[1] == pytest.approx(0.01 * 2.0)  # same sign: rule (a)
+    assert steps[2] == pytest.approx(0.01 * 3.0)
+    assert steps[3] == pytest.approx(0.05 * (-1.0 + 3.0 + 2.0))  # e(t) + e(t-1) + e(t-2)
+    assert steps[4] == pytest.approx(0.01 * -2.0)
+    assert steps[5] == pytest.approx(0.05 * (4.0 - 2.0 - 1.0))
+    assert learner.oscillations == 2
+
+
+# -- the analytic plants --------------------------------------------------------------------
+
+
+def test_rule_a_learns_to_press_from_zero_vertices():
+    rms, c = press_practice(PressPlant(), LearningRule("a", rate=0.05), steps=5)
+    assert rms[4] <= 0.1 * rms[0], rms
+    assert all(b < a for a, b in zip(rms, rms[1:], strict=False)), rms
+    # the learned controller presses harder for a larger positive error (more force to make)
+    ys = [c.evaluate([e]) for e in (0.5, 1.5, 3.0, 5.0)]
+    assert ys == sorted(ys) and ys[0] > 0.0
+
+
+def test_the_sign_convention_matters():
+    """The same rule with the wrong sign makes the error grow on a plant of known sign."""
+    good, _ = press_practice(PressPlant(), LearningRule("a", rate=0.05, sign=+1.0), steps=3)
+    bad, _ = press_practice(PressPlant(), LearningRule("a", rate=0.05, sign=-1.0), steps=3)
+    assert bad[-1] > 10.0 * good[-1]
+
+
+def test_rule_c_damps_the_oscillation_of_a_too_large_rate():
+    """At eps = 0.2 mm/N plain (a) overshoots and diverges; (c), which learns more gently in
+    the cycles where the error changes sign, converges from the same start."""
+    plant = PressPlant()
+    plain, _ = press_practice(plant, LearningRule("a", rate=0.2), steps=8)
+    damped, _ = press_practice(plant, LearningRule("c", rate=0.2, rate_osc=0.06, window=0), steps=8)
+    assert max(plain) > 5.0, plain
+    assert damped[-1] < 0.05 and damped[-1] < 0.1 * damped[0], damped
+
+
+@pytest.mark.xfail(strict=True, reason="with a two-cycle delay, rule (c) as restated in "
+                   "method.md (eps_O > eps, sum over the last T errors) destabilises this "
+                   "plant instead of damping it; see docs/fuzzy.md")
+def test_rule_c_converges_with_two_cycles_of_delay_where_a_oscillates():
+    plant = PressPlant(delay=2)
+    plain, _ = press_practice(plant, LearningRule("a", rate=0.06), steps=8)
+    damped, _ = press_practice(plant, LearningRule("c", rate=0.06, rate_osc=0.12, window=3),
+                               steps=8)
+    assert plain[-1] > 0.8  # (a) keeps oscillating ...
+    assert damped[-1] < 0.5 * plain[-1]  # ... and (c) should settle
+
+
+def chain_practice(rule: LearningRule, cycles: int, offset: float = 1.0) -> float:
+    """Largest |drift| (mm) in one practice step of the offset-sensor closed chain."""
+    c = Controller.zeros("chain", [Partition.uniform(-10.0, 10.0, 7, 3),
+                                   Partition.uniform(-20.0, 20.0, 7, 3)])
+    learner = Learner(c, rule)
+    learner.begin_practice(0)
+    own, partner, worst = 0.0, 0.0, 0.0
+    for _ in range(cycles):
+        error = -2.0 * (own - partner) + offset  # measured internal force - desired 0 N
+        x = [error, own]
+        y = c.evaluate(x)
+        learner.update(x, error, drift=own)
+        partner += 0.3 * (own - partner)  # the partner arm yields to the internal force
+        own += y
+        worst = max(worst, abs(own))
+    return worst
+
+
+def test_rule_b_keeps_the_drift_bounded_with_a_sensor_offset():
+    gamma, offset = 0.01, 1.0
+    # (a) nulls the biased reading by pushing the partner away: the drift grows with time
+    a_short = chain_practice(LearningRule("a", rate=0.05), 300, offset)
+    a_long = chain_practice(LearningRule("a", rate=0.05), 600, offset)
+    assert a_long > 1.8 * a_short > 30.0
+    # (b) settles where the cubic pull-back balances the offset: e = gamma * z^3
+    b_short = chain_practice(LearningRule("b", rate=0.05, gamma=gamma), 300, offset)
+    b_long = chain_practice(LearningRule("b", rate=0.05, gamma=gamma), 600, offset)
+    bound = (offset / gamma) ** (1.0 / 3.0)
+    assert b_long == pytest.approx(b_short, rel=0.02)
+    assert b_long < 1.2 * bound
