@@ -1,0 +1,136 @@
+"""Vertex files: exact round trip, hash check, clear errors, atomic replacement."""
+
+from __future__ import annotations
+
+import json
+import os
+
+import numpy as np
+import pytest
+
+from skilllang.fuzzy import VertexFileError, load_vertices, save_vertices
+from skilllang.fuzzy import store as store_module
+
+HASH = "ab" * 32
+
+
+def sample() -> dict[str, np.ndarray]:
+    rng = np.random.default_rng(0)
+    return {"approach_z": rng.normal(size=(7, 7)) * 1e-3,
+            "screw_rot": np.array([0.1, 1 / 3, -2.5e-300, 5e300, 0.0, -0.0]),
+            "scalar_grid": rng.normal(size=(2, 3, 4))}
+
+
+def test_round_trip_is_bit_exact(tmp_path):
+    path = tmp_path / "skill.vertices.json"
+    save_vertices(path, HASH, sample(), meta={"practice_steps": 3, "skill": "screw"})
+    loaded = load_vertices(path, HASH)
+    assert loaded.keys() == sample().keys()
+    for name, v in sample().items():
+        assert loaded[name].dtype == np.float64
+        assert loaded[name].shape == v.shape
+        assert loaded[name].tobytes() == v.tobytes(), name  # same bits, signed zero included
+
+
+def test_file_is_human_readable_json_with_hash_and_meta(tmp_path):
+    path = tmp_path / "v.json"
+    save_vertices(path, HASH, sample(), meta={"note": "after stage 2"})
+    doc = json.loads(path.read_text())
+    assert doc["format"] == "skilllang-vertices"
+    assert doc["source_hash"] == HASH
+    assert doc["meta"] == {"note": "after stage 2"}
+    assert doc["controllers"]["approach_z"]["shape"] == [7, 7]
+    assert "\n" in path.read_text()  # indented, not one long line
+
+
+def test_hash_mismatch_is_a_clear_error(tmp_path):
+    path = tmp_path / "v.json"
+    save_vertices(path, HASH, sample())
+    with pytest.raises(VertexFileError, match="another version of the skill") as info:
+        load_vertices(path, "cd" * 32)
+    assert "\n" not in str(info.value)
+    assert isinstance(info.value, ValueError)
+
+
+def test_missing_and_corrupt_files(tmp_path):
+    with pytest.raises(VertexFileError, match="no such vertex file"):
+        load_vertices(tmp_path / "absent.json", HASH)
+    broken = tmp_path / "broken.json"
+    broken.write_text('{"format": "skilllang-vertices", "vers')
+    with pytest.raises(VertexFileError, match="corrupt vertex file"):
+        load_vertices(broken, HASH)
+    other = tmp_path / "other.json"
+    other.write_text('{"hello": 1}')
+    with pytest.raises(VertexFileError, match="not a skilllang vertex file"):
+        load_vertices(other, HASH)
+    ragged = tmp_path / "ragged.json"
+    save_vertices(ragged, HASH, {"c": np.zeros((2, 2))})
+    doc = json.loads(ragged.read_text())
+    doc["controllers"]["c"]["vertices"] = [[0.0, 1.0], [2.0]]
+    ragged.write_text(json.dumps(doc))
+    with pytest.raises(VertexFileError, match="corrupt vertices for controller 'c'"):
+        load_vertices(ragged, HASH)
+    binary = tmp_path / "binary.json"
+    binary.write_bytes(b"\xff\xfe\x00garbage")
+    with pytest.raises(VertexFileError):
+        load_vertices(binary, HASH)
+
+
+def test_expected_shapes(tmp_path):
+    path = tmp_path / "v.json"
+    save_vertices(path, HASH, sample())
+    ok = load_vertices(path, HASH, expected_shapes={"approach_z": (7, 7)})
+    assert ok["approach_z"].shape == (7, 7)
+    with pytest.raises(VertexFileError, match=r"shape \(7, 7\), the skill needs \(9, 9\)"):
+        load_vertices(path, HASH, expected_shapes={"approach_z": (9, 9)})
+    with pytest.raises(VertexFileError, match="no vertices for controller 'nut_x'"):
+        load_vertices(path, HASH, expected_shapes={"nut_x": (7,)})
+
+
+def test_non_finite_vertices_are_refused_before_writing(tmp_path):
+    path = tmp_path / "v.json"
+    save_vertices(path, HASH, sample())
+    before = path.read_bytes()
+    with pytest.raises(ValueError, match="not all finite"):
+        save_vertices(path, HASH, {"bad": np.array([1.0, np.nan])})
+    assert path.read_bytes() == before
+
+
+def test_a_failure_during_the_write_leaves_the_old_file_intact(tmp_path, monkeypatch):
+    path = tmp_path / "v.json"
+    save_vertices(path, HASH, sample())
+    before = path.read_bytes()
+
+    def failing_fsync(fd: int) -> None:
+        raise OSError("disk full")
+
+    monkeypatch.setattr(store_module.os, "fsync", failing_fsync)
+    with pytest.raises(OSError, match="disk full"):
+        save_vertices(path, HASH, {"new": np.ones(3)})
+    monkeypatch.undo()
+    assert path.read_bytes() == before
+    assert load_vertices(path, HASH).keys() == sample().keys()
+    assert sorted(os.listdir(tmp_path)) == ["v.json"]  # no temp file left behind
+
+
+def test_a_failure_at_the_rename_leaves_the_old_file_intact(tmp_path, monkeypatch):
+    path = tmp_path / "v.json"
+    save_vertices(path, HASH, sample())
+    before = path.read_bytes()
+
+    def failing_replace(src: str, dst: str) -> None:
+        raise KeyboardInterrupt  # even an interrupt must not leave a half-written file
+
+    monkeypatch.setattr(store_module.os, "replace", failing_replace)
+    with pytest.raises(KeyboardInterrupt):
+        save_vertices(path, HASH, {"new": np.ones(3)})
+    monkeypatch.undo()
+    assert path.read_bytes() == before
+    assert sorted(os.listdir(tmp_path)) == ["v.json"]
+
+
+def test_save_replaces_an_existing_file(tmp_path):
+    path = tmp_path / "v.json"
+    save_vertices(path, HASH, sample())
+    save_vertices(path, HASH, {"only": np.arange(3.0)})
+    assert list(load_vertices(path, HASH)) == ["only"]
