@@ -18,6 +18,7 @@ from skilllang.record.buffer import StepBuffer, StepColumns
 from skilllang.record.frames import CycleFrame, Surface
 
 DEFAULT_ARMS: tuple[str, ...] = ("bolt_hand", "nut_hand")
+DEFAULT_CONTROL_PERIOD = 0.02  # s, until a practice step with two cycles has been seen
 # Event labels shown as errors in the viewer's text log; everything else is INFO.
 ERROR_LABELS: frozenset[str] = frozenset({"abort", "fail", "failure", "error", "safety"})
 
@@ -174,7 +175,8 @@ class Recorder:
         self._offsets: dict[int, float] = {}  # practice step -> run_time of its t = 0
         self._step_end: dict[int, float] = {}  # practice step -> run_time of its last cycle
         self._run_end = 0.0
-        self._period = 0.0  # last seen control period, the gap between practice steps
+        # The gap between practice steps on run_time: the last measured control period.
+        self._period = DEFAULT_CONTROL_PERIOD
         self._controller_arm: dict[str, str] = {}
         self._surface_slot: dict[str, int] = {}
         self._styled: set[str] = set()
@@ -363,7 +365,9 @@ class Recorder:
         self._step_end[cols.practice] = max(self._step_end.get(cols.practice, 0.0), run[-1])
         self._run_end = max(self._run_end, float(run[-1]))
         if len(cols.time) > 1:
-            self._period = float(np.median(np.diff(cols.time)))
+            period = float(np.median(np.diff(cols.time)))
+            if period > 0:
+                self._period = period
 
     def _send_step(self, cols: StepColumns, run: np.ndarray) -> None:
         """The whole practice step: one record batch for every entity with a row per cycle,
