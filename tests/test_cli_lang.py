@@ -81,3 +81,20 @@ def test_show_of_a_bad_file_exits_1(tmp_path: Path, capsys: pytest.CaptureFixtur
     bad.write_bytes(b"skill \xff\n")
     assert main(["show", str(bad)]) == 1
     assert "not UTF-8" in capsys.readouterr().err
+
+
+def test_the_documented_examples_hold(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    doc = (REPO / "docs" / "language.md").read_text(encoding="utf-8")
+    blocks = re.findall(r"```\n(.*?)```", doc, re.S)
+    whole = next(b for b in blocks if b.startswith("skill press"))
+    skill = tmp_path / "press.skill"
+    skill.write_text(whole)
+    assert main(["check", str(skill)]) == 0
+    bad = tmp_path / "bad.skill"
+    bad.write_text("skill bad\ninput Dist: distance(bolt_hand) in [300 mm, 500 mm] granularity 3\n"
+                   "    terms Near, Far\ntask t\n    approach bolt_hand speed 3 N\n")
+    capsys.readouterr()
+    assert main(["check", str(bad)]) == 1
+    shown = capsys.readouterr().err.replace(str(bad), "bad.skill")
+    documented = next(b for b in blocks if b.startswith("$ skilllang check bad.skill"))
+    assert shown == documented.split("\n", 1)[1]

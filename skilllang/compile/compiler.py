@@ -64,8 +64,8 @@ PHASE_SETTINGS: dict[str, tuple[frozenset[str], frozenset[str]]] = {
              frozenset({"speed", "by"})),
     "rotate": (frozenset({"speed", "by", "force", "torque", "using"}), frozenset({"speed", "by"})),
     "hold": (frozenset({"for", "force", "torque", "using"}), frozenset()),
-    "open": (frozenset(), frozenset()),
-    "close": (frozenset(), frozenset()),
+    "open": (frozenset({"for"}), frozenset()),
+    "close": (frozenset({"for"}), frozenset()),
     "wait": (frozenset({"for"}), frozenset({"for"})),
 }
 ANGULAR_PHASES = frozenset({"notch_find", "screw_in", "rotate"})
