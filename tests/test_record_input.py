@@ -71,6 +71,12 @@ def test_unknown_shape_kind_and_bad_surface(tmp_path: Path) -> None:
 def test_bad_paths(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="is a directory"):
         Recorder(tmp_path, {})
+    (tmp_path / "a_file").write_text("not a directory")
+    with pytest.raises(OSError):  # the parent is a file
+        Recorder(tmp_path / "a_file" / "x.rrd", {})
+    if Path("/sys").is_dir():  # not writable even for root: rerun's own error, as an OSError
+        with pytest.raises(OSError, match="cannot write the recording"):
+            Recorder("/sys/skilllang-test.rrd", {})
     with pytest.raises(FileNotFoundError, match="no recording at"):
         load_recording(tmp_path / "missing.rrd")
     with Recorder(tmp_path / "sub" / "dir" / "r.rrd", {}) as rec:  # parents are created

@@ -1,10 +1,9 @@
-"""Arrow columns for `RecordingStream.send_record_batch`: a whole practice step in one batch.
+"""Arrow columns for `RecordingStream.send_record_batch`: a whole practice step in one batch."""
 
-One batch holds every entity that has a row in every cycle; Rerun splits it into one chunk
-per entity in native code, which is several times cheaper than one `send_columns` per entity.
-Each column carries the `rerun:*` field metadata that `rerun.chunk.Chunk.from_record_batch`
-reads (entity path, archetype, component, component type).
-"""
+# One batch holds every entity that has a row in every cycle; Rerun splits it into one chunk
+# per entity in native code, several times cheaper than one `send_columns` per entity. Each
+# column carries the `rerun:*` field metadata that `rerun.chunk.Chunk.from_record_batch` reads
+# (entity path, archetype, component, component type).
 
 from __future__ import annotations
 

@@ -1,8 +1,7 @@
-"""Reading a recording back (tests, checks): entities, scalar series, events, surfaces, docs.
+"""Reading a recording back (tests, checks): entities, scalar series, events, surfaces, docs."""
 
-Uses `rerun.chunk.RrdReader` and pyarrow only; `Recording.dataframe` adds the DataFusion view
-(rerun-sdk's `catalog` extra) for ad-hoc queries.
-"""
+# Uses `rerun.chunk.RrdReader` and pyarrow only; `Recording.dataframe` adds the DataFusion view
+# (rerun-sdk's `catalog` extra) for ad-hoc queries.
 
 from __future__ import annotations
 

@@ -169,7 +169,10 @@ class Recorder:
         self._stream = rr.RecordingStream(application_id, recording_id=self.recording_id)
         self._stream.set_log_tick_enabled(False)
         self._stream.set_log_time_enabled(False)
-        self._stream.save(self.path, default_blueprint=default_blueprint(arms))
+        try:
+            self._stream.save(self.path, default_blueprint=default_blueprint(arms))
+        except RuntimeError as exc:  # rerun reports file errors as RuntimeError
+            raise OSError(f"cannot write the recording {self.path}: {exc}") from None
         self._closed = False
         self._buffer: StepBuffer | None = None
         self._offsets: dict[int, float] = {}  # practice step -> run_time of its t = 0
