@@ -23,6 +23,9 @@ LIMITS_DEG = [(-154, 154), (-157, 157), (-146, 146), (-289, 289), (-122, 122), (
 EFFORT = [18.0, 25.0, 15.0, 3.0, 3.0, 2.0]  # N*m, motor limits of a small arm
 VELOCITY = [3.0, 3.0, 3.0, 5.0, 5.0, 6.0]  # rad/s
 MASS = [2.0, 2.5, 1.2, 0.6, 0.3, 0.1]  # kg
+# Reflected motor inertia (rotor inertia x gear ratio^2) about each joint axis, kg*m^2: lumped
+# into the link's izz (the joint axis is the link frame's z). It dominates a geared wrist.
+ROTOR = [0.05, 0.05, 0.03, 0.02, 0.02, 0.01]
 GREY, ORANGE, DARK = "0.7 0.7 0.72 1", "0.95 0.55 0.1 1", "0.25 0.25 0.28 1"
 COLOR_NAMES = {GREY: "grey", ORANGE: "orange", DARK: "dark"}
 
@@ -48,8 +51,12 @@ def f(v: tuple[float, ...]) -> str:
     return " ".join(f"{x:.6g}" for x in v)
 
 
-def inertial(m: float, com: tuple[float, float, float], half: tuple[float, float, float]) -> str:
+def inertial(m: float, com: tuple[float, float, float], half: tuple[float, float, float],
+             rotor: float = 0.0) -> str:
     ixx, iyy, izz = box_inertia(m, *half)
+    # A valid tensor needs izz <= ixx + iyy: the rotor adds half its inertia transversally,
+    # as a disc does.
+    ixx, iyy, izz = ixx + rotor / 2, iyy + rotor / 2, izz + rotor
     return (
         f'    <inertial><origin xyz="{f(com)}"/><mass value="{m}"/>'
         f'<inertia ixx="{ixx:.6g}" iyy="{iyy:.6g}" izz="{izz:.6g}" ixy="0" ixz="0" iyz="0"/>'
@@ -87,7 +94,8 @@ def arm_link(i: int) -> str:
         body += cylinder((0, 0, 0), w, 2 * w, GREY)
     com = (a / 2, 0.0, d / 2 if abs(a) < 1e-9 else d)
     half = (max(abs(a) / 2, w), w, max(abs(d) / 2, w))
-    return f'  <link name="link{i + 1}">\n' + inertial(MASS[i], com, half) + body + "  </link>\n"
+    return (f'  <link name="link{i + 1}">\n' + inertial(MASS[i], com, half, ROTOR[i]) + body
+            + "  </link>\n")
 
 
 def urdf() -> str:

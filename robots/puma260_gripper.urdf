@@ -6,37 +6,37 @@
     <collision><origin xyz="0 0 -0.06"/><geometry><box size="0.12 0.12 0.12"/></geometry></collision>
   </link>
   <link name="link1">
-    <inertial><origin xyz="0 0 0"/><mass value="2.0"/><inertia ixx="0.00163333" iyy="0.00163333" izz="0.00163333" ixy="0" ixz="0" iyz="0"/></inertial>
+    <inertial><origin xyz="0 0 0"/><mass value="2.0"/><inertia ixx="0.0266333" iyy="0.0266333" izz="0.0516333" ixy="0" ixz="0" iyz="0"/></inertial>
     <visual><origin xyz="0 0 0"/><geometry><cylinder radius="0.035" length="0.07"/></geometry><material name="grey"><color rgba="0.7 0.7 0.72 1"/></material></visual>
     <collision><origin xyz="0 0 0"/><geometry><cylinder radius="0.035" length="0.07"/></geometry></collision>
   </link>
   <joint name="joint1" type="revolute"><parent link="base"/><child link="link1"/><origin xyz="0 0 0" rpy="0 0 0"/><axis xyz="0 0 1"/><limit lower="-2.687807" upper="2.687807" effort="18.0" velocity="3.0"/><dynamics damping="0.0"/></joint>
   <link name="link2">
-    <inertial><origin xyz="0.1016 0 0"/><mass value="2.5"/><inertia ixx="0.00204167" iyy="0.00962297" izz="0.00962297" ixy="0" ixz="0" iyz="0"/></inertial>
+    <inertial><origin xyz="0.1016 0 0"/><mass value="2.5"/><inertia ixx="0.0270417" iyy="0.034623" izz="0.059623" ixy="0" ixz="0" iyz="0"/></inertial>
     <visual><origin xyz="0.1016 0 0"/><geometry><box size="0.2382 0.07 0.07"/></geometry><material name="orange"><color rgba="0.95 0.55 0.1 1"/></material></visual>
     <collision><origin xyz="0.1016 0 0"/><geometry><box size="0.2382 0.07 0.07"/></geometry></collision>
   </link>
   <joint name="joint2" type="revolute"><parent link="link1"/><child link="link2"/><origin xyz="0 0 0" rpy="1.5708 0 0"/><axis xyz="0 0 1"/><limit lower="-2.740167" upper="2.740167" effort="25.0" velocity="3.0"/><dynamics damping="0.0"/></joint>
   <link name="link3">
-    <inertial><origin xyz="0 0 0.06295"/><mass value="1.2"/><inertia ixx="0.00207508" iyy="0.00207508" izz="0.00098" ixy="0" ixz="0" iyz="0"/></inertial>
+    <inertial><origin xyz="0 0 0.06295"/><mass value="1.2"/><inertia ixx="0.0170751" iyy="0.0170751" izz="0.03098" ixy="0" ixz="0" iyz="0"/></inertial>
     <visual><origin xyz="0 0 0.06295"/><geometry><box size="0.07 0.07 0.1609"/></geometry><material name="orange"><color rgba="0.95 0.55 0.1 1"/></material></visual>
     <collision><origin xyz="0 0 0.06295"/><geometry><box size="0.07 0.07 0.1609"/></geometry></collision>
   </link>
   <joint name="joint3" type="revolute"><parent link="link2"/><child link="link3"/><origin xyz="0.2032 0 0" rpy="0 0 0"/><axis xyz="0 0 1"/><limit lower="-2.548181" upper="2.548181" effort="15.0" velocity="3.0"/><dynamics damping="0.0"/></joint>
   <link name="link4">
-    <inertial><origin xyz="0 0 0.1016"/><mass value="0.6"/><inertia ixx="0.00218951" iyy="0.00218951" izz="0.00025" ixy="0" ixz="0" iyz="0"/></inertial>
+    <inertial><origin xyz="0 0 0.1016"/><mass value="0.6"/><inertia ixx="0.0121895" iyy="0.0121895" izz="0.02025" ixy="0" ixz="0" iyz="0"/></inertial>
     <visual><origin xyz="0 0 0.1016"/><geometry><box size="0.05 0.05 0.2282"/></geometry><material name="grey"><color rgba="0.7 0.7 0.72 1"/></material></visual>
     <collision><origin xyz="0 0 0.1016"/><geometry><box size="0.05 0.05 0.2282"/></geometry></collision>
   </link>
   <joint name="joint4" type="revolute"><parent link="link3"/><child link="link4"/><origin xyz="0 0 0.1259" rpy="-1.5708 0 0"/><axis xyz="0 0 1"/><limit lower="-5.044002" upper="5.044002" effort="3.0" velocity="5.0"/><dynamics damping="0.0"/></joint>
   <link name="link5">
-    <inertial><origin xyz="0 0 0"/><mass value="0.3"/><inertia ixx="0.000125" iyy="0.000125" izz="0.000125" ixy="0" ixz="0" iyz="0"/></inertial>
+    <inertial><origin xyz="0 0 0"/><mass value="0.3"/><inertia ixx="0.010125" iyy="0.010125" izz="0.020125" ixy="0" ixz="0" iyz="0"/></inertial>
     <visual><origin xyz="0 0 0"/><geometry><cylinder radius="0.025" length="0.05"/></geometry><material name="grey"><color rgba="0.7 0.7 0.72 1"/></material></visual>
     <collision><origin xyz="0 0 0"/><geometry><cylinder radius="0.025" length="0.05"/></geometry></collision>
   </link>
   <joint name="joint5" type="revolute"><parent link="link4"/><child link="link5"/><origin xyz="0 0 0.2032" rpy="1.5708 0 0"/><axis xyz="0 0 1"/><limit lower="-2.129302" upper="2.129302" effort="3.0" velocity="5.0"/><dynamics damping="0.0"/></joint>
   <link name="link6">
-    <inertial><origin xyz="0 0 0.0278"/><mass value="0.1"/><inertia ixx="4.65947e-05" iyy="4.65947e-05" izz="4.16667e-05" ixy="0" ixz="0" iyz="0"/></inertial>
+    <inertial><origin xyz="0 0 0.0278"/><mass value="0.1"/><inertia ixx="0.00504659" iyy="0.00504659" izz="0.0100417" ixy="0" ixz="0" iyz="0"/></inertial>
     <visual><origin xyz="0 0 0.0278"/><geometry><box size="0.05 0.05 0.0806"/></geometry><material name="grey"><color rgba="0.7 0.7 0.72 1"/></material></visual>
     <collision><origin xyz="0 0 0.0278"/><geometry><box size="0.05 0.05 0.0806"/></geometry></collision>
   </link>

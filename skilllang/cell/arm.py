@@ -9,7 +9,8 @@ import pybullet as pb
 
 from skilllang.cell.api import ArmState
 from skilllang.cell.description import ArmMount, CellDescription
-from skilllang.cell.frames import matrix_to_quat, quat_to_matrix
+from skilllang.cell.frames import quat_to_matrix
+from skilllang.cell.kinematics import Chain, solve_ik
 from skilllang.cell.sensor import WristSensor, lowpass_alpha
 
 FINGER_OPEN = 0.03  # m per finger (URDF limit)
@@ -43,14 +44,19 @@ class SimArm:
     exact: bool = False
     gravity_compensation: bool = True
     last_target: np.ndarray = field(default_factory=lambda: np.zeros(6))
+    payload_mass: float = 0.0  # kg the controller compensates at the tool (the held part)
+    payload_com: np.ndarray = field(default_factory=lambda: np.zeros(3))  # tool frame, m
     _samples: list = field(default_factory=list)
     _cache: dict = field(default_factory=dict)
 
     def load(self) -> None:
         c = self.client
         quat = pb.getQuaternionFromEuler(self.mount.base_rpy)
+        # The URDF's inertias include the reflected motor inertia; PyBullet would otherwise
+        # compute them from the collision boxes.
         self.body = pb.loadURDF(str(self.desc.urdf), self.mount.base_position, quat,
-                                useFixedBase=True, physicsClientId=c)
+                                useFixedBase=True, flags=pb.URDF_USE_INERTIA_FROM_FILE,
+                                physicsClientId=c)
         idx = _indices(c, self.body)
         self.joints = [idx[f"joint{i}"] for i in range(1, 7)]
         self.fingers = [idx["finger_left_joint"], idx["finger_right_joint"]]
@@ -66,15 +72,47 @@ class SimArm:
         # holds for a mount rolled by pi (hanging face-down): the torques then change sign.
         roll = self.mount.base_rpy
         self.gravity_sign = -1.0 if abs(abs(roll[0]) - np.pi) < 1e-6 and roll[1] == 0 else 1.0
+        self.base_rotation = quat_to_matrix(quat)
         for j in range(pb.getNumJoints(self.body, physicsClientId=c)):
             pb.setJointMotorControl2(self.body, j, pb.VELOCITY_CONTROL, force=0,
                                      physicsClientId=c)
         pb.enableJointForceTorqueSensor(self.body, self.sensor_joint, True, physicsClientId=c)
+        self.chain = self._extract_chain()
         self.kp = np.array(self.desc.control.position_gains)
         self.kd = list(self.desc.control.velocity_gains)
         self.max_torque = list(self.desc.control.max_torques)
 
     # --- kinematics -------------------------------------------------------------------------
+
+    def _link_frame(self, link: int) -> tuple[np.ndarray, np.ndarray]:
+        c = self.client
+        if link < 0:
+            pos, orn = pb.getBasePositionAndOrientation(self.body, physicsClientId=c)
+            info = pb.getDynamicsInfo(self.body, -1, physicsClientId=c)
+            inv = pb.invertTransform(info[3], info[4])
+            pos, orn = pb.multiplyTransforms(pos, orn, inv[0], inv[1])
+        else:
+            ls = pb.getLinkState(self.body, link, computeForwardKinematics=True,
+                                 physicsClientId=c)
+            pos, orn = ls[4], ls[5]
+        return np.array(pos), quat_to_matrix(orn)
+
+    def _extract_chain(self) -> Chain:
+        """The arm's constant transforms, read from PyBullet at q = 0 (URDF joint axes are z)."""
+        for j in self.joints:
+            axis = pb.getJointInfo(self.body, j, physicsClientId=self.client)[13]
+            if tuple(round(a, 9) for a in axis) != (0.0, 0.0, 1.0):
+                raise ValueError(f"{self.desc.urdf}: joint {j} must turn about its local z")
+        self.set_configuration(np.zeros(6))
+        frames = [self._link_frame(-1)] + [self._link_frame(j) for j in self.joints]
+        tool = self._link_frame(self.tool_link)
+        off_r, off_p = [], []
+        for (p0, r0), (p1, r1) in zip(frames[:-1], frames[1:], strict=True):
+            off_r.append(r0.T @ r1)
+            off_p.append(r0.T @ (p1 - p0))
+        p6, r6 = frames[-1]
+        return Chain(frames[0][1], frames[0][0], np.array(off_r), np.array(off_p),
+                     r6.T @ tool[1], r6.T @ (tool[0] - p6))
 
     def joint_positions(self) -> np.ndarray:
         states = pb.getJointStates(self.body, self.joints, physicsClientId=self.client)
@@ -92,43 +130,32 @@ class SimArm:
             for j in self.fingers:
                 pb.resetJointState(self.body, j, finger, 0.0, physicsClientId=self.client)
 
-    def ik(self, position: np.ndarray, rotation: np.ndarray, iterations: int) -> np.ndarray:
-        """IK from the arm's current joint state (the solver's seed) to a tool pose."""
-        sol = pb.calculateInverseKinematics(
-            self.body, self.tool_link, position.tolist(), matrix_to_quat(rotation).tolist(),
-            maxNumIterations=iterations, residualThreshold=1e-9, physicsClientId=self.client)
-        return np.array(sol[:6])
-
     def place(self, position: np.ndarray, rotation: np.ndarray, q_seed: np.ndarray) -> float:
-        """Put the arm exactly (kinematically) at a tool pose; returns the residual in m."""
-        q = np.asarray(q_seed, dtype=float)
+        """Put the arm exactly (kinematically) at a tool pose; returns the IK residual."""
+        q, err = solve_ik(self.chain, position, rotation, q_seed, iterations=60)
         self.set_configuration(q, self.finger_target)
-        for _ in range(30):
-            q = self.ik(position, rotation, 50)
-            self.set_configuration(q)
         self.command_position, self.command_rotation = position.copy(), rotation.copy()
         self.last_target = q.copy()
-        return float(np.linalg.norm(self.tool_pose()[0] - position))
+        return err
 
     # --- control ----------------------------------------------------------------------------
 
     def apply_control(self, t: float) -> None:
         """Once per cycle: IK for the commanded pose, then joint targets for the PD motors."""
         c, body = self.client, self.body
+        # Warm start from the last cycle's solution: the target moved by well under a mm.
+        q_t, _ = solve_ik(self.chain, self.command_position, self.command_rotation,
+                          self.last_target, iterations=self.desc.control.ik_iterations)
+        # A controller never drives a joint into its hard stop: clamp the targets to the range.
+        q_t = np.clip(q_t, self.lower, self.upper)
+        self.last_target = q_t
         if self.exact:
-            # Kinematic mode: start from the last exact target so the IK converges fully.
-            self.set_configuration(self.last_target)
-            for _ in range(4):
-                q_t = self.ik(self.command_position, self.command_rotation, 30)
-                self.set_configuration(q_t)
-            self.last_target = q_t
+            # Kinematic mode: the joints are put on their targets and pinned there.
+            self.set_configuration(q_t)
             pb.setJointMotorControlArray(body, self.joints, pb.POSITION_CONTROL,
                                          targetPositions=q_t.tolist(),
                                          forces=[EXACT_HOLD_FORCE] * 6, physicsClientId=c)
         else:
-            q_t = self.ik(self.command_position, self.command_rotation,
-                          self.desc.control.ik_iterations)
-            self.last_target = q_t
             target = q_t + self.joint_offsets
             if self.vibration_amplitude > 0.0:
                 target = target + self.vibration_amplitude * np.sin(
@@ -137,11 +164,20 @@ class SimArm:
                 states = pb.getJointStates(body, self.movable, physicsClientId=c)
                 q_all = [s[0] for s in states]
                 zero = [0.0] * len(q_all)
-                tau_g = np.array(pb.calculateInverseDynamics(body, q_all, zero, zero,
-                                                             physicsClientId=c)[:6])
+                tau_g = self.gravity_sign * np.array(pb.calculateInverseDynamics(
+                    body, q_all, zero, zero, physicsClientId=c)[:6])
+                if self.payload_mass > 0.0:
+                    # The held part's weight at its centre of mass; PyBullet's Jacobian is in
+                    # the base frame, so gravity is rotated into it.
+                    jac = np.array(pb.calculateJacobian(
+                        body, self.tool_link, self.payload_com.tolist(), q_all, zero, zero,
+                        physicsClientId=c)[0])[:, :6]
+                    weight = self.base_rotation.T @ np.array(
+                        [0.0, 0.0, self.desc.gravity * self.payload_mass])
+                    tau_g = tau_g - jac.T @ weight
                 # The explicit PD torque is kp (target - q): shifting the target by tau_g / kp
                 # feeds gravity forward without a per-physics-step Python call.
-                target = target + self.gravity_sign * tau_g / self.kp
+                target = target + tau_g / self.kp
             pb.setJointMotorControlArray(
                 body, self.joints, pb.PD_CONTROL, targetPositions=target.tolist(),
                 targetVelocities=[0.0] * 6, positionGains=self.kp.tolist(),

@@ -90,6 +90,7 @@ class PyBulletCell:
             arm.gripper_closed = True
             arm.finger_target = scene.widths.get(part, 0.0)
             arm.set_configuration(arm.last_target, arm.finger_target)
+        self._update_payloads()
         self._collect_link_shapes()
         self._nonfinite = False
         for arm in self._arms.values():
@@ -135,9 +136,12 @@ class PyBulletCell:
             arm.end_cycle()
             if not np.all(np.isfinite(arm._cache["raw"])):
                 self._nonfinite = True  # the NaN reaches the wrench: the interpreter aborts
+        lost = False
         for g in self._grasps.values():
-            if g is not None:
-                g.check()
+            if g is not None and g.constraint is not None:
+                lost |= not g.check()
+        if lost:
+            self._update_payloads()
 
     def state(self, arm: str) -> ArmState:
         a = self._arm(arm)
@@ -163,6 +167,7 @@ class PyBulletCell:
         if g is not None:
             g.release()
         a.finger_target, a.gripper_closed = FINGER_OPEN, False
+        self._update_payloads()
 
     def close_gripper(self, arm: str) -> None:
         a = self._arm(arm)
@@ -180,6 +185,36 @@ class PyBulletCell:
             self._grasps[arm] = g
         g.attach()
         a.finger_target = self._scene.widths.get(part, 0.0)
+        self._update_payloads()
+
+    def _update_payloads(self) -> None:
+        """Tell each arm's gravity feed-forward what it holds: a part held by one hand at its
+        centre of mass (with the parts fixed to it); a part shared by both hands (closed
+        chain) half at each tool centre point, so the feed-forward adds no internal force."""
+        assert self._scene is not None
+        c = self.client
+        holders: dict[int, int] = {}
+        for g in self._grasps.values():
+            if g is not None and g.holding:
+                holders[g.part] = holders.get(g.part, 0) + 1
+        for name, a in self._arms.items():
+            g = self._grasps.get(name)
+            a.payload_mass, a.payload_com = 0.0, np.zeros(3)
+            if g is None or not g.holding:
+                continue
+            part = next(k for k, v in self._scene.parts.items() if v == g.part)
+            bodies = [g.part] + [self._scene.parts[k] for k in self._scene.attached.get(part, [])]
+            if holders[g.part] > 1:
+                a.payload_mass = sum(pb.getDynamicsInfo(b, -1, physicsClientId=c)[0]
+                                     for b in bodies) / holders[g.part]
+                continue
+            tcp, rot = a.tool_pose()
+            mass, moment = 0.0, np.zeros(3)
+            for b in bodies:
+                m = pb.getDynamicsInfo(b, -1, physicsClientId=c)[0]
+                com = np.array(pb.getBasePositionAndOrientation(b, physicsClientId=c)[0])
+                mass, moment = mass + m, moment + m * (rot.T @ (com - tcp))
+            a.payload_mass, a.payload_com = mass, moment / max(mass, 1e-12)
 
     def _default_grip(self) -> float:
         p = scenario_params(self.scenario) if self.scenario else {}

@@ -32,6 +32,8 @@ PARAMS: dict[str, tuple[float, str]] = {
     "exact_tracking": (0.0, "1: arms follow their IK targets exactly (kinematic), no error"),
     "gravity_compensation": (1.0, "1: joint PD feeds gravity forward; 0: the arms sag"),
     "bolt_start_height_mm": (15.0, "screw: bolt tip above the hole entrance at reset, mm"),
+    "notch_angle_deg": (60.0, "screw: counterclockwise turn from the start to the thread start, "
+                              "deg (+- 30 deg drawn from the seed)"),
     "bar_friction": (0.3, "grind: friction coefficient of the metal bar"),
     "slot_clearance_mm": (0.6, "slot: total clearance between the carried block and the slot"),
     "ledge_mass_kg": (0.3, "two-arm tasks: mass of the ledge, kg"),
@@ -54,6 +56,7 @@ class Uncertainties:
     sensor_offset: dict[str, np.ndarray]  # arm -> (6,) N, N*m
     sensor_gain: dict[str, float]  # arm -> gain
     block_offset: np.ndarray  # (2,) m, world x, y
+    notch_angle: float  # rad, counterclockwise turn from the start to the thread start
     exact_tracking: bool
     gravity_compensation: bool
     noise_seed: int
@@ -103,6 +106,7 @@ def draw_uncertainties(scenario: Scenario, seed: int, arms: tuple[str, ...]) -> 
     d_drawn = rng.normal(d, 0.1 * abs(d)) if d != 0.0 else 0.0
     gains = {a: 1.0 + (0.5 if a == "nut_hand" else -0.5) * d_drawn for a in arms}
     block = 1e-3 * p["block_position_error_mm"] * _direction(rng)
+    notch = np.radians(p["notch_angle_deg"] + rng.uniform(-30.0, 30.0))
     return Uncertainties(
         grasp_offset=offset,
         grasp_tilt=tilt,
@@ -115,6 +119,7 @@ def draw_uncertainties(scenario: Scenario, seed: int, arms: tuple[str, ...]) -> 
         sensor_offset=sensor_offset,
         sensor_gain=gains,
         block_offset=block,
+        notch_angle=float(notch),
         exact_tracking=p["exact_tracking"] >= 0.5,
         gravity_compensation=p["gravity_compensation"] >= 0.5,
         noise_seed=int(rng.integers(0, 2**31 - 1)),

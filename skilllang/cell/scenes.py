@@ -38,6 +38,7 @@ class Scene:
     parts: dict[str, int] = field(default_factory=dict)  # part name -> body id
     holds: dict[str, str] = field(default_factory=dict)  # arm -> part grasped at reset
     widths: dict[str, float] = field(default_factory=dict)  # part -> half width across the jaws
+    attached: dict[str, list[str]] = field(default_factory=dict)  # part -> parts fixed to it
     shapes: list[VisualShape] = field(default_factory=list)
     shape_body: dict[str, int] = field(default_factory=dict)  # shape name -> body id
     closed_chain: bool = False
@@ -133,15 +134,17 @@ def build_screw(client: int, arms: dict[str, SimArm], unc: Uncertainties,
     pb.changeConstraint(fix, maxForce=FIXTURE_MAX_FORCE, physicsClientId=client)
     no_collision(client, bar, [-1], block, [-1])
 
-    # Bolt: part frame at the tip, +z to the head = tool -z; off-centre and oblique per draw.
+    # Bolt: part frame at the tip, +z to the head = tool -z; off-centre and oblique per draw,
+    # and turned clockwise (about tool +z) by the notch angle past the thread start.
     tb_p, tb_r = arms["bolt_hand"].tool_pose()
     tilt = rot_x(float(unc.grasp_tilt[0])) @ rot_y(float(unc.grasp_tilt[1]))
-    r_tool_part = tilt @ rot_x(np.pi)
+    r_tool_part = tilt @ rot_z(unc.notch_angle) @ rot_x(np.pi)
     tip_tool = tilt @ np.array([0.0, 0.0, grip_z]) + np.array([*unc.grasp_offset, 0.0])
     bolt = create_bolt(client, bolt_g, (tb_p + tb_r @ tip_tool).tolist(),
                        matrix_to_quat(tb_r @ r_tool_part).tolist())
     scene.parts.update(bolt=bolt, block=block, fixture=bar)
     scene.holds.update(bolt_hand="bolt", nut_hand="fixture")
+    scene.attached["fixture"] = ["block"]
     scene.widths.update(bolt=bolt_g.head_radius, fixture=float(bar_half[0]),
                         block=block_g.size[0] / 2)
     for arm_name, part in (("bolt_hand", bolt), ("nut_hand", bar)):
