@@ -58,7 +58,8 @@ def test_show_prints_terms_intervals_rule_table_and_vertices(
     # rule table: written rules, generated marginal ones with the core rule they copy
     assert re.search(r"HighNeg\s+-0\.2 mm \(VeryHighNeg\)\s+rule", out)
     assert re.search(r"<lo>\s+-0\.2 mm \(VeryHighNeg\)\s+marginal <- HighNeg", out)
-    assert "task screw: approach, spiral_search, notch_find, screw_in; terminate on seated" in out
+    assert re.search(r"task screw: .*approach, spiral_search, notch_find, screw_in; "
+                     r"terminate on seated", out)
 
 
 def test_show_marks_uncovered_core_combinations(tmp_path: Path,

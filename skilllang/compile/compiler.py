@@ -436,25 +436,21 @@ class Compiler:
             if key in opts and kind in ("a", "b", "c") and kind != rule:
                 self.error(opts[key].span, f"'{key}' applies to learning rule {rule} only")
                 ok = False
+        # A translation learns from the force error along its axis, a rotation from the torque
+        # error about approach (runtime.interpreter.output_error): the rate's unit follows.
         rotate = out is not None and out.motion == "rotate"
-        out_dim = ANGLE if rotate else LENGTH
-        rate_dims = [tuple(o - e for o, e in zip(out_dim, err, strict=True))
-                     for err in ((TORQUE, FORCE) if rotate else (FORCE, TORQUE))]
+        out_dim, error_dim = (ANGLE, TORQUE) if rotate else (LENGTH, FORCE)
+        rate_dim: Dim = tuple(o - e for o, e in zip(out_dim, error_dim, strict=True))  # type: ignore[assignment]
         values: dict[str, float] = {}
-        error_dim = FORCE
         for key in ("rate", "min", "oscillation"):
             if key in opts:
-                v = self.si(opts[key].value, rate_dims, f"learning {key}")  # type: ignore[arg-type]
+                v = self.si(opts[key].value, [rate_dim], f"learning {key}")  # type: ignore[arg-type]
                 if v is None or v < 0:
                     if v is not None:
                         self.error(opts[key].span, f"learning {key} must not be negative")
                     ok = False
                 else:
                     values[key] = v
-                    q = opts[key].value
-                    if key == "rate" and isinstance(q, ast.Quantity) and q.unit:
-                        rd = parse_unit(q.unit).dim
-                        error_dim = tuple(o - r for o, r in zip(out_dim, rd, strict=True))  # type: ignore[assignment]
         if "rate" not in opts:
             self.error(clause.span, "the learn clause needs a rate",
                        "e.g. 'rate 0.01 mm/N'" if not rotate else "e.g. 'rate 0.01 deg/(N*m)'")
@@ -549,13 +545,14 @@ class Compiler:
                            if allowed else "it takes no settings")
                 ok = False
                 continue
-            dup_key = key if key not in ("force", "torque") else (key, opt.axis.text)  # type: ignore[union-attr]
-            if str(dup_key) in given:
-                self.error(opt.span, f"{kind}: '{key}' given twice")
+            # a desired force/torque may be given once per axis, every other setting once
+            slot = f"{key} {opt.axis.text}" if isinstance(opt, ast.Desired) else key
+            if slot in given:
+                self.error(opt.span, f"{kind}: '{slot}' given twice")
                 ok = False
                 continue
-            given[str(dup_key)] = opt
-        for key in sorted(needed - {k for k in given if not k.startswith("(")}):
+            given[slot] = opt
+        for key in sorted(needed - set(given)):
             self.error(decl.kind.span, f"{kind} needs '{key}'", _EXAMPLES.get((kind, key), ""))
             ok = False
         params: dict[str, float] = {}

@@ -53,10 +53,12 @@ def show_controller(spec: ControllerSpec) -> list[str]:
              f"{spec.controller.vertices.size} vertices"]
     if spec.learning:
         r = spec.learning
-        per = "rad/(N*m)" if out_var.motion == "rotate" else "m/N"
-        lines.append(f"  learning: rule {r.kind}, rate {num(r.rate)} {per}, min {num(r.rate_min)}, "
-                     f"halve every {r.halve_every or '-'} steps, gamma {num(r.gamma)}, "
-                     f"oscillation rate {num(r.rate_osc or r.rate)}, window {r.window}, "
+        per = f"{out_var.unit}/(N*m)" if out_var.motion == "rotate" else f"{out_var.unit}/N"
+        lines.append(f"  learning: rule {r.kind}, rate {num(r.rate / oscale)} {per}, "
+                     f"min {num(r.rate_min / oscale)}, "
+                     f"halve every {r.halve_every or '-'} steps, gamma {num(r.gamma)} SI, "
+                     f"oscillation rate {num((r.rate_osc or r.rate) / oscale)}, "
+                     f"window {r.window}, "
                      f"sign {'+' if r.sign > 0 else '-'}")
     for var, part in zip(spec.inputs, parts, strict=True):
         iscale = scale_of(var.unit)

@@ -130,12 +130,13 @@ def decode(data: bytes, path: str) -> str:
         ) from None
 
 
-def _comments(text: str, parser: Lark) -> tuple[ast.Comment, ...]:
-    """Every `#` comment, found by the grammar's own lexer so '#' inside nothing else counts."""
-    found: list[ast.Comment] = []
-    for tok in parser.lex(text, dont_ignore=True):
-        if tok.type == "COMMENT":
-            found.append(ast.Comment(str(tok).rstrip(), tok.line or 1, tok.column or 1))
+def _comments(text: str) -> tuple[ast.Comment, ...]:
+    """Every `#` comment: the language has no strings, so each '#' starts one."""
+    found = []
+    for number, line in enumerate(text.split("\n"), start=1):
+        column = line.find("#")
+        if column >= 0:
+            found.append(ast.Comment(line[column:].rstrip(), number, column + 1))
     return tuple(found)
 
 
@@ -151,4 +152,4 @@ def parse(text: str | bytes, path: str = "<string>") -> ast.SkillFile:
         err.__dict__["_source_lines"] = text.splitlines()
         raise SkillErrors([_syntax_diagnostic(err, path, parser)], text) from None
     items = ToAst().transform(tree)
-    return ast.SkillFile(path, text, tuple(items), _comments(text, parser))
+    return ast.SkillFile(path, text, tuple(items), _comments(text))
