@@ -32,14 +32,29 @@ class Rig:
         block: BlockGeometry | None = None,
         tip: tuple[float, float, float] = (0.0, 0.0, 0.004),
         dt: float = DT,
+        block_yaw: float = 0.0,
+        block_held: bool = False,
     ) -> None:
         self.c = pb.connect(pb.DIRECT)
         pb.setGravity(0, 0, -G, physicsClientId=self.c)
         pb.setTimeStep(dt, physicsClientId=self.c)
         self.bolt_geom = bolt or BoltGeometry()
         self.block_geom = block or BlockGeometry()
-        thick = self.block_geom.size[2]
-        self.block = create_block(self.c, self.block_geom, (0.0, 0.0, -thick / 2), fixed=True)
+        self.dt = dt
+        # the block turned by block_yaw about world z, placed so its hole entrance is the origin
+        q_block = pb.getQuaternionFromEuler([0.0, 0.0, block_yaw])
+        hole = pb.rotateVector(q_block, self.block_geom.hole_position)
+        centre = [-hole[0], -hole[1], -hole[2]]
+        self.block = create_block(
+            self.c, self.block_geom, centre, q_block, fixed=not block_held
+        )
+        self.block_hold: int | None = None
+        if block_held:  # a fixture holds it: a fixed constraint to the world, finite force
+            self.block_hold = pb.createConstraint(
+                self.block, -1, -1, -1, pb.JOINT_FIXED, [0, 0, 0], [0, 0, 0], centre,
+                childFrameOrientation=q_block, physicsClientId=self.c,
+            )
+            pb.changeConstraint(self.block_hold, maxForce=500.0, physicsClientId=self.c)
         self.bolt = create_bolt(self.c, self.bolt_geom, tip)
         half = 0.015
         col = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=[half] * 3, physicsClientId=self.c)
@@ -108,7 +123,7 @@ class Rig:
 
     def turn(self, radians: float, speed: float = 2.0) -> None:
         """Turn the gripper by `radians` (clockwise positive) at `speed` rad/s."""
-        n = max(1, int(abs(radians) / (speed * DT)))
+        n = max(1, int(abs(radians) / (speed * self.dt)))
         for _ in range(n):
             self.angle += radians / n
             self.step()
@@ -130,7 +145,7 @@ def rig():
 def start_on_thread(r: Rig, push: float = 3.0) -> None:
     """Centre the bolt over the hole and let it drop onto the thread start."""
     r.push = push
-    r.step(120)
+    r.step(int(0.5 / r.dt))
 
 
 def notch_and_engage(r: Rig) -> None:
@@ -188,7 +203,16 @@ def test_counterclockwise_on_the_start_gives_one_impulse_per_turn():
         r.close()
 
 
-def test_clockwise_turns_advance_one_pitch_each(rig):
+@pytest.mark.parametrize("dt", [1.0 / 240.0, 1.0 / 1000.0])
+def test_clockwise_turns_advance_one_pitch_each(dt):
+    rig = Rig(dt=dt)
+    try:
+        _advance_one_pitch_per_turn(rig)
+    finally:
+        rig.close()
+
+
+def _advance_one_pitch_per_turn(rig: Rig) -> None:
     notch_and_engage(rig)
     d0 = rig.log[-1]
     rig.turn(3 * math.tau, speed=3.0)
@@ -296,3 +320,22 @@ def test_released_bolt_stays_put(rig):
     squeeze = rig.push / ThreadParams().k_axial  # the push compresses the flank again
     expected = d1["depth"] + rig.bolt_geom.pitch + squeeze
     assert rig.log[-1]["depth"] == pytest.approx(expected, abs=1e-4)
+
+
+def test_block_held_by_a_fixture_feels_the_opposite_force_and_frames_follow_the_block():
+    # the block turned and its hole off-centre: the hole frame must follow both
+    block = BlockGeometry(hole_offset=(0.012, -0.006))
+    r = Rig(block=block, block_yaw=0.7, block_held=True)
+    try:
+        notch_and_engage(r)
+        r.turn(math.tau, speed=3.0)
+        d = r.log[-1]
+        assert r.coupling.state == "engaged"
+        assert d["radial_offset"] < 1e-4
+        # the fixture carries the push (and the bolt's weight) that the thread takes from the bolt
+        fz = pb.getConstraintState(r.block_hold, physicsClientId=r.c)[2]
+        block_weight = block.mass * G
+        assert abs(fz) == pytest.approx(3.0 + r.bolt_geom.mass * G + block_weight, rel=0.03)
+    finally:
+        r.close()
+
