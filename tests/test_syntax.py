@@ -149,3 +149,14 @@ def test_real_wheel_carries_the_grammar(tmp_path: Path) -> None:
 
     wheel = next(tmp_path.glob("skilllang-*.whl"))
     assert "skilllang/_data/grammar/skill.lark" in zipfile.ZipFile(wheel).namelist()
+
+
+def test_pyproject_ships_the_data_where_the_lookup_looks() -> None:
+    import tomllib
+
+    config = tomllib.loads((REPO / "pyproject.toml").read_text(encoding="utf-8"))
+    include = config["tool"]["hatch"]["build"]["targets"]["wheel"]["force-include"]
+    pkg = Path("skilllang")
+    for folder in ("grammar", "skills"):
+        installed, _repo = data_candidates(f"{folder}/x", pkg, Path("."))
+        assert Path(include[folder]) == installed.parent

@@ -110,7 +110,12 @@ def fmt_files(paths: list[str], check: bool, out: TextIO, err: TextIO) -> int:
             print(f"{path}: not in canonical layout (run skilllang fmt {path})", file=out)
             status = EXIT_FAILED
         else:
-            write_atomic(Path(path), formatted)
+            try:
+                write_atomic(Path(path), formatted)
+            except OSError as exc:
+                print(f"{path}:1:1: cannot write the file: {exc.strerror or exc}", file=err)
+                status = EXIT_FAILED
+                continue
             print(f"{path}: formatted", file=out)
     return status
 
