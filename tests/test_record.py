@@ -423,3 +423,16 @@ def test_rerun_cli_verifies_the_file(recorded: tuple[SyntheticRun, Path]) -> Non
     )
     assert done.returncode == 0, done.stderr[-2000:]
     assert "verified without error" in done.stdout + done.stderr
+
+
+def test_signals_by_their_language_label(recorded: tuple[SyntheticRun, Path]) -> None:
+    run, path = recorded
+    rec = load_recording(path)
+    err = rec.signal("force_error.nut_hand.y")
+    np.testing.assert_array_equal(err.values, [f.arms["nut_hand"].error[1] for f in run.frames])
+    wrist = rec.signal("wrist_angle.bolt_hand")
+    np.testing.assert_array_equal(
+        wrist.values, [f.arms["bolt_hand"].wrist_angle for f in run.frames]
+    )
+    with pytest.raises(ValueError, match="'drift.bolt_hand.x' is not recorded"):
+        rec.signal("drift.bolt_hand.x")

@@ -71,6 +71,23 @@ def signal_kinds(quantity: str) -> tuple[str, str, str]:
     return quantity, f"desired_{quantity}", f"{quantity}_error"
 
 
+RECORDED_SIGNALS: tuple[str, ...] = ("force", "torque", "force_error", "torque_error")
+
+
+def signal_entity(label: str) -> str:
+    """The entity of a language signal label (`SignalRef.label()`), e.g.
+    `force_error.bolt_hand.z` -> `arms/bolt_hand/force_error/z`, `wrist_angle.nut_hand`."""
+    parts = label.split(".")
+    if len(parts) == 3 and parts[0] in RECORDED_SIGNALS and parts[2] in AXES:
+        return arm_signal(parts[1], parts[0], parts[2])
+    if len(parts) == 2 and parts[0] == "wrist_angle":
+        return arm_wrist_angle(parts[1])
+    raise ValueError(
+        f"signal {label!r} is not recorded; recorded are <kind>.<arm>.<x|y|z> with kind one of "
+        f"{', '.join(RECORDED_SIGNALS)}, and wrist_angle.<arm>"
+    )
+
+
 def normalize(path: str) -> str:
     """Entity paths as the store spells them: with one leading slash."""
     return path if path.startswith("/") else "/" + path

@@ -192,6 +192,10 @@ class Recording:
             practice=table.timeline(paths.PRACTICE),
         )
 
+    def signal(self, label: str) -> ScalarSeries:
+        """A recorded signal by the language's label, e.g. `force_error.bolt_hand.z`."""
+        return self.scalars(paths.signal_entity(label))
+
     def transforms(self, body_name: str) -> tuple[ScalarSeries, np.ndarray]:
         """(translations as a series of (n, 3), quaternions x y z w (n, 4)) of a drawn body."""
         entity = paths.body(body_name)
