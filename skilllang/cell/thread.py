@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import pybullet as pb
 
@@ -362,8 +363,7 @@ def next_state(
 # The coupling
 
 
-@dataclass(frozen=True)
-class _Pose:
+class _Pose(NamedTuple):
     tip: Vec3  # hole frame
     axis: Vec3  # bolt +z in the hole frame
     com: Vec3  # bolt centre of mass, hole frame
@@ -446,7 +446,6 @@ class ThreadCoupling:
         self._held = (False, False)
         self.state = "free"
         self.theta_e = 0.0
-        self._diag: dict[str, float] = {}
         self._radial_load = 0.0
         self._last_force_world: Vec3 = (0.0, 0.0, 0.0)
         self._last_torque_world: Vec3 = (0.0, 0.0, 0.0)
@@ -708,21 +707,8 @@ class ThreadCoupling:
         f_head: float,
         torque: float = 0.0,
     ) -> None:
-        tip = pose.tip
-        self._diag = {
-            "depth": -tip[2],
-            "turns": self.theta / TWO_PI,
-            "state_code": float(STATE_CODE[self.state]),
-            "axial_force": f_axial,
-            "radial_force": math.hypot(f_radial[0], f_radial[1]),
-            "radial_force_x": f_radial[0],
-            "radial_force_y": f_radial[1],
-            "friction_torque": tau_f,
-            "head_force": f_head,
-            "axis_torque": torque,
-            "tilt": tilt_angle(pose.q_rel),
-            "radial_offset": math.hypot(tip[0], tip[1]),
-        }
+        # kept raw: diagnostics() builds the dict only when someone asks (not every step)
+        self._diag_raw = (pose, f_axial, f_radial, tau_f, f_head, torque, self.theta, self.state)
 
     def wrench_on_bolt(self) -> tuple[Vec3, Vec3]:
         """The force (at the bolt's COM) and torque the last apply() put on the bolt, world."""
@@ -734,4 +720,19 @@ class ThreadCoupling:
         on the bolt, hole frame), friction_torque and axis_torque (N*m, the friction part and the
         whole torque about the axis on the bolt, clockwise-positive), head_force (N),
         tilt (rad), radial_offset (m)."""
-        return dict(self._diag)
+        pose, f_axial, f_radial, tau_f, f_head, torque, theta, state = self._diag_raw
+        tip = pose.tip
+        return {
+            "depth": -tip[2],
+            "turns": theta / TWO_PI,
+            "state_code": float(STATE_CODE[state]),
+            "axial_force": f_axial,
+            "radial_force": math.hypot(f_radial[0], f_radial[1]),
+            "radial_force_x": f_radial[0],
+            "radial_force_y": f_radial[1],
+            "friction_torque": tau_f,
+            "head_force": f_head,
+            "axis_torque": torque,
+            "tilt": tilt_angle(pose.q_rel),
+            "radial_offset": math.hypot(tip[0], tip[1]),
+        }
