@@ -7,12 +7,14 @@ from __future__ import annotations
 
 import json
 from collections import defaultdict
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pyarrow as pa
+import pyarrow.compute as pc
 from rerun.chunk import LazyChunkStream, RrdReader
 
 from skilllang.record import paths
@@ -76,55 +78,81 @@ class BlueprintView:
 
 
 class _Table:
-    """All rows of one entity (static or temporal), columns merged across chunks."""
+    """All rows of one entity (static or temporal) as one Arrow table, sorted by run_time."""
 
     def __init__(self, batches: list[pa.RecordBatch]) -> None:
-        names: list[str] = []
-        for b in batches:
-            names += [n for n in b.schema.names if n not in names]
-        self.columns: dict[str, list[Any]] = {n: [] for n in names}
-        for b in batches:
-            d = b.to_pydict()
-            for n in names:
-                self.columns[n] += d[n] if n in d else [None] * b.num_rows
-        self.n = sum(b.num_rows for b in batches)
-        self.durations = {f.name for b in batches for f in b.schema if pa.types.is_duration(f.type)}
-        order = self._order()
-        self.columns = {n: [col[i] for i in order] for n, col in self.columns.items()}
-
-    def _order(self) -> list[int]:
+        tables = [pa.Table.from_batches([b]) for b in batches]
+        table = (
+            tables[0]
+            if len(tables) == 1
+            else pa.concat_tables(tables, promote_options="permissive")
+        )
         # Chronological on run_time, ties in logging order (row ids are time-ordered TUIDs).
-        run = self.columns.get(paths.RUN_TIME)
-        rid = self.columns.get(_ROW_ID, [b""] * self.n)
-        key = [
-            (_seconds(run[i]) if run and run[i] is not None else 0.0, rid[i]) for i in range(self.n)
-        ]
-        return sorted(range(self.n), key=key.__getitem__)
+        keys = [(c, "ascending") for c in (paths.RUN_TIME, _ROW_ID) if c in table.column_names]
+        self.table = table.sort_by(keys) if keys else table
+        self.n = self.table.num_rows
+        self.columns = set(self.table.column_names)
 
     def timeline(self, name: str) -> np.ndarray | None:
-        col = self.columns.get(name)
-        if col is None or any(v is None for v in col):
+        """Seconds for a duration timeline, integers for a sequence; None if absent anywhere."""
+        if name not in self.columns:
             return None
-        if name in self.durations:
-            return np.array([_seconds(v) for v in col], dtype=np.float64)
-        return np.array(col, dtype=np.int64)
+        col = self.table.column(name)
+        if col.null_count:
+            return None
+        ints = col.cast(pa.int64()).to_numpy()
+        return ints / 1e9 if pa.types.is_duration(col.type) else ints
 
-    def component(self, name: str) -> list[Any]:
+    def component(self, name: str) -> pa.ChunkedArray:
         if name not in self.columns:
             raise KeyError(name)
-        return self.columns[name]
+        return self.table.column(name)
 
     def first(self, name: str) -> list[Any]:
         """The single value of a one-element component in each row (None where absent)."""
-        col = self.columns.get(name, [None] * self.n)
-        return [v[0] if v else None for v in col]
+        if name not in self.columns:
+            return [None] * self.n
+        return [v[0] if v else None for v in self.table.column(name).to_pylist()]
+
+    def numbers(self, name: str, width: int | None = None) -> np.ndarray:
+        """A numeric component as float64: (n,) if one value per row, else (n, k)."""
+        col = self.component(name).combine_chunks()
+        if col.null_count:
+            raise ValueError(f"component {name} has rows without a value")
+        lengths = pc.list_value_length(col).to_numpy()
+        flat = col.flatten()
+        if pa.types.is_fixed_size_list(flat.type):  # e.g. Translation3D: list of [f32; 3]
+            flat = flat.flatten()
+        values = flat.to_numpy(zero_copy_only=False).astype(np.float64)
+        if width is None and np.all(lengths == 1):
+            return values
+        return values.reshape(self.n, -1)
+
+    def last(self, name: str) -> Any:
+        return self.table.column(name)[-1].as_py()
 
 
-def _seconds(value: Any) -> float:
-    """pyarrow hands durations to Python as datetime.timedelta (or pandas Timedelta)."""
-    if hasattr(value, "value"):  # pandas Timedelta: exact integer nanoseconds
-        return int(value.value) / 1e9
-    return value.total_seconds()
+class _LazyTables:
+    """entity -> _Table, each merged and sorted the first time it is asked for."""
+
+    def __init__(self, batches: dict[str, list[pa.RecordBatch]]) -> None:
+        self._batches = dict(batches)
+        self._tables: dict[str, _Table] = {}
+
+    def __contains__(self, entity: object) -> bool:
+        return entity in self._batches
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._batches)
+
+    def __getitem__(self, entity: str) -> _Table:
+        table = self._tables.get(entity)
+        if table is None:
+            table = self._tables[entity] = _Table(self._batches[entity])
+        return table
+
+    def get(self, entity: str) -> _Table | None:
+        return self[entity] if entity in self._batches else None
 
 
 class Recording:
@@ -148,8 +176,9 @@ class Recording:
             entity = chunk.entity_path.lstrip("/")
             (static if chunk.is_static else temporal)[entity].append(chunk.to_record_batch())
             self.timelines.update(chunk.timeline_names)
-        self._temporal = {e: _Table(b) for e, b in temporal.items()}
-        self._static = {e: _Table(b) for e, b in static.items()}
+        # Tables are built on first use: a query touches a few of the many entities.
+        self._temporal = _LazyTables(temporal)
+        self._static = _LazyTables(static)
         self.blueprint_views = self._read_blueprint()
 
     # -- what is there ---------------------------------------------------------------------
@@ -179,11 +208,7 @@ class Recording:
     def scalars(self, entity: str) -> ScalarSeries:
         """The values of a Scalars entity over time, with its timelines."""
         table = self._table(entity)
-        rows = table.component("Scalars:scalars")
-        widths = {len(r) for r in rows}
-        values = np.array(rows, dtype=np.float64)
-        if widths == {1}:
-            values = values[:, 0]
+        values = table.numbers("Scalars:scalars")
         return ScalarSeries(
             entity=_key(entity),
             values=values,
@@ -200,8 +225,8 @@ class Recording:
         """(translations as a series of (n, 3), quaternions x y z w (n, 4)) of a drawn body."""
         entity = paths.body(body_name)
         table = self._table(entity)
-        translation = np.array(table.first("Transform3D:translation"), dtype=np.float64)
-        quaternion = np.array(table.first("Transform3D:quaternion"), dtype=np.float64)
+        translation = table.numbers("Transform3D:translation", width=3)
+        quaternion = table.numbers("Transform3D:quaternion", width=4)
         series = ScalarSeries(
             entity=_key(entity),
             values=translation,
@@ -216,7 +241,7 @@ class Recording:
         table = self._static.get(_key(entity))
         if table is None:
             raise KeyError(f"no static data at {entity!r}; static entities: {sorted(self._static)}")
-        return {n: col[-1] for n, col in table.columns.items() if n != _ROW_ID}
+        return {n: table.last(n) for n in sorted(table.columns) if n != _ROW_ID}
 
     def body_geometry(self, body_name: str) -> dict[str, Any]:
         """The static geometry logged by `log_scene` for one body (by its VisualShape name)."""
@@ -287,17 +312,19 @@ class Recording:
         tensors = dict(
             zip(values.timeline(paths.PRACTICE), values.first("Tensor:data"), strict=True)
         )
+        x_name, y_name, unit = meta.first("x_name"), meta.first("y_name"), meta.first("unit")
+        xs, ys = meta.component("x").to_pylist(), meta.component("y").to_pylist()
         for i, p in enumerate(practice):
             tensor = tensors[p]
             z = np.array(tensor["buffer"], dtype=np.float64).reshape(tensor["shape"])
             out[int(p)] = Surface(
                 controller=controller,
-                x_name=meta.component("x_name")[i][0],
-                y_name=meta.component("y_name")[i][0],
-                x=np.array(meta.component("x")[i], dtype=np.float64),
-                y=np.array(meta.component("y")[i], dtype=np.float64),
+                x_name=x_name[i],
+                y_name=y_name[i],
+                x=np.array(xs[i], dtype=np.float64),
+                y=np.array(ys[i], dtype=np.float64),
                 z=z,
-                unit=meta.component("unit")[i][0],
+                unit=unit[i],
             )
         return out
 
@@ -331,7 +358,7 @@ class Recording:
         table = self._static.get(entity)
         if table is None or name not in table.columns:
             return None
-        return json.loads(table.columns[name][-1][0])
+        return json.loads(table.last(name)[0])
 
     def _read_blueprint(self) -> list[BlueprintView]:
         views: list[BlueprintView] = []
