@@ -138,7 +138,7 @@ def test_passing_the_firing_gives_the_same_update():
     for x, e in (([1.0, 0.3], 2.0), ([-3.0, -0.1], -1.0), ([7.0, 0.9], 0.5)):
         la.update(x, e)
         lb.update(x, e, firing=b.firing(x))
-    np.testing.assert_array_equal(a.vertices, b.vertices)
+    np.testing.assert_allclose(a.vertices, b.vertices, atol=1e-15, rtol=0)  # same up to rounding
     assert np.abs(a.vertices).max() > 0.0
 
 

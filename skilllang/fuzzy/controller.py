@@ -19,6 +19,7 @@ from itertools import product
 from typing import NamedTuple
 
 import numpy as np
+from numpy import array
 
 from skilllang.fuzzy.partition import Partition
 
@@ -26,7 +27,7 @@ MAX_INPUTS = 6
 BATCH_CHUNK = 4096  # points per vectorised block: keeps the (n, k^q) temporaries cache-sized
 
 
-@dataclass(frozen=True)
+@dataclass(eq=False, slots=True)  # not frozen: a frozen __init__ costs ~1 us per cycle
 class Firing:
     """Firing strengths of the active rules: flat vertex indices and their weights (sum 1)."""
 
@@ -48,8 +49,8 @@ class Active(NamedTuple):
 
     base: int
     corner: tuple[int, ...]
-    wa: list[float]
-    wb: list[float]
+    wa: np.ndarray  # (k_1 * .. * k_h,) float64
+    wb: np.ndarray  # (k_h+1 * .. * k_q,)
 
 
 def kronecker(factors: Sequence[Sequence[float]]) -> list[float]:
@@ -138,7 +139,8 @@ class Controller:
              stride)
             for p, stride in zip(partitions, self._strides, strict=True))
         self._last_key: tuple[float, ...] | None = None  # memo of the last point's active block
-        self._last_active: Active = Active(0, (), [1.0], [1.0])
+        self._last_active: Active = Active(0, (), np.ones(1), np.ones(1))
+        self._last_firing: Firing | None = None
 
     @classmethod
     def zeros(cls, name: str, partitions: Sequence[Partition]) -> Controller:
@@ -230,11 +232,12 @@ class Controller:
         base = 0
         corner: list[int] = []
         per_input: list[tuple[float, ...]] = []
-        for j, (xj, (inner, lo, hi, n_int, inv_h, rows, degree, stride)) in enumerate(
-                zip(key, self._fast, strict=True)):
+        # lengths checked above; strict=False is the cheaper zip
+        for xj, (inner, lo, hi, n_int, inv_h, rows, degree, stride) in zip(key, self._fast,
+                                                                             strict=False):
             if not lo <= xj <= hi:  # clip to the universe; NaN fails both comparisons
                 if xj != xj:
-                    raise ValueError(f"controller {self.name!r}: input {j} is NaN")
+                    raise ValueError(f"controller {self.name!r}: input {len(corner)} is NaN")
                 xj = lo if xj < lo else hi
             i = bisect_right(inner, xj, 0, n_int) - 1  # hi falls in the last interval
             u = (xj - inner[i]) * inv_h[i]
@@ -246,25 +249,46 @@ class Controller:
             elif degree == 1:
                 a0, a1, b0, b1 = rows[i]
                 per_input.append((a0 + u * a1, b0 + u * b1))
+            elif degree == 3:
+                a0, a1, a2, a3, b0, b1, b2, b3, c0, c1, c2, c3, d0, d1, d2, d3 = rows[i]
+                per_input.append((a0 + u * (a1 + u * (a2 + u * a3)),
+                                  b0 + u * (b1 + u * (b2 + u * b3)),
+                                  c0 + u * (c1 + u * (c2 + u * c3)),
+                                  d0 + u * (d1 + u * (d2 + u * d3))))
             else:
                 per_input.append(horner_flat(rows[i], u, degree + 1))
             base += i * stride
             corner.append(i)
+        half = self._half
+        if half == 2 and len(per_input) == 4:  # the common 4-input case, without calls
+            p0, p1, p2, p3 = per_input
+            wa = array([a * b for a in p0 for b in p1])
+            wb = array([a * b for a in p2 for b in p3])
+        else:
+            wa = array(kronecker(per_input[:half]))
+            wb = array(kronecker(per_input[half:]))
         self._last_key = key
-        self._last_active = Active(base, tuple(corner), kronecker(per_input[: self._half]),
-                                   kronecker(per_input[self._half:]))
-        return self._last_active
+        self._last_firing = None
+        self._last_active = active = Active(base, tuple(corner), wa, wb)
+        return active
 
     def firing(self, x: Sequence[float]) -> Firing:
         """The active rules at x: flat vertex indices and product firing strengths."""
         a = self.active(x)
-        return Firing(self._offsets + a.base, np.multiply.outer(a.wa, a.wb).reshape(-1))
+        if self._last_firing is None:
+            self._last_firing = Firing(self._offsets + a.base, (a.wa[:, None] * a.wb).reshape(-1))
+        # a fresh object each call: callers may keep it while the memo moves on
+        f = self._last_firing
+        return Firing(f.index, f.weight)
 
     def evaluate(self, x: Sequence[float]) -> float:
         """y(x): the weighted sum of the k^q active vertices."""
         a = self.active(x)
-        block = self._blocks[a.corner].reshape(self._nA, self._nB)
-        return float(block.dot(a.wb).dot(a.wa))
+        return float(self._blocks[a.corner].reshape(self._nA, self._nB).dot(a.wb).dot(a.wa))
+
+    def weights_of(self, a: Active) -> np.ndarray:
+        """Flat firing strengths of an active block (wa (x) wb)."""
+        return (a.wa[:, None] * a.wb).reshape(-1)
 
     def evaluate_batch(self, X: np.ndarray) -> np.ndarray:
         """y at each row of X (n, q), vectorised in blocks of BATCH_CHUNK points."""

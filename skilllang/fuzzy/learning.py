@@ -23,7 +23,7 @@ from typing import Literal
 
 import numpy as np
 
-from skilllang.fuzzy.controller import Controller, Firing
+from skilllang.fuzzy.controller import Active, Controller, Firing
 
 RuleKind = Literal["a", "b", "c"]
 
@@ -97,7 +97,7 @@ class Learner:
         self.controller = controller
         self.rule = rule
         self.delay = int(delay)
-        self._firings: deque[Firing] = deque(maxlen=self.delay)
+        self._firings: deque[Firing | Active] = deque(maxlen=self.delay)
         # previous errors e(t-1)..e(t-T); at least one for the sign-change test
         self._errors: deque[float] = deque(maxlen=max(rule.window, 1))
         self.practice_step = 0
@@ -136,16 +136,25 @@ class Learner:
         `firing` may pass controller.firing(x_now) when the caller already computed it.
         """
         applied = 0.0
-        if len(self._firings) == self.delay:
+        c = self.controller
+        buffered = self._firings
+        if len(buffered) == self.delay:
             applied = self.step_size(float(error), float(drift))
-            old = self._firings[0]
+            old = buffered[0]
             if applied != 0.0:
                 # indices within one firing are distinct, so a fancy-index add is exact
-                self.controller.flat_vertices[old.index] += applied * old.weight
+                if isinstance(old, Firing):
+                    c.flat_vertices[old.index] += applied * old.weight
+                else:  # an Active block: build its weights only now, scaled on the way
+                    c.flat_vertices[c.block_offsets + old.base] += (
+                        (applied * old.wa)[:, None] * old.wb).reshape(-1)
         self._errors.append(float(error))
-        self._firings.append(firing if firing is not None else self.controller.firing(x_now))
+        # the cheap Active (memoised by the evaluation of x_now) stands in for its Firing
+        buffered.append(firing if firing is not None else c.active(x_now))
         return applied
 
     def pending(self) -> list[Firing]:
         """The buffered firings, oldest first (the next update moves the first one's vertices)."""
-        return list(self._firings)
+        c = self.controller
+        return [f if isinstance(f, Firing) else Firing(c.block_offsets + f.base, c.weights_of(f))
+                for f in self._firings]
