@@ -46,7 +46,7 @@ class ThreadParams:
     radial_jam_force: float = 20.0  # N, sum of the radial flank forces beyond which it jams
     jam_torque: float = 0.5  # N*m, extra friction torque while jammed
     engage_window: float = 0.5  # pitches: the tip must be this close to the start flank to engage
-    face_depth_limit: float = 0.004  # m, deeper "penetrations" of the face are not contacts
+    face_depth_limit: float | None = None  # m, deeper is not a contact; None: block thickness
     held_mass: float = 0.5  # kg, effective mass of a hand (or fixture) holding a part
     held_inertia: float = 5e-4  # kg*m^2, its effective rotational inertia about the axis
     lock_force: float = 20.0  # N (and N*m), what a released bolt's self-locking thread holds
@@ -60,7 +60,6 @@ class ThreadParams:
             "k_axial", "k_radial", "k_face", "k_seat_torsion", "mu", "tilt_jam",
             "radial_jam_force", "held_mass", "held_inertia", "max_omega_dt", "engage_window",
             "lock_force", "k_bristle",
-            "face_depth_limit",
         ):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
@@ -73,8 +72,10 @@ class ThreadParams:
             raise ValueError("ThreadParams.stiction must be in (0, 1]")
         if self.max_omega_dt >= 1.0:
             raise ValueError("ThreadParams.max_omega_dt must stay below 1 (explicit penalties)")
-        if self.time_step is not None and not (self.time_step > 0.0):
-            raise ValueError("ThreadParams.time_step must be positive")
+        for name in ("time_step", "face_depth_limit"):
+            value = getattr(self, name)
+            if value is not None and not (math.isfinite(value) and value > 0.0):
+                raise ValueError(f"ThreadParams.{name} must be positive or None, got {value!r}")
 
 
 @dataclass(frozen=True)
@@ -419,6 +420,9 @@ class ThreadCoupling:
         self._held_override: tuple[bool | None, bool | None] = (None, None)
         self._self_locking = self_locking(self.params.mu, bolt.pitch, bolt.shank_radius)
         self._lock: int | None = None
+        # the tip is inside the block anywhere under the face, down to its far side
+        limit = self.params.face_depth_limit
+        self._face_depth_limit = block.depth if limit is None else limit
         self.reset()
 
     # -- set-up ------------------------------------------------------------------------------
@@ -594,7 +598,7 @@ class ThreadCoupling:
             x0, x1, y0, y1 = g.face
             on_face = x0 <= tip[0] <= x1 and y0 <= tip[1] <= y1
             depth, n_r, n_z = hole_profile_contact(rho, tip[2], g.clearance, g.chamfer)
-            if on_face and 0.0 < depth < p.face_depth_limit:
+            if on_face and 0.0 < depth < self._face_depth_limit:
                 ux, uy = (tip[0] / rho, tip[1] / rho) if rho > 1e-12 else (1.0, 0.0)
                 n = (n_r * ux, n_r * uy, n_z)
                 k, d = spring(p.k_face, m_perp)
