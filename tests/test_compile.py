@@ -278,3 +278,21 @@ def test_missing_main_with_several_tasks() -> None:
     one_error(BASE.replace("main screw\n", ""), r"which task is the main one")
     program = compile_source("task only\n    wait for 1 s\n", "only.skill")
     assert program.main_task == "only" and program.name == "only"
+
+
+def test_near_misses_are_suggested() -> None:
+    assert "did you mean 'SmallPos'" in one_error(
+        mutate("IF FzErr IS Pos THEN", "IF FzErr IS SmalPos THEN"), r"not a term")
+    assert "did you mean 'ZCtl'" in one_error(mutate("using ZCtl, RCtl", "using ZCtll, RCtl"),
+                                              r"undefined controller")
+    assert "did you mean 'force'" in one_error(
+        mutate("force(bolt_hand, z) < -2 N", "forse(bolt_hand, z) < -2 N"), r"unknown signal")
+    assert "did you mean 'bolt_hand'" in one_error(mutate("open bolt_hand", "open bolt_hnd"),
+                                                   r"unknown arm")
+
+
+def test_two_controllers_on_one_axis_of_one_arm_are_refused() -> None:
+    text = mutate("controller RCtl: Turn from TzErr", "controller Z2: MoveZ from TzErr\n"
+                  "    IF TzErr IS Neg THEN MoveZ Down\ncontroller RCtl: Turn from TzErr")
+    one_error(text.replace("using ZCtl, RCtl", "using ZCtl, Z2, RCtl"),
+              r"ZCtl and Z2 both drive translate bolt_hand z")

@@ -160,3 +160,10 @@ def test_pyproject_ships_the_data_where_the_lookup_looks() -> None:
     for folder in ("grammar", "skills"):
         installed, _repo = data_candidates(f"{folder}/x", pkg, Path("."))
         assert Path(include[folder]) == installed.parent
+
+
+def test_a_keyword_never_matches_the_start_of_a_longer_word() -> None:
+    message = syntax_error("task t\n    approach bolt_hand untill force(bolt_hand, z) < 1 N")
+    assert message.startswith("bad.skill:2:24: unexpected 'untill' (did you mean 'until'?)")
+    assert "did you mean 'approach'" in syntax_error("task t\n    aproach bolt_hand")
+    assert "did you mean 'speed'" in syntax_error("task t\n    approach bolt_hand sped 5 mm/s")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import difflib
 import hashlib
 import itertools
 import math
@@ -71,6 +72,12 @@ PHASE_SETTINGS: dict[str, tuple[frozenset[str], frozenset[str]]] = {
 ANGULAR_PHASES = frozenset({"notch_find", "screw_in", "rotate"})
 
 
+def did_you_mean(name: str, candidates: Iterable[str]) -> str:
+    """` (did you mean 'X'?)` for a near miss among `candidates`, else ''."""
+    close = difflib.get_close_matches(name, list(candidates), n=1, cutoff=0.7)
+    return f" (did you mean {close[0]!r}?)" if close else ""
+
+
 def source_hash(text: str) -> str:
     return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
@@ -105,6 +112,7 @@ class Compiler:
 
     file: ast.SkillFile
     diags: list[Diagnostic] = field(default_factory=list)
+    output_of: dict[str, P.OutputVar] = field(default_factory=dict)  # controller -> its output
 
     # ---- helpers -------------------------------------------------------------------------
     def error(self, span: ast.Span, message: str, note: str = "") -> None:
@@ -159,7 +167,8 @@ class Compiler:
 
     def arm(self, name: ast.Ident) -> bool:
         if name.text not in P.ARMS:
-            self.error(name.span, f"unknown arm {name.text!r}", "expected bolt_hand or nut_hand")
+            self.error(name.span, f"unknown arm {name.text!r}{did_you_mean(name.text, P.ARMS)}",
+                       "expected bolt_hand or nut_hand")
             return False
         return True
 
@@ -173,7 +182,7 @@ class Compiler:
     def signal(self, sig: ast.Signal) -> tuple[P.SignalRef, Dim] | None:
         name = sig.name.text
         if name not in SIGNALS:
-            self.error(sig.name.span, f"unknown signal {name!r}",
+            self.error(sig.name.span, f"unknown signal {name!r}{did_you_mean(name, SIGNALS)}",
                        "expected one of " + ", ".join(SIGNALS))
             return None
         dim, needs_arm, needs_axis = SIGNALS[name]
@@ -336,12 +345,14 @@ class Compiler:
         out_name = decl.output.text
         if out_name not in outputs:
             hint = " (it is an input)" if out_name in input_names else ""
+            hint = hint or did_you_mean(out_name, outputs)
             self.error(decl.output.span, f"{what}: undefined output {out_name!r}{hint}")
             ok = False
         self.unique(decl.inputs, f"input of {decl.name.text}")
         for name in decl.inputs:
             if name.text not in inputs:
-                self.error(name.span, f"{what}: undefined input {name.text!r}")
+                self.error(name.span, f"{what}: undefined input {name.text!r}"
+                           f"{did_you_mean(name.text, inputs)}")
                 ok = False
         if len(decl.inputs) > 6:
             self.error(decl.inputs[6].span, f"{what}: at most 6 inputs")
@@ -394,14 +405,16 @@ class Compiler:
             ok = False
         elif rule.singleton.text not in out.singletons:
             self.error(rule.singleton.span, f"{rule.singleton.text!r} is not a singleton of "
-                       f"output {out.name}", "its singletons: " + ", ".join(out.singletons))
+                       f"output {out.name}{did_you_mean(rule.singleton.text, out.singletons)}",
+                       "its singletons: " + ", ".join(out.singletons))
             ok = False
         choice: list[list[int]] = [list(range(len(i.var.terms))) for i in ins]
         seen: set[str] = set()
         for cond in rule.conditions:
             name = cond.input.text
             if name not in position:
-                self.error(cond.input.span, f"{what} has no input {name!r}",
+                self.error(cond.input.span, f"{what} has no input {name!r}"
+                           f"{did_you_mean(name, position)}",
                            "its inputs: " + ", ".join(n.text for n in decl.inputs))
                 ok = False
                 continue
@@ -412,7 +425,8 @@ class Compiler:
             seen.add(name)
             terms = ins[position[name]].var.terms
             if cond.term.text not in terms:
-                self.error(cond.term.span, f"{cond.term.text!r} is not a term of input {name}",
+                self.error(cond.term.span, f"{cond.term.text!r} is not a term of input {name}"
+                           f"{did_you_mean(cond.term.text, terms)}",
                            "its terms: " + ", ".join(terms))
                 ok = False
                 continue
@@ -533,7 +547,8 @@ class Compiler:
         elif decl.arm.text in P.ARMS:
             arms = (decl.arm.text,)
         else:
-            self.error(decl.arm.span, f"unknown arm {decl.arm.text!r}",
+            self.error(decl.arm.span, f"unknown arm {decl.arm.text!r}"
+                       f"{did_you_mean(decl.arm.text, ARM_CHOICES)}",
                        "expected bolt_hand, nut_hand or both")
             ok = False
         given: dict[str, ast.PhaseOption] = {}
@@ -598,7 +613,8 @@ class Compiler:
                     self.unique(opt.controllers, f"controller in '{kind}'")
                     for c in opt.controllers:
                         if c.text not in controllers:
-                            self.error(c.span, f"undefined controller {c.text!r}")
+                            self.error(c.span, f"undefined controller {c.text!r}"
+                                       f"{did_you_mean(c.text, controllers)}")
                             ok = False
                     using = tuple(dict.fromkeys(c.text for c in opt.controllers))
                 case ast.By():
@@ -615,6 +631,7 @@ class Compiler:
                                    "expected tool or world")
                         ok = False
                     frame = opt.name.text
+        ok &= self.distinct_axes(decl, using)
         guards = []
         for g in decl.guards:
             compiled = self.guard(g.cond, g.outcome, g.label, g.span)
@@ -625,6 +642,24 @@ class Compiler:
             return None
         return P.Phase(kind, name, arms, using, desired_force, desired_torque,  # type: ignore[arg-type]
                        params, tuple(guards), frame, self.source_span(decl.span))  # type: ignore[arg-type]
+
+    def distinct_axes(self, decl: ast.PhaseDecl, using: tuple[str, ...]) -> bool:
+        """Two active controllers must not drive the same axis of the same arm (they would add)."""
+        seen: dict[tuple[str, str, str], str] = {}
+        ok = True
+        for name in using:
+            out = self.output_of.get(name)
+            if out is None:
+                continue
+            key = (out.arm, out.motion, out.axis)
+            if key in seen:
+                opt = next(o for o in decl.options if isinstance(o, ast.Using))
+                self.error(opt.span, f"{seen[key]} and {name} both drive {out.motion} "
+                           f"{out.arm} {out.axis} in this {decl.kind.text}",
+                           "activate one controller per axis")
+                ok = False
+            seen[key] = name
+        return ok
 
     @staticmethod
     def _put(params: dict[str, float], key: str, value: float | None) -> bool:
@@ -695,12 +730,13 @@ class Compiler:
         ok = True
         if decl.task.text not in tasks:
             self.error(decl.task.span, f"stage {decl.name.text}: undefined task "
-                       f"{decl.task.text!r}")
+                       f"{decl.task.text!r}{did_you_mean(decl.task.text, tasks)}")
             ok = False
         self.unique(decl.learn, f"controller in stage {decl.name.text}")
         for c in decl.learn:
             if c.text not in specs:
-                self.error(c.span, f"stage {decl.name.text}: undefined controller {c.text!r}")
+                self.error(c.span, f"stage {decl.name.text}: undefined controller {c.text!r}"
+                           f"{did_you_mean(c.text, specs)}")
                 ok = False
             elif specs[c.text].learn is None:
                 self.error(c.span, f"stage {decl.name.text}: controller {c.text} has no "
@@ -752,6 +788,7 @@ class Compiler:
         for d in ctl_decls:
             if d.name.text not in specs:
                 specs[d.name.text] = self.controller(d, inputs, outputs, set(inputs))
+        self.output_of = {n: s.output for n, s in specs.items() if s is not None}
         tasks: dict[str, P.Task | None] = {}
         for d in task_decls:
             if d.name.text not in tasks:
@@ -767,7 +804,8 @@ class Compiler:
         if main is not None:
             main_task = main.name.text
             if main_task not in tasks:
-                self.error(main.name.span, f"main: undefined task {main_task!r}")
+                self.error(main.name.span, f"main: undefined task {main_task!r}"
+                           f"{did_you_mean(main_task, tasks)}")
         elif len(task_decls) == 1:
             main_task = task_decls[0].name.text
         else:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import difflib
+from collections.abc import Iterator
 from functools import cache
 
 from lark import Lark, Token
@@ -31,11 +33,23 @@ TERMINAL_WORDS: dict[str, str] = {
 _MAX_EXPECTED = 16  # beyond this the list stops helping
 
 
+class WordBoundaries:
+    """A pass-through post-lexer whose only job is `always_accept`: NAME is lexed in every
+    parser state, so a keyword never matches the start of a longer word (`untill` is a name,
+    not `until` + `l`); names equal to a keyword expected there are still retyped to it."""
+
+    always_accept = ("NAME",)
+
+    def process(self, stream: Iterator[Token]) -> Iterator[Token]:
+        return stream
+
+
 @cache
 def _lark() -> Lark:
     """The LALR parser, built once per process from the grammar file (it is immutable)."""
     grammar = data_path("grammar/skill.lark").read_text(encoding="utf-8")
-    return Lark(grammar, parser="lalr", propagate_positions=True, maybe_placeholders=False)
+    return Lark(grammar, parser="lalr", propagate_positions=True, maybe_placeholders=False,
+                postlex=WordBoundaries())
 
 
 def _describe(name: str, parser: Lark) -> str:
@@ -84,6 +98,20 @@ def expected_words(names: set[str] | frozenset[str], parser: Lark) -> str:
     return "expected " + ", ".join(ordered[:-1]) + " or " + ordered[-1]
 
 
+def _near_keyword(text: str, accepts: set[str] | frozenset[str], parser: Lark) -> str:
+    """` (did you mean 'approach'?)` when a mistyped word is close to an expected keyword."""
+    keywords = []
+    for name in accepts:
+        try:
+            pattern = parser.get_terminal(name).pattern
+        except KeyError:
+            continue
+        if isinstance(pattern, PatternStr) and pattern.value.isidentifier():
+            keywords.append(pattern.value)
+    close = difflib.get_close_matches(text, keywords, n=1, cutoff=0.7)
+    return f" (did you mean '{close[0]}'?)" if close else ""
+
+
 def _token_text(tok: Token) -> str:
     if tok.type == "$END":
         return "end of file"
@@ -104,10 +132,10 @@ def _syntax_diagnostic(err: UnexpectedInput, path: str, parser: Lark) -> Diagnos
             lines = err.__dict__.get("_source_lines") or []
             line, column = max(len(lines), 1), (len(lines[-1]) + 1 if lines else 1)
             message = "unexpected end of file"
-        else:
-            message = f"unexpected {_token_text(tok)}"
         # `accepts` simulates the pending reductions, so it is exact where `expected` is not
         accepts = getattr(err, "accepts", None) or err.expected
+        if tok.type != "$END":
+            message = f"unexpected {_token_text(tok)}{_near_keyword(str(tok), accepts, parser)}"
         return Diagnostic(path, line, column, message, expected_words(accepts, parser))
     if isinstance(err, UnexpectedEOF):
         return Diagnostic(path, line, column, "unexpected end of file",
