@@ -436,3 +436,15 @@ def test_signals_by_their_language_label(recorded: tuple[SyntheticRun, Path]) ->
     )
     with pytest.raises(ValueError, match="'drift.bolt_hand.x' is not recorded"):
         rec.signal("drift.bolt_hand.x")
+
+
+def test_a_one_input_controller_is_recorded_as_a_curve(tmp_path: Path) -> None:
+    x = np.linspace(-10.0, 10.0, 21)
+    curve = Surface("ZCtl", "ForceErr", "", x, np.zeros(1), (1e-4 * x**3)[None, :], "m")
+    with Recorder(tmp_path / "c.rrd", {}) as rec:
+        rec.end_practice(0, {}, {}, [curve])
+    out = load_recording(tmp_path / "c.rrd")
+    got = out.surfaces("ZCtl")[0]
+    np.testing.assert_array_equal(got.z, curve.z)
+    np.testing.assert_array_equal(got.x, x)
+    assert "LineStrips3D:strips" in out.components("learning/surface/ZCtl")

@@ -63,9 +63,11 @@ def test_unknown_shape_kind_and_bad_surface(tmp_path: Path) -> None:
         with pytest.raises(ValueError, match="needs vertices and triangles"):
             rec.log_scene([VisualShape("parts/x", "mesh", (), (1, 2, 3))])
     with pytest.raises(ValueError, match=r"z must have shape \(ny, nx\) = \(2, 3\)"):
-        Surface("c", "a", "b", np.zeros(3), np.zeros(2), np.zeros((3, 2)), "m")
+        Surface("c", "a", "b", np.arange(3.0), np.arange(2.0), np.zeros((3, 2)), "m")
     with pytest.raises(ValueError, match="at least 2 points"):
-        Surface("c", "a", "b", np.zeros(1), np.zeros(2), np.zeros((2, 1)), "m")
+        Surface("c", "a", "b", np.zeros(1), np.arange(2.0), np.zeros((2, 1)), "m")
+    with pytest.raises(ValueError, match="must be increasing"):
+        Surface("c", "a", "b", np.array([0.0, 0.0]), np.zeros(1), np.zeros((1, 2)), "m")
 
 
 def test_bad_paths(tmp_path: Path) -> None:
@@ -89,16 +91,18 @@ def test_bad_paths(tmp_path: Path) -> None:
 @settings(max_examples=40, deadline=None)
 @given(
     nx=st.integers(2, 12),
-    ny=st.integers(2, 12),
+    ny=st.integers(1, 12),
     scale=st.floats(0.0, 1e3, allow_nan=False),
 )
 def test_surface_mesh_is_a_closed_grid_in_the_unit_cube(nx: int, ny: int, scale: float) -> None:
     x = np.sort(np.random.default_rng(nx).uniform(-10, 10, nx)) + np.arange(nx)  # increasing
-    y = np.linspace(-1.0, 2.0, ny)
+    y = np.linspace(-1.0, 2.0, ny) if ny > 1 else np.zeros(1)
     z = scale * np.outer(np.sin(y), np.cos(x))
     positions, triangles, colors = surface_mesh(Surface("c", "x", "y", x, y, z, "m"))
     assert positions.shape == (nx * ny, 3) and colors.shape == (nx * ny, 3)
     assert triangles.shape == (2 * (nx - 1) * (ny - 1), 3)
+    if ny == 1:  # a curve: no triangles to draw
+        return
     assert triangles.min() == 0 and triangles.max() == nx * ny - 1
     assert np.all((positions >= 0.0) & (positions <= 1.0))
     # every grid cell is covered by two triangles of positive area in (u, v)

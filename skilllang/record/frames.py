@@ -35,7 +35,10 @@ class CycleFrame:
 
 @dataclass
 class Surface:
-    """A controller's output over a grid of two of its inputs, the others held fixed (Fig. 4b)."""
+    """A controller's output over a grid of two of its inputs, the others held fixed (Fig. 4b).
+
+    A one-input controller gives a curve: y of one value (its name may be empty), z (1, nx).
+    """
 
     controller: str
     x_name: str
@@ -49,11 +52,14 @@ class Surface:
         x = np.asarray(self.x, dtype=np.float64)
         y = np.asarray(self.y, dtype=np.float64)
         z = np.asarray(self.z, dtype=np.float64)
-        if x.ndim != 1 or y.ndim != 1 or x.size < 2 or y.size < 2:
+        if x.ndim != 1 or y.ndim != 1 or x.size < 2 or y.size < 1:
             raise ValueError(
-                f"surface of {self.controller!r}: x and y must be 1-D grids of at least 2 points, "
-                f"got shapes {x.shape} and {y.shape}"
+                f"surface of {self.controller!r}: x must be a 1-D grid of at least 2 points and "
+                f"y of at least 1 (1 = a one-input controller's curve), got shapes {x.shape} "
+                f"and {y.shape}"
             )
+        if np.any(np.diff(x) <= 0) or np.any(np.diff(y) <= 0):
+            raise ValueError(f"surface of {self.controller!r}: x and y must be increasing")
         if z.shape != (y.size, x.size):
             raise ValueError(
                 f"surface of {self.controller!r}: z must have shape (ny, nx) = "

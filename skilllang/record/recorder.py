@@ -85,9 +85,10 @@ def markdown_table(title: str, values: Mapping[str, object]) -> str:
 
 def surface_mesh(s: Surface) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The grid as a triangle mesh in the unit cube (inputs and output each scaled to [0, 1]),
-    since inputs (N) and output (m per cycle) differ by orders of magnitude; colour = output."""
+    since inputs (N) and output (m per cycle) differ by orders of magnitude; colour = output.
+    A grid of one y value (a one-input controller) has vertices but no triangles."""
     u = (s.x - s.x[0]) / (s.x[-1] - s.x[0])
-    v = (s.y - s.y[0]) / (s.y[-1] - s.y[0])
+    v = (s.y - s.y[0]) / (s.y[-1] - s.y[0]) if len(s.y) > 1 else np.zeros(1)
     span = float(np.ptp(s.z))
     w = (s.z - s.z.min()) / span if span > 0 else np.zeros_like(s.z)
     uu, vv = np.meshgrid(u, v)
@@ -446,12 +447,16 @@ class Recorder:
         positions = positions + np.array([1.5 * slot, 0.0, 0.0])
         entity = paths.surface(s.controller)
         at = {"run_time": run_time, "practice": practice}
+        if len(s.y) > 1:
+            drawn: rr.AsComponents = rr.Mesh3D(
+                vertex_positions=positions, triangle_indices=triangles, vertex_colors=colors
+            )
+        else:  # a one-input controller: its output curve in the cube's x-z plane
+            drawn = rr.LineStrips3D([positions], colors=[(230, 120, 40)], radii=[0.01])
         self._log_at(
             entity,
             [
-                rr.Mesh3D(
-                    vertex_positions=positions, triangle_indices=triangles, vertex_colors=colors
-                ),
+                drawn,
                 rr.AnyValues(
                     x=s.x,
                     y=s.y,
