@@ -339,3 +339,38 @@ def test_block_held_by_a_fixture_feels_the_opposite_force_and_frames_follow_the_
     finally:
         r.close()
 
+
+
+def oblique_swing(tilt_deg: float) -> tuple[float, float, set[float]]:
+    """Regrasp the bolt tilted by `tilt_deg` in the gripper, turn two turns; returns the cross
+    force amplitude, its dominant frequency over the rotation frequency, and the states."""
+    r = Rig()
+    try:
+        notch_and_engage(r)
+        r.release()
+        for _ in range(60):  # the open gripper tilts; the bolt stays in the thread
+            r.tilt += math.radians(tilt_deg) / 60
+            r.step()
+        r.regrasp()
+        r.push = 3.0
+        for _ in range(120):  # upright again: now the bolt is tilted in the thread
+            r.tilt -= math.radians(tilt_deg) / 120
+            r.step()
+        speed = 2.0
+        i0 = len(r.log)
+        r.turn(2 * math.tau, speed=speed)
+        fx = r.series("radial_force_x", i0)
+        spectrum = np.abs(np.fft.rfft(fx - fx.mean()))
+        f_peak = np.fft.rfftfreq(len(fx), DT)[int(np.argmax(spectrum))]
+        return 0.5 * (fx.max() - fx.min()), f_peak / (speed / math.tau), set(r.series("state", i0))
+    finally:
+        r.close()
+
+
+def test_oblique_grasp_gives_a_cyclic_cross_force_growing_with_the_tilt():
+    amp_2, ratio_2, states_2 = oblique_swing(2.0)
+    amp_1, _, states_1 = oblique_swing(1.0)
+    assert states_1 == states_2 == {STATE_CODE["engaged"]}  # small tilts do not jam
+    assert ratio_2 == pytest.approx(1.0, abs=0.5)  # one FFT bin over two turns
+    assert amp_2 == pytest.approx(2.0 * amp_1, rel=0.15)
+    assert amp_1 > 0.5

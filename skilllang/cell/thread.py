@@ -591,6 +591,7 @@ class ThreadCoupling:
         f_radial = (0.0, 0.0)  # net radial force on the bolt
         f_head = 0.0
         tau_theta = 0.0  # generalised torque on the clockwise angle, except friction
+        e = 0.0  # helical error (engaged, jammed, seated)
         state = self.state
         lead = g.pitch / TWO_PI
 
@@ -700,7 +701,7 @@ class ThreadCoupling:
             pb.applyExternalTorque(self.block_id, -1, neg_t, pb.WORLD_FRAME, physicsClientId=c)
         self._last_force_world = f_w
         self._last_torque_world = t_w
-        self._update_diag(pose, f_axial, f_radial, tau_f, f_head, tau_theta + tau_f)
+        self._update_diag(pose, f_axial, f_radial, tau_f, f_head, tau_theta + tau_f, e)
 
     def _update_diag(
         self,
@@ -710,9 +711,12 @@ class ThreadCoupling:
         tau_f: float,
         f_head: float,
         torque: float = 0.0,
+        helix_error: float = 0.0,
     ) -> None:
         # kept raw: diagnostics() builds the dict only when someone asks (not every step)
-        self._diag_raw = (pose, f_axial, f_radial, tau_f, f_head, torque, self.theta, self.state)
+        self._diag_raw = (
+            pose, f_axial, f_radial, tau_f, f_head, torque, helix_error, self.theta, self.state
+        )
 
     def wrench_on_bolt(self) -> tuple[Vec3, Vec3]:
         """The force (at the bolt's COM) and torque the last apply() put on the bolt, world."""
@@ -723,8 +727,9 @@ class ThreadCoupling:
         (clockwise, unwrapped), state_code (index in STATES), axial_force and radial_force (N,
         on the bolt, hole frame), friction_torque and axis_torque (N*m, the friction part and the
         whole torque about the axis on the bolt, clockwise-positive), head_force (N),
+        helix_error (m, tip above its helix position; 0 unless engaged/jammed/seated),
         tilt (rad), radial_offset (m)."""
-        pose, f_axial, f_radial, tau_f, f_head, torque, theta, state = self._diag_raw
+        pose, f_axial, f_radial, tau_f, f_head, torque, e, theta, state = self._diag_raw
         tip = pose.tip
         return {
             "depth": -tip[2],
@@ -737,6 +742,7 @@ class ThreadCoupling:
             "friction_torque": tau_f,
             "head_force": f_head,
             "axis_torque": torque,
+            "helix_error": e,
             "tilt": tilt_angle(pose.q_rel),
             "radial_offset": math.hypot(tip[0], tip[1]),
         }
