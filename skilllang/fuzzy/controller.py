@@ -24,7 +24,7 @@ from numpy import array
 from skilllang.fuzzy.partition import Partition
 
 MAX_INPUTS = 6
-BATCH_CHUNK = 4096  # points per vectorised block: keeps the (n, k^q) temporaries cache-sized
+BATCH_CHUNK = 16384  # points per vectorised block: bounds the (n, k^q) temporaries (~10 MB)
 
 
 @dataclass(eq=False, slots=True)  # not frozen: a frozen __init__ costs ~1 us per cycle
@@ -84,6 +84,16 @@ def block_view(vertices: np.ndarray, partitions: Sequence[Partition]) -> np.ndar
     view = np.lib.stride_tricks.as_strided(vertices, shape=shape, strides=vertices.strides * 2,
                                            writeable=False)
     return view
+
+
+def base_view(vertices: np.ndarray, partitions: Sequence[Partition]) -> np.ndarray:
+    """Read-only strided view B[s, r_1..r_q] = vertices.flat[s + sum_j r_j * stride_j]."""
+    orders = tuple(p.order for p in partitions)
+    item = vertices.itemsize
+    strides = vertices.strides
+    span = sum((k - 1) * s // item for k, s in zip(orders, strides, strict=True))
+    return np.lib.stride_tricks.as_strided(vertices, shape=(vertices.size - span, *orders),
+                                           strides=(item, *strides), writeable=False)
 
 
 def expand_marginal(vertices: np.ndarray, partitions: Sequence[Partition]) -> np.ndarray:
@@ -167,6 +177,9 @@ class Controller:
         # read-only view indexed by a block corner (i_1..i_q) -> that block's k_1 x .. x k_q
         # vertices; a view, so in-place learning shows through without copying
         self._blocks = block_view(v, self.partitions)
+        # the same blocks indexed by the flat index of their first vertex, for batches:
+        # np.take along axis 0 copies each k^q block without an (n, k^q) index array
+        self._blocks_by_base = base_view(v, self.partitions)
 
     @property
     def block_offsets(self) -> np.ndarray:
@@ -305,19 +318,20 @@ class Controller:
 
     def _evaluate_block(self, X: np.ndarray) -> np.ndarray:
         n = X.shape[0]
-        base = np.zeros(n, dtype=np.int64)
+        if np.isnan(X).any():
+            raise ValueError(f"controller {self.name!r}: input contains NaN")
+        base = np.zeros(n, dtype=np.intp)
         wa = np.ones((n, 1))
         wb = np.ones((n, 1))
         for j, (p, stride) in enumerate(zip(self.partitions, self._strides, strict=True)):
-            first, values = p.basis_batch(X[:, j])
+            first, values = p.basis_batch_poly(np.clip(X[:, j], p.lo, p.hi))
             base += first * stride
             if j < self._half:
                 wa = (wa[:, :, None] * values[:, None, :]).reshape(n, -1)
             else:
                 wb = (wb[:, :, None] * values[:, None, :]).reshape(n, -1)
-        index = base[:, None] + self._offsets[None, :]
-        vals = self._flat.take(index).reshape(n, self._nA, self._nB)
-        return np.einsum("ni,nij,nj->n", wa, vals, wb, optimize=False)
+        blocks = np.take(self._blocks_by_base, base, axis=0).reshape(n, self._nA, self._nB)
+        return np.einsum("ni,ni->n", np.einsum("nij,nj->ni", blocks, wb), wa)
 
     def surface(self, axes: tuple[int, int], at: Sequence[float], n: int = 41
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

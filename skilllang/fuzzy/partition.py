@@ -53,6 +53,8 @@ class Partition:
     _rows: tuple[tuple[tuple[float, ...], ...], ...] = field(init=False, repr=False)
     _inv_h: tuple[float, ...] = field(init=False, repr=False)
     _flat_rows: tuple[tuple[float, ...], ...] = field(init=False, repr=False)
+    # the same polynomials as arrays for batches: [interval, basis r, power m]
+    _poly: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         if not isinstance(self.order, int | np.integer) or self.order < 2:
@@ -78,6 +80,9 @@ class Partition:
         object.__setattr__(self, "_flat_rows", flat_rows)
         widths = np.diff(inner)
         object.__setattr__(self, "_inv_h", tuple((1.0 / widths).tolist()))
+        poly = np.array(rows, dtype=float).reshape(len(inner) - 1, self.order, self.order)
+        poly.setflags(write=False)
+        object.__setattr__(self, "_poly", poly)
 
     # -- construction ---------------------------------------------------------------------
 
@@ -159,6 +164,18 @@ class Partition:
         inner = np.asarray(self.inner)
         j = np.clip(np.searchsorted(inner, x, side="right") - 1, 0, self.n_intervals - 1)
         values = basis_in_span_batch(self.knots, j + self.order - 1, x, self.order - 1)
+        return j, values
+
+    def basis_batch_poly(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """`basis_batch` by Horner on the per-interval polynomials (the controller's batch
+        path); x must be clipped to [lo, hi] already."""
+        inner = np.asarray(self.inner)
+        j = np.minimum(np.searchsorted(inner, x, side="right") - 1, self.n_intervals - 1)
+        u = ((x - inner[j]) * (1.0 / np.diff(inner))[j])[:, None]
+        coeff = self._poly.take(j, axis=0)  # (n, k basis, k powers)
+        values = coeff[:, :, -1]
+        for m in range(self.order - 2, -1, -1):
+            values = values * u + coeff[:, :, m]
         return j, values
 
     def basis_matrix(self, xs: np.ndarray) -> np.ndarray:
