@@ -2,15 +2,14 @@
 
 from __future__ import annotations
 
-import dataclasses
 import shutil
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from skilllang.cli import main
 from skilllang.compile import compile_source
+from skilllang.compile.digest import digest
 from skilllang.compile.program import Program
 from skilllang.syntax import parse
 from skilllang.syntax.fmt import format_skill
@@ -34,26 +33,8 @@ main t
 """
 
 
-def _strip(value: object) -> object:
-    """Plain data of a compiled object without source spans, paths and hashes."""
-    if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        return {f.name: _strip(getattr(value, f.name)) for f in dataclasses.fields(value)
-                if f.name not in ("span", "source_path", "source_hash")}
-    if isinstance(value, dict):
-        return {k: _strip(v) for k, v in value.items()}
-    if isinstance(value, tuple | list):
-        return [_strip(v) for v in value]
-    if isinstance(value, frozenset):
-        return sorted(value)
-    if hasattr(value, "partitions") and hasattr(value, "vertices"):
-        return {"knots": [p.knots.tolist() for p in value.partitions],
-                "order": [p.order for p in value.partitions],
-                "vertices": np.asarray(value.vertices).tolist()}
-    return value
-
-
 def same_program(a: Program, b: Program) -> None:
-    assert _strip(a) == _strip(b)
+    assert digest(a) == digest(b)
 
 
 @pytest.mark.parametrize("path", SKILLS, ids=lambda p: p.name)

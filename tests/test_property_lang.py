@@ -11,6 +11,10 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from skilllang.cli.lang_commands import check_files
+from skilllang.compile import SkillErrors, compile_source
+from skilllang.compile.digest import digest
+from skilllang.syntax import parse
+from skilllang.syntax.fmt import format_skill
 
 REPO = Path(__file__).resolve().parents[1]
 SOURCES = [p.read_bytes() for p in sorted((REPO / "skills").glob("*.skill"))]
@@ -91,3 +95,22 @@ def test_edge_cases_keep_the_format() -> None:
                 line.startswith("    ") or HEAD.match(line) for line in lines), err
     assert _check_bytes(screw.replace(b"\n", b"\r\n"))[0] == 0  # Windows line ends are fine
     assert _check_bytes(screw.replace(b"    ", b"\t"))[0] == 0  # so are tabs
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(data=mutated())
+def test_fmt_of_any_parsable_mutant_is_idempotent_and_keeps_the_program(data: bytes) -> None:
+    try:
+        tree = parse(data, "m.skill")
+    except SkillErrors:
+        return
+    once = format_skill(tree)
+    assert format_skill(parse(once, "m.skill")) == once
+    outcomes = []
+    for text in (tree.source, once):
+        try:
+            outcomes.append(digest(compile_source(text, "m.skill")))
+        except SkillErrors as err:
+            outcomes.append(sorted(d.message.split(" (first defined")[0].split(" at line")[0]
+                                   for d in err.diagnostics))
+    assert outcomes[0] == outcomes[1]

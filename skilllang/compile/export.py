@@ -95,11 +95,17 @@ def export_skill(file: ast.SkillFile, program: Program, vertices: dict[str, np.n
         loss[name] = _regenerated_marginal_loss(spec, learned)
     items: list[ast.Item] = []
     for it in file.items:
-        if isinstance(it, ast.OutputDecl) and new_singletons.get(it.name.text):
-            it = dataclasses.replace(it, singletons=it.singletons
-                                     + tuple(new_singletons[it.name.text]))
-        elif isinstance(it, ast.ControllerDecl) and it.name.text in new_rules:
+        if isinstance(it, ast.ControllerDecl) and it.name.text in new_rules:
             it = dataclasses.replace(it, rules=new_rules[it.name.text])
         items.append(it)
+    used = {(r.output.text, r.singleton.text) for it in items
+            if isinstance(it, ast.ControllerDecl) for r in it.rules}
+    for k, it in enumerate(items):
+        if isinstance(it, ast.OutputDecl):
+            # unknown (`?`) singletons no rule uses any more are dropped; valued ones stay
+            kept = tuple(s for s in it.singletons
+                         if s.value is not None or (it.name.text, s.name.text) in used)
+            items[k] = dataclasses.replace(
+                it, singletons=kept + tuple(new_singletons.get(it.name.text, ())))
     text = format_skill(dataclasses.replace(file, items=tuple(items)))
     return ExportReport(text, sum(len(v) for v in new_singletons.values()), loss)
