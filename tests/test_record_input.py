@@ -143,3 +143,12 @@ def test_a_file_without_footer_is_still_read(tmp_path: Path) -> None:
         fz = load_recording(path).scalars("arms/bolt_hand/force/z")
     np.testing.assert_array_equal(fz.values, [1.5, -2.5])
     np.testing.assert_allclose(fz.sim_time, [0.0, 0.02])
+
+
+def test_a_cell_without_bodies_or_arms_still_records_the_phases(tmp_path: Path) -> None:
+    with Recorder(tmp_path / "empty.rrd", {}) as rec:
+        for k in range(3):
+            rec.log_cycle(CycleFrame(0.02 * k, 0, k, f"p{k}", {}, {}))
+    out = load_recording(tmp_path / "empty.rrd")
+    assert [p.phase for p in out.phases()] == ["p0", "p1", "p2"]
+    np.testing.assert_array_equal(out.scalars("phase/index").values, [0, 1, 2])

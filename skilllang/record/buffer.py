@@ -109,7 +109,8 @@ class StepBuffer:
                 f"as its first (arms {layout.arms}, {len(layout.bodies)} bodies)"
             ) from None
         try:
-            np.concatenate(arm_parts, out=self._arms[i])
+            if arm_parts:
+                np.concatenate(arm_parts, out=self._arms[i])
             if keep_pose and pose_parts:
                 np.concatenate(pose_parts, out=self._poses[self._m])
         except ValueError as bad:
