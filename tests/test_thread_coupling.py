@@ -374,3 +374,18 @@ def test_oblique_grasp_gives_a_cyclic_cross_force_growing_with_the_tilt():
     assert ratio_2 == pytest.approx(1.0, abs=0.5)  # one FFT bin over two turns
     assert amp_2 == pytest.approx(2.0 * amp_1, rel=0.15)
     assert amp_1 > 0.5
+
+
+def test_a_bolt_placed_in_the_thread_starts_engaged_and_screws_on():
+    depth = 0.009
+    r = Rig(tip=(0.0, 0.0, -depth))
+    try:
+        assert r.coupling.state == "engaged"
+        r.push = 3.0
+        r.step(120)
+        d0 = r.log[-1]
+        assert abs(d0["helix_error"]) < 2e-3  # no jump: it was put on its helix
+        r.turn(math.tau, speed=3.0)
+        assert r.log[-1]["depth"] - d0["depth"] == pytest.approx(r.bolt_geom.pitch, rel=0.05)
+    finally:
+        r.close()

@@ -19,6 +19,7 @@ from skilllang.cell.thread import (
     helix_height,
     hole_coordinates,
     hole_profile_contact,
+    initial_state,
     is_jammed,
     next_state,
     quat_multiply,
@@ -230,3 +231,15 @@ def test_params_reject_bad_values():
         ThreadParams(k_axial=-1.0)
     with pytest.raises(ValueError, match="max_omega_dt"):
         ThreadParams(max_omega_dt=1.5)
+
+
+def test_initial_state_from_the_placed_pose():
+    g = _g()
+    assert initial_state(g, 0.0, 0.002, 0.3) == ("free", 0.0)
+    assert initial_state(g, 0.005, -0.006, 0.3) == ("free", 0.0)  # beside the hole, in the block
+    assert initial_state(g, 0.0, g.top - 0.5 * g.pitch, 0.3)[0] == "on_start"
+    pz = g.top - 2.5 * g.pitch
+    state, theta_e = initial_state(g, 0.0, pz, 0.3)
+    assert state == "engaged"
+    assert helix_height(0.3, theta_e, g.pitch, g.top) == pytest.approx(pz)  # on its helix
+    assert initial_state(g, 0.0, -g.thread_length, 0.3)[0] == "seated"

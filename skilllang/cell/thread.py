@@ -310,6 +310,18 @@ def bristle_friction(
     return clip(spring - c * theta_dot, limit), anchor
 
 
+def initial_state(g: ThreadGeometry, rho: float, pz: float, theta: float) -> tuple[str, float]:
+    """The state a bolt placed at (rho, pz, theta) is in, and theta_e for its helix: deeper
+    than one pitch below the thread top and within the clearance means it is in the thread."""
+    if rho < g.clearance and pz < g.top - g.pitch:
+        theta_e = theta - TWO_PI * (g.top - pz) / g.pitch
+        seated = pz <= -g.thread_length
+        return ("seated" if seated else "engaged"), theta_e
+    if rho < g.clearance and pz < 0.0:
+        return "on_start", 0.0
+    return "free", 0.0
+
+
 def next_state(
     g: ThreadGeometry,
     params: ThreadParams,
@@ -428,7 +440,8 @@ class ThreadCoupling:
     # -- set-up ------------------------------------------------------------------------------
 
     def reset(self) -> None:
-        """Re-read masses and the time step, take the current angle, and start in "free"."""
+        """Re-read masses and the time step, take the current angle, and take the state from
+        the parts' poses (`initial_state`: a bolt placed deep in the hole starts engaged)."""
         c = self.client
         self.dt = self.params.time_step or pb.getPhysicsEngineParameters(physicsClientId=c)[
             "fixedTimeStep"
@@ -448,14 +461,14 @@ class ThreadCoupling:
             self._lock = None
         self._n_constraints = -1
         self._held = (False, False)
-        self.state = "free"
-        self.theta_e = 0.0
         self._radial_load = 0.0
         self._last_force_world: Vec3 = (0.0, 0.0, 0.0)
         self._last_torque_world: Vec3 = (0.0, 0.0, 0.0)
         pose = self._poses()
         self.theta = clockwise_angle(pose.q_rel)
         self._anchor = self.theta
+        rho = math.hypot(pose.tip[0], pose.tip[1])
+        self.state, self.theta_e = initial_state(self.geometry, rho, pose.tip[2], self.theta)
         self._update_diag(pose, 0.0, (0.0, 0.0), 0.0, 0.0)
 
     def set_held(self, bolt: bool | None = None, block: bool | None = None) -> None:
