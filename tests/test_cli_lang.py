@@ -99,3 +99,13 @@ def test_the_documented_examples_hold(tmp_path: Path, capsys: pytest.CaptureFixt
     shown = capsys.readouterr().err.replace(str(bad), "bad.skill")
     documented = next(b for b in blocks if b.startswith("$ skilllang check bad.skill"))
     assert shown == documented.split("\n", 1)[1]
+
+
+def test_show_one_controller(capsys: pytest.CaptureFixture[str]) -> None:
+    screw = str(REPO / "skills" / "screw.skill")
+    assert main(["show", screw, "--controller", "RCtl"]) == 0
+    out = capsys.readouterr().out
+    assert "controller RCtl" in out and "controller ZCtl" not in out
+    assert re.search(r"rate [0-9.e+-]+ deg/\(N\*m\)", out)  # in source units
+    assert main(["show", screw, "-c", "NoSuchCtl"]) == 2
+    assert "no controller 'NoSuchCtl'" in capsys.readouterr().err

@@ -28,6 +28,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
     p = sub.add_parser("show", help="print a skill's controllers: terms, rule table, vertices")
     p.add_argument("file", metavar="FILE")
+    p.add_argument("-c", "--controller", action="append", default=[], metavar="NAME",
+                   help="show only this controller (repeatable)")
     p.set_defaults(func=cmd_show)
 
     p = sub.add_parser("fmt", help="rewrite skill files in the canonical layout")
@@ -78,7 +80,12 @@ def cmd_show(args: argparse.Namespace) -> int:
     except SkillErrors as exc:
         _errors(exc, sys.stderr)
         return EXIT_FAILED
-    sys.stdout.write(show_program(program))
+    try:
+        text = show_program(program, tuple(args.controller))
+    except KeyError as exc:
+        print(f"skilllang show: {exc.args[0]}", file=sys.stderr)
+        return EXIT_USAGE
+    sys.stdout.write(text)
     return EXIT_OK
 
 

@@ -73,8 +73,8 @@ def show_controller(spec: ControllerSpec) -> list[str]:
     singles = ", ".join(f"{k} = {num(v / oscale) if v is not None else '?'}"
                         for k, v in out_var.singletons.items())
     lines.append(f"  output {out_var.name} singletons ({out_var.unit}): {singles}")
-    lines.append("  rule table (rule: written; core: not written, starts at 0; "
-                 "marginal: copies its nearest core rule):")
+    lines.append(f"  rule table = initial vertices in {out_var.unit} (rule: written; core: not "
+                 "written, starts at 0; marginal: generated, copies the core rule shown):")
     names = [term_names(var, part) for var, part in zip(spec.inputs, parts, strict=True)]
     header = "    " + "  ".join(f"{v.name:<10}" for v in spec.inputs) + f"  {out_var.name}"
     lines.append(header)
@@ -96,9 +96,16 @@ def show_controller(spec: ControllerSpec) -> list[str]:
     return lines
 
 
-def show_program(program: Program) -> str:
+def show_program(program: Program, only: tuple[str, ...] = ()) -> str:
+    """The whole program, or only the controllers named in `only` (unknown names: KeyError)."""
+    for name in only:
+        if name not in program.controllers:
+            known = ", ".join(program.controllers)
+            raise KeyError(f"no controller {name!r} in {program.source_path} (it has {known})")
     lines = [f"skill {program.name} ({program.source_path}), main task {program.main_task}"]
     for spec in program.controllers.values():
+        if only and spec.name not in only:
+            continue
         lines.append("")
         lines.extend(show_controller(spec))
     lines.append("")
