@@ -47,19 +47,43 @@ def test_usage_errors_exit_2(capsys: pytest.CaptureFixture[str]) -> None:
     assert "usage:" in capsys.readouterr().err
 
 
+SHOWN = """\
+input FzErr: force_error(bolt_hand, z) in [-10 N, 10 N]
+    knots -10 N, -4 N, -1.5 N, -0.5 N, 0.5 N, 1.5 N, 4 N, 10 N
+    terms HighNeg, MedNeg, LowNeg, Zero, LowPos, MedPos, HighPos
+output MoveZ: translate(bolt_hand, z) in mm
+    singletons VeryHighNeg = -0.2 mm, HighNeg = -0.1 mm, Stay = 0 mm
+controller ZCtl: MoveZ from FzErr
+    IF FzErr IS HighNeg THEN MoveZ VeryHighNeg
+    IF FzErr IS MedNeg THEN MoveZ HighNeg
+    learn rule a rate 0.01 mm/N
+task screw
+    approach bolt_hand speed 5 mm/s using ZCtl
+    terminate on impulse torque(bolt_hand, z) < -0.3 N*m within 0.1 s as seated
+"""
+
+
 def test_show_prints_terms_intervals_rule_table_and_vertices(
-        capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["show", str(REPO / "skills" / "screw.skill")]) == 0
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    skill = tmp_path / "shown.skill"
+    skill.write_text(SHOWN)
+    assert main(["show", str(skill)]) == 0
     out = capsys.readouterr().out
-    assert "controller ZCtl" in out and "controller RCtl" in out
+    assert "controller ZCtl" in out and "rate 0.01 mm/N" in out
     # terms with their knot intervals in source units; the virtual end terms are marked
     assert re.search(r"0 <lo>\s+\(-18\.5, -4\) N\s+virtual", out)
     assert re.search(r"4 Zero\s+\(-1\.5, 1\.5\) N\s+core", out)
     # rule table: written rules, generated marginal ones with the core rule they copy
     assert re.search(r"HighNeg\s+-0\.2 mm \(VeryHighNeg\)\s+rule", out)
     assert re.search(r"<lo>\s+-0\.2 mm \(VeryHighNeg\)\s+marginal <- HighNeg", out)
-    assert re.search(r"task screw: .*approach, spiral_search, notch_find, screw_in; "
-                     r"terminate on seated", out)
+    assert re.search(r"Zero\s+0 mm \(Stay\)\s+core", out)
+    assert "task screw: approach; terminate on seated" in out
+
+
+def test_show_covers_every_example(capsys: pytest.CaptureFixture[str]) -> None:
+    for path in SKILLS:
+        assert main(["show", path]) == 0
+        assert "rule table = initial vertices" in capsys.readouterr().out
 
 
 def test_show_marks_uncovered_core_combinations(tmp_path: Path,
