@@ -167,3 +167,18 @@ def test_a_keyword_never_matches_the_start_of_a_longer_word() -> None:
     assert message.startswith("bad.skill:2:24: unexpected 'untill' (did you mean 'until'?)")
     assert "did you mean 'approach'" in syntax_error("task t\n    aproach bolt_hand")
     assert "did you mean 'speed'" in syntax_error("task t\n    approach bolt_hand sped 5 mm/s")
+
+
+def test_fcl_hedges_weights_and_or_get_an_explanation() -> None:
+    rules = "output M: translate(bolt_hand, z) in mm singletons Up = 1 mm\ncontroller C: M from E\n"
+    very = syntax_error(rules + "    IF E IS very Neg THEN M Up")
+    assert very.startswith("bad.skill:3:13: unexpected 'very'") and "hedges" in very
+    assert "partition of unity" in very
+    assert "rule weights" in syntax_error(rules + "    IF E IS Neg THEN M Up WITH 0.5")
+    assert "no OR" in syntax_error(rules + "    IF E IS Neg OR E IS Pos THEN M Up")
+
+
+def test_unexpected_character_lists_what_the_parser_accepts_there() -> None:
+    message = syntax_error("skill x $")
+    assert "a new declaration" in message and "a name" not in message
+    assert syntax_error("skill $").splitlines()[-1].strip() == "expected a name"

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import difflib
+import re
 from collections.abc import Iterator
 from functools import cache
 
@@ -29,6 +30,15 @@ TERMINAL_WORDS: dict[str, str] = {
     "IS": "'IS'",
     "$END": "the end of the file",
     "VBAR": "'|'",
+}
+# Words from FCL / fuzzylite that this language leaves out on purpose, and why.
+ABSENT: dict[str, str] = {
+    **dict.fromkeys(("very", "somewhat", "extremely", "slightly", "seldom", "any"),
+                    "hedges are deliberately absent: they would break the partition of unity; "
+                    "use a finer partition (docs/language.md, 'Coming from FCL')"),
+    "with": "rule weights are deliberately absent: a vertex's value is its weight",
+    "or": "there is no OR: write one rule per combination (an input left out means any term)",
+    "not": "there is no NOT: write the rules for the other terms",
 }
 _MAX_EXPECTED = 16  # beyond this the list stops helping
 
@@ -112,6 +122,30 @@ def _near_keyword(text: str, accepts: set[str] | frozenset[str], parser: Lark) -
     return f" (did you mean '{close[0]}'?)" if close else ""
 
 
+def _accepts_before(text: str, pos: int | None, parser: Lark) -> set[str] | None:
+    """The terminals the parser accepts after `text[:pos]` (exact: it replays the parse)."""
+    if pos is None:
+        return None
+    try:
+        interactive = parser.parse_interactive(text[:pos])
+        interactive.exhaust_lexer()
+        return set(interactive.accepts())
+    except UnexpectedInput:
+        return None
+
+
+def _word_before(text: str, tok: Token) -> tuple[str, int, int] | None:
+    """The word just before `tok` and its 1-based line and column, if any."""
+    if tok.start_pos is None:
+        return None
+    match = re.search(r"([A-Za-z_]\w*)\s*$", text[: tok.start_pos])
+    if match is None:
+        return None
+    start = match.start(1)
+    line = text.count("\n", 0, start) + 1
+    return match.group(1), line, start - (text.rfind("\n", 0, start) + 1) + 1
+
+
 def _token_text(tok: Token) -> str:
     if tok.type == "$END":
         return "end of file"
@@ -124,8 +158,12 @@ def _syntax_diagnostic(err: UnexpectedInput, path: str, parser: Lark) -> Diagnos
     if isinstance(err, UnexpectedCharacters):
         char = err.char
         shown = repr(char) if char.isprintable() else f"U+{ord(char):04X}"
+        accepts = _accepts_before(err.__dict__.get("_source_text", ""), err.pos_in_stream,
+                                  parser)
+        if accepts is None:  # fall back on the lexer's view (it always includes NAME)
+            accepts = set(err.allowed or ()) - ({"NAME"} if len(err.allowed or ()) > 1 else set())
         return Diagnostic(path, line, column, f"unexpected character {shown}",
-                          expected_words(err.allowed or set(), parser))
+                          expected_words(accepts, parser))
     if isinstance(err, UnexpectedToken):
         tok = err.token
         if tok.type == "$END":
@@ -134,9 +172,16 @@ def _syntax_diagnostic(err: UnexpectedInput, path: str, parser: Lark) -> Diagnos
             message = "unexpected end of file"
         # `accepts` simulates the pending reductions, so it is exact where `expected` is not
         accepts = getattr(err, "accepts", None) or err.expected
+        note = expected_words(accepts, parser)
+        before = _word_before(err.__dict__.get("_source_text", ""), tok)
+        if before is not None and before[0].lower() in ABSENT:
+            # `IS very Neg` reads `very` as the term; the mistake is the hedge before `Neg`
+            word, line, column = before
+            return Diagnostic(path, line, column, f"unexpected '{word}'", ABSENT[word.lower()])
         if tok.type != "$END":
             message = f"unexpected {_token_text(tok)}{_near_keyword(str(tok), accepts, parser)}"
-        return Diagnostic(path, line, column, message, expected_words(accepts, parser))
+            note = ABSENT.get(str(tok).lower(), note)
+        return Diagnostic(path, line, column, message, note)
     if isinstance(err, UnexpectedEOF):
         return Diagnostic(path, line, column, "unexpected end of file",
                           expected_words(set(err.expected), parser))
@@ -178,6 +223,7 @@ def parse(text: str | bytes, path: str = "<string>") -> ast.SkillFile:
         tree = parser.parse(text)
     except UnexpectedInput as err:
         err.__dict__["_source_lines"] = text.splitlines()
+        err.__dict__["_source_text"] = text
         raise SkillErrors([_syntax_diagnostic(err, path, parser)], text) from None
     items = ToAst().transform(tree)
     return ast.SkillFile(path, text, tuple(items), _comments(text))
