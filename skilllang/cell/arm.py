@@ -10,7 +10,7 @@ import pybullet as pb
 from skilllang.cell.api import ArmState
 from skilllang.cell.description import ArmMount, CellDescription
 from skilllang.cell.frames import quat_to_matrix
-from skilllang.cell.kinematics import Chain, solve_ik
+from skilllang.cell.kinematics import Chain, forward, solve_ik
 from skilllang.cell.sensor import WristSensor, lowpass_alpha
 
 FINGER_OPEN = 0.03  # m per finger (URDF limit)
@@ -47,6 +47,10 @@ class SimArm:
     payload_mass: float = 0.0  # kg the controller compensates at the tool (the held part)
     payload_com: np.ndarray = field(default_factory=lambda: np.zeros(3))  # tool frame, m
     _samples: list = field(default_factory=list)
+    _pd_target: list = field(default_factory=lambda: [0.0] * 6)
+    _pd_velocity: list = field(default_factory=lambda: [0.0] * 6)
+    _pd_feedforward: list = field(default_factory=lambda: [0.0] * 6)
+    _pd_active: bool = False
     _cache: dict = field(default_factory=dict)
 
     def load(self) -> None:
@@ -79,6 +83,7 @@ class SimArm:
         pb.enableJointForceTorqueSensor(self.body, self.sensor_joint, True, physicsClientId=c)
         self.chain = self._extract_chain()
         self.kp = np.array(self.desc.control.position_gains)
+        self._kp = list(self.desc.control.position_gains)
         self.kd = list(self.desc.control.velocity_gains)
         self.max_torque = list(self.desc.control.max_torques)
 
@@ -145,12 +150,19 @@ class SimArm:
         c, body = self.client, self.body
         # Warm start from the last cycle's solution: the target moved by well under a mm.
         q_t, _ = solve_ik(self.chain, self.command_position, self.command_rotation,
-                          self.last_target, iterations=self.desc.control.ik_iterations)
-        # A controller never drives a joint into its hard stop: clamp the targets to the range.
-        q_t = np.clip(q_t, self.lower, self.upper)
+                          self.last_target, iterations=self.desc.control.ik_iterations,
+                          verify=self.exact)
+        # A controller never drives a joint into its hard stop: it clamps the targets to the
+        # range and the commanded pose saturates there (so it cannot wind up past a limit).
+        q_c = np.clip(q_t, self.lower, self.upper)
+        if np.any(q_c != q_t):
+            p_c, r_c, _, _ = forward(self.chain, q_c)
+            self.command_position, self.command_rotation = p_c, r_c
+        q_t = q_c
         self.last_target = q_t
         if self.exact:
             # Kinematic mode: the joints are put on their targets and pinned there.
+            self._pd_active = False
             self.set_configuration(q_t)
             pb.setJointMotorControlArray(body, self.joints, pb.POSITION_CONTROL,
                                          targetPositions=q_t.tolist(),
@@ -160,11 +172,12 @@ class SimArm:
             if self.vibration_amplitude > 0.0:
                 target = target + self.vibration_amplitude * np.sin(
                     2.0 * np.pi * self.vibration_hz * t + self.vibration_phase)
+            tau = np.zeros(6)
             if self.gravity_compensation:
                 states = pb.getJointStates(body, self.movable, physicsClientId=c)
                 q_all = [s[0] for s in states]
                 zero = [0.0] * len(q_all)
-                tau_g = self.gravity_sign * np.array(pb.calculateInverseDynamics(
+                tau = self.gravity_sign * np.array(pb.calculateInverseDynamics(
                     body, q_all, zero, zero, physicsClientId=c)[:6])
                 if self.payload_mass > 0.0:
                     # The held part's weight at its centre of mass; PyBullet's Jacobian is in
@@ -174,18 +187,38 @@ class SimArm:
                         physicsClientId=c)[0])[:, :6]
                     weight = self.base_rotation.T @ np.array(
                         [0.0, 0.0, self.desc.gravity * self.payload_mass])
-                    tau_g = tau_g - jac.T @ weight
-                # The explicit PD torque is kp (target - q): shifting the target by tau_g / kp
-                # feeds gravity forward without a per-physics-step Python call.
-                target = target + tau_g / self.kp
-            pb.setJointMotorControlArray(
-                body, self.joints, pb.PD_CONTROL, targetPositions=target.tolist(),
-                targetVelocities=[0.0] * 6, positionGains=self.kp.tolist(),
-                velocityGains=self.kd, forces=self.max_torque, physicsClientId=c)
+                    tau = tau - jac.T @ weight
+            # The joint target ramps from where it is to the new one over the cycle, with that
+            # ramp's velocity fed forward (the interpolator of a robot controller).
+            if not self._pd_active:
+                self._pd_target = target.tolist()
+            self._pd_velocity = ((target - np.array(self._pd_target))
+                                 / self.desc.control_period).tolist()
+            self._pd_feedforward = tau.tolist()
+            self._pd_active = True
         pb.setJointMotorControlArray(body, self.fingers, pb.POSITION_CONTROL,
                                      targetPositions=[self.finger_target] * 2,
                                      forces=[self.desc.control.finger_force] * 2,
                                      physicsClientId=c)
+
+    def torque_step(self) -> None:
+        """Every physics step: the joint PD torque, tau = kp (q* - q) + kd (v* - v) + gravity,
+        clipped to the motor limits (explicit; plain floats, as this runs 250 times a second)."""
+        if self.exact or not self._pd_active:
+            return
+        dt = self.desc.physics_dt
+        states = pb.getJointStates(self.body, self.joints, physicsClientId=self.client)
+        tau, target = [], []
+        for s, qt, vt, ff, kp, kd, lim in zip(states, self._pd_target, self._pd_velocity,
+                                               self._pd_feedforward, self._kp, self.kd,
+                                               self.max_torque, strict=True):
+            qt += vt * dt
+            target.append(qt)
+            t = kp * (qt - s[0]) + kd * (vt - s[1]) + ff
+            tau.append(lim if t > lim else -lim if t < -lim else t)
+        self._pd_target = target
+        pb.setJointMotorControlArray(self.body, self.joints, pb.TORQUE_CONTROL, forces=tau,
+                                     physicsClientId=self.client)
 
     def sample(self) -> None:
         """Every physics step: keep the F/T joint's reaction (force the arm exerts on the

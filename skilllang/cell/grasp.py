@@ -67,19 +67,24 @@ class Grasp:
     def holding(self) -> bool:
         return self.constraint is not None and not self.lost
 
-    def drift(self) -> tuple[float, float]:
+    def drift(self, tool: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[float, float]:
         """Distance (m) and angle (rad) the part moved from its grasp pose in the tool frame."""
         if self.rel_position is None or self.rel_rotation is None:
             return 0.0, 0.0
-        pos, rot = self.part_in_tool()
+        if tool is None:
+            pos, rot = self.part_in_tool()
+        else:
+            pp, pq = pb.getBasePositionAndOrientation(self.part, physicsClientId=self.client)
+            pos, rot = relative_pose(tool[0], tool[1], np.array(pp), quat_to_matrix(pq))
         return (float(np.linalg.norm(pos - self.rel_position)),
                 rotation_angle(self.rel_rotation.T @ rot))
 
-    def check(self) -> bool:
-        """Mark the grasp lost (and drop the constraint) once the part has slipped; True if held."""
+    def check(self, tool: tuple[np.ndarray, np.ndarray] | None = None) -> bool:
+        """Mark the grasp lost (and drop the constraint) once the part has slipped; True if held.
+        `tool`: the tool pose already read this cycle (saves a query)."""
         if self.constraint is None:
             return False
-        d, a = self.drift()
+        d, a = self.drift(tool)
         if d > LOST_DISTANCE or a > LOST_ANGLE or not np.isfinite(d + a):
             self.release()
             self.lost = True

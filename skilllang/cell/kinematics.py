@@ -5,6 +5,7 @@ state; Newton steps from the previous cycle's solution converge in one or two.""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -24,26 +25,43 @@ class Chain:
     tool_R: np.ndarray
     tool_p: np.ndarray
 
-
-def _rz_columns(r: np.ndarray, q: float) -> np.ndarray:
-    """r @ Rot(z, q) without building Rot(z, q)."""
-    c, s = np.cos(q), np.sin(q)
-    out = r.copy()
-    out[:, 0] = r[:, 0] * c + r[:, 1] * s
-    out[:, 1] = r[:, 1] * c - r[:, 0] * s
-    return out
+    def __post_init__(self) -> None:
+        # Plain-float copies for `forward`, which runs every control cycle for both arms.
+        offsets = tuple((tuple(map(tuple, r.tolist())), tuple(p.tolist()))
+                        for r, p in zip(self.offset_R, self.offset_p, strict=True))
+        object.__setattr__(self, "_offsets", offsets)
+        object.__setattr__(self, "_base", (tuple(self.base_R.reshape(-1).tolist()),
+                                           tuple(self.base_p.tolist())))
 
 
 def forward(chain: Chain, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Tool position and rotation, and every joint's axis and origin (world), for angles q."""
-    n = len(q)
-    r, p = chain.base_R, chain.base_p
-    axes, origins = np.empty((n, 3)), np.empty((n, 3))
-    for i in range(n):
-        p = p + r @ chain.offset_p[i]
-        r = _rz_columns(r @ chain.offset_R[i], float(q[i]))
-        axes[i], origins[i] = r[:, 2], p
-    return p + r @ chain.tool_p, r @ chain.tool_R, axes, origins
+    """Tool position and rotation, and every joint's axis and origin (world), for angles q.
+
+    Written out in plain floats: for 3x3 matrices that is twice as fast as numpy calls."""
+    base = chain._base  # type: ignore[attr-defined]
+    (r00, r01, r02, r10, r11, r12, r20, r21, r22), (px, py, pz) = base
+    axes, origins = [], []
+    offsets = chain._offsets  # type: ignore[attr-defined]
+    for (((c00, c01, c02), (c10, c11, c12), (c20, c21, c22)), (ox, oy, oz)), qi in zip(
+            offsets, np.asarray(q, dtype=float).tolist(), strict=True):
+        px += r00 * ox + r01 * oy + r02 * oz
+        py += r10 * ox + r11 * oy + r12 * oz
+        pz += r20 * ox + r21 * oy + r22 * oz
+        m00, m01 = r00 * c00 + r01 * c10 + r02 * c20, r00 * c01 + r01 * c11 + r02 * c21
+        m10, m11 = r10 * c00 + r11 * c10 + r12 * c20, r10 * c01 + r11 * c11 + r12 * c21
+        m20, m21 = r20 * c00 + r21 * c10 + r22 * c20, r20 * c01 + r21 * c11 + r22 * c21
+        r02 = r00 * c02 + r01 * c12 + r02 * c22
+        r12 = r10 * c02 + r11 * c12 + r12 * c22
+        r22 = r20 * c02 + r21 * c12 + r22 * c22
+        c, s = math.cos(qi), math.sin(qi)
+        r00, r01 = m00 * c + m01 * s, m01 * c - m00 * s
+        r10, r11 = m10 * c + m11 * s, m11 * c - m10 * s
+        r20, r21 = m20 * c + m21 * s, m21 * c - m20 * s
+        axes.append((r02, r12, r22))
+        origins.append((px, py, pz))
+    r = np.array([[r00, r01, r02], [r10, r11, r12], [r20, r21, r22]])
+    p = np.array([px, py, pz])
+    return p + r @ chain.tool_p, r @ chain.tool_R, np.array(axes), np.array(origins)
 
 
 def jacobian(tool_p: np.ndarray, axes: np.ndarray, origins: np.ndarray) -> np.ndarray:
@@ -69,17 +87,23 @@ def solve_ik(
     q_start: np.ndarray,
     iterations: int = 4,
     tolerance: float = 1e-8,
+    verify: bool = True,
 ) -> tuple[np.ndarray, float]:
-    """Newton iterations from q_start to the tool pose; returns (q, residual in m + rad)."""
+    """Up to `iterations` Newton steps from q_start to the tool pose; returns (q, residual in
+    m + rad, after the steps if `verify`, else before the last one). One step per control
+    cycle suffices when warm-started: the error left is of the order of the square of the
+    cycle's motion."""
     q = np.array(q_start, dtype=float)
     err = np.inf
-    for _ in range(iterations + 1):
+    for k in range(iterations + 1):
         p, r, axes, origins = forward(chain, q)
         e = np.concatenate([position - p, rotation_error(rotation, r)])
         err = float(np.linalg.norm(e))
-        if err < tolerance:
+        if err < tolerance or k == iterations:
             break
         j = jacobian(p, axes, origins)
         # Tiny damping keeps the step finite near a singular wrist without slowing convergence.
         q = q + np.linalg.solve(j.T @ j + 1e-9 * np.eye(len(q)), j.T @ e)
+        if not verify and k == iterations - 1:
+            break  # skip the checking pass: the next cycle starts from here anyway
     return q, err

@@ -37,10 +37,6 @@ class PyBulletCell:
         self.client = pb.connect(pb.GUI if gui else pb.DIRECT)
         if self.client < 0:
             raise RuntimeError("could not connect to PyBullet")
-        # The joint PD runs in C++ every physics step (explicit PD with torque limits).
-        if pb.loadPlugin("pdControlPlugin", physicsClientId=self.client) < 0:
-            pb.disconnect(self.client)
-            raise RuntimeError("PyBullet's pdControlPlugin is not available in this build")
         self._arms: dict[str, SimArm] = {}
         self._grasps: dict[str, Grasp | None] = {}
         self._scene: Scene | None = None
@@ -125,6 +121,8 @@ class PyBulletCell:
             arm.apply_control(self._t)
         coupling = self._scene.coupling
         for _ in range(self.desc.physics_steps_per_cycle):
+            for arm in arms:
+                arm.torque_step()
             if coupling is not None:
                 coupling.apply()
             pb.stepSimulation(physicsClientId=c)
@@ -137,9 +135,10 @@ class PyBulletCell:
             if not np.all(np.isfinite(arm._cache["raw"])):
                 self._nonfinite = True  # the NaN reaches the wrench: the interpreter aborts
         lost = False
-        for g in self._grasps.values():
+        for name, g in self._grasps.items():
             if g is not None and g.constraint is not None:
-                lost |= not g.check()
+                k = self._arms[name]._cache
+                lost |= not g.check((k["tool_position"], k["tool_rotation"]))
         if lost:
             self._update_payloads()
 

@@ -1,0 +1,92 @@
+"""Cell overhead: the screwing scenario stepped 10 simulated seconds with scripted corrections,
+against a bare stepSimulation loop of the same loaded scene for the same number of steps.
+
+Prints both wall times, the ratio (target <= 1.3) and the real-time factor (target >= 10); the
+last line is one JSON object. Run: .venv/bin/python benchmarks/bench_cell.py
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+
+import numpy as np
+import pybullet as pb
+
+from skilllang.cell import PyBulletCell, load_scenario
+
+SIM_SECONDS = 10.0
+SEED = 0
+
+
+def scripted_run(cell: PyBulletCell, cycles: int) -> tuple[float, float]:
+    """Approach, then hold about -5 N while turning the wrist back and forth; returns the wall
+    time of the whole loop and the part of it spent in the thread coupling."""
+    coupling = cell._scene.coupling if cell._scene is not None else None
+    spent = [0.0]
+    if coupling is not None:
+        apply = coupling.apply
+
+        def timed() -> None:
+            t = time.perf_counter()
+            apply()
+            spent[0] += time.perf_counter() - t
+
+        coupling.apply = timed  # type: ignore[method-assign]
+    arm = "bolt_hand"
+    t0 = time.perf_counter()
+    for k in range(cycles):
+        s = cell.state(arm)
+        contact = s.wrench[2] < -1.0 or k > cycles // 4
+        dz = float(np.clip(2e-4 * (s.wrench[2] + 5.0), -3e-4, 3e-4)) if contact else 2e-4
+        dth = 0.02 * np.radians(60.0) * np.sign(np.sin(2 * np.pi * k / 150)) if contact else 0.0
+        cell.command(arm, np.array([0.0, 0.0, dz]), np.array([0.0, 0.0, dth]))
+        cell.command("nut_hand", np.zeros(3), np.zeros(3))
+        cell.step()
+    return time.perf_counter() - t0, spent[0]
+
+
+def bare_run(cell: PyBulletCell, steps: int) -> float:
+    c = cell.client
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        pb.stepSimulation(physicsClientId=c)
+    return time.perf_counter() - t0
+
+
+def main() -> int:
+    scenario = load_scenario("default")
+    cell = PyBulletCell()
+    try:
+        cycles = int(round(SIM_SECONDS / cell.control_period))
+        cell.reset(scenario, SEED)
+        t_cell, t_thread = scripted_run(cell, cycles)
+        steps = cell.physics_steps()
+        cell.reset(scenario, SEED)  # the same loaded scene, stepped bare
+        t_bare = bare_run(cell, steps)
+    finally:
+        cell.close()
+    ratio = t_cell / t_bare
+    ratio_no_thread = (t_cell - t_thread) / t_bare
+    rtf = SIM_SECONDS / t_cell
+    print(f"physics steps        {steps} ({cycles} control cycles of {cell.control_period} s)")
+    print(f"bare stepSimulation  {t_bare:.3f} s")
+    print(f"cell (scripted)      {t_cell:.3f} s, of which thread coupling {t_thread:.3f} s")
+    print(f"overhead vs bare     {ratio:.2f}x (target <= 1.3x); without the thread coupling "
+          f"{ratio_no_thread:.2f}x")
+    print(f"real-time factor     {rtf:.1f}x (target >= 10x)")
+    print(json.dumps({
+        "overhead_vs_bare": round(ratio, 3),
+        "overhead_vs_bare_without_thread": round(ratio_no_thread, 3),
+        "realtime_factor": round(rtf, 2),
+        "bare_seconds": round(t_bare, 4),
+        "cell_seconds": round(t_cell, 4),
+        "thread_seconds": round(t_thread, 4),
+        "physics_steps": steps,
+    }))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
