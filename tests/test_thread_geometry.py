@@ -10,10 +10,12 @@ from hypothesis import strategies as st
 
 from skilllang.cell.parts import BlockGeometry, BoltGeometry
 from skilllang.cell.thread import (
+    Kinematics,
     ThreadGeometry,
     ThreadParams,
     bristle_friction,
     clockwise_angle,
+    contact_wrench,
     damping_coefficient,
     helical_error,
     helix_height,
@@ -243,3 +245,56 @@ def test_initial_state_from_the_placed_pose():
     assert state == "engaged"
     assert helix_height(0.3, theta_e, g.pitch, g.top) == pytest.approx(pz)  # on its helix
     assert initial_state(g, 0.0, -g.thread_length, 0.3)[0] == "seated"
+
+
+def _kin(g: ThreadGeometry, tip, theta=0.0, theta_e=0.0, axis=(0.0, 0.0, 1.0)) -> Kinematics:
+    """At rest, heavy enough that no stiffness is capped, friction anchored where it is."""
+    com = (tip[0] + 0.015 * axis[0], tip[1] + 0.015 * axis[1], tip[2] + 0.015 * axis[2])
+    zero = (0.0, 0.0, 0.0)
+    return Kinematics(tip=tip, axis=axis, com=com, theta=theta, theta_e=theta_e, theta_dot=0.0,
+                      v_rel=zero, w_rel=zero, m_axial=10.0, m_perp=10.0, i_eff=1.0, dt=1 / 240,
+                      anchor=theta, face_depth_limit=0.03)
+
+
+def test_contact_wrench_engaged_offset_gives_minus_k_radial_offset():
+    g, p = _g(), ThreadParams()
+    theta = 3 * math.tau
+    z = helix_height(theta, 0.0, g.pitch, g.top)
+    w = contact_wrench(g, p, "engaged", _kin(g, (0.001, 0.0, z), theta=theta))
+    assert w.radial_force == pytest.approx((-p.k_radial * 0.001, 0.0))
+    assert w.force == pytest.approx((-3.0, 0.0, 0.0))
+    assert w.axial_force == pytest.approx(0.0, abs=1e-12)
+    assert w.radial_load == pytest.approx(3.0)
+
+
+def test_contact_wrench_helical_error_gives_axial_force_and_lead_torque():
+    g, p = _g(), ThreadParams()
+    theta = 3 * math.tau
+    z = helix_height(theta, 0.0, g.pitch, g.top) + 0.001  # 1 mm too far out
+    w = contact_wrench(g, p, "engaged", _kin(g, (0.0, 0.0, z), theta=theta))
+    assert w.axial_force == pytest.approx(-3.0)  # pulled in
+    assert w.helix_error == pytest.approx(0.001)
+    # the pull turns the bolt clockwise (down the helix), friction at its anchor adds nothing
+    assert w.axis_torque == pytest.approx(-3.0 * g.pitch / math.tau)
+    assert w.torque[2] == pytest.approx(3.0 * g.pitch / math.tau)  # clockwise is about -z
+
+
+def test_contact_wrench_seated_torsional_stop():
+    g, p = _g(), ThreadParams()
+    seat = seat_angle(0.0, g.pitch, g.top, g.thread_length)
+    w = contact_wrench(g, p, "seated", _kin(g, (0.0, 0.0, -g.thread_length), theta=seat + 0.1))
+    assert w.axis_torque == pytest.approx(-p.k_seat_torsion * 0.1)
+    assert w.helix_error == pytest.approx(0.0, abs=1e-12)
+
+
+def test_contact_wrench_face_and_start_flank():
+    g, p = _g(), ThreadParams()
+    w = contact_wrench(g, p, "free", _kin(g, (0.01, 0.0, -0.0005)))
+    assert w.force == pytest.approx((0.0, 0.0, p.k_face * 0.0005))
+    # on the start flank, half a turn past the start: the flank is half a pitch below the top
+    z = g.top - 0.5 * g.pitch - 0.001
+    w = contact_wrench(g, p, "on_start", _kin(g, (0.0, 0.0, z), theta=math.pi))
+    assert w.axial_force == pytest.approx(p.k_axial * 0.001)
+    # free above the face: nothing at all
+    w = contact_wrench(g, p, "free", _kin(g, (0.01, 0.0, 0.001)))
+    assert w.force == (0.0, 0.0, 0.0) and w.axis_torque == 0.0

@@ -373,18 +373,7 @@ def next_state(
 
 
 # ----------------------------------------------------------------------------------------------
-# The coupling
-
-
-class _Pose(NamedTuple):
-    tip: Vec3  # hole frame
-    axis: Vec3  # bolt +z in the hole frame
-    com: Vec3  # bolt centre of mass, hole frame
-    q_rel: Quat  # bolt orientation relative to the block (hole) frame
-    hole_pos: Vec3  # world
-    q_hole: Quat  # world orientation of the hole frame (= the block's)
-    pos_b: Vec3  # bolt COM, world
-    pos_k: Vec3  # block COM, world
+# The contact wrench (pure)
 
 
 @dataclass
@@ -402,6 +391,173 @@ class _Wrench:
         self.torque[0] += t[0]
         self.torque[1] += t[1]
         self.torque[2] += t[2]
+
+
+class Kinematics(NamedTuple):
+    """What the contact wrench depends on, in the hole frame (SI)."""
+
+    tip: Vec3  # bolt tip centre
+    axis: Vec3  # bolt +z (tip to head), unit
+    com: Vec3  # bolt centre of mass
+    theta: float  # clockwise angle, unwrapped
+    theta_e: float  # helix reference angle (engaged, jammed, seated)
+    theta_dot: float  # relative clockwise spin, rad/s
+    v_rel: Vec3  # bolt material point at the tip relative to the block's there, m/s
+    w_rel: Vec3  # relative angular velocity, rad/s
+    m_axial: float  # effective mass along the axis, kg
+    m_perp: float  # effective mass across it at the tip, kg
+    i_eff: float  # effective inertia about the axis, kg*m^2
+    dt: float  # physics time step, s
+    anchor: float  # bristle anchor angle of the thread friction
+    face_depth_limit: float  # m
+
+
+class ContactWrench(NamedTuple):
+    """The thread's wrench on the bolt (hole frame, torque about the bolt's COM) and its parts."""
+
+    force: Vec3
+    torque: Vec3
+    axial_force: float
+    radial_force: tuple[float, float]
+    radial_load: float  # sum of the radial contact forces' magnitudes
+    head_force: float
+    friction_torque: float  # clockwise-positive
+    axis_torque: float  # whole torque about the axis, clockwise-positive
+    helix_error: float
+    anchor: float  # new bristle anchor
+
+
+def contact_wrench(
+    g: ThreadGeometry, p: ThreadParams, state: str, kin: Kinematics
+) -> ContactWrench:
+    """The penalty forces, lead torques and friction of one physics step in `state` (pure)."""
+    tip, axis, com = kin.tip, kin.axis, kin.com
+    v_rel, w_rel, theta_dot = kin.v_rel, kin.w_rel, kin.theta_dot
+    m_axial, m_perp, i_eff, dt = kin.m_axial, kin.m_perp, kin.i_eff, kin.dt
+    rho = math.hypot(tip[0], tip[1])
+
+    def spring(k: float, m: float) -> tuple[float, float]:
+        ks = stable_stiffness(k, m, dt, p.max_omega_dt)
+        return ks, damping_coefficient(ks, m, p.damping_ratio, dt)
+
+    wrench = _Wrench()
+    f_axial = 0.0  # flank and face force along the hole axis on the bolt
+    radial_sum = 0.0  # sum of the radial contact forces' magnitudes (loads the flanks)
+    f_radial = (0.0, 0.0)  # net radial force on the bolt
+    f_head = 0.0
+    tau_theta = 0.0  # generalised torque on the clockwise angle, except friction
+    e = 0.0  # helical error (engaged, jammed, seated)
+    lead = g.pitch / TWO_PI
+
+    if state in ("free", "on_start"):
+        x0, x1, y0, y1 = g.face
+        on_face = x0 <= tip[0] <= x1 and y0 <= tip[1] <= y1
+        depth, n_r, n_z = hole_profile_contact(rho, tip[2], g.clearance, g.chamfer)
+        if on_face and 0.0 < depth < kin.face_depth_limit:
+            ux, uy = (tip[0] / rho, tip[1] / rho) if rho > 1e-12 else (1.0, 0.0)
+            n = (n_r * ux, n_r * uy, n_z)
+            k, d = spring(p.k_face, m_perp)
+            vn = v_rel[0] * n[0] + v_rel[1] * n[1] + v_rel[2] * n[2]
+            fn = max(0.0, k * depth - d * vn)
+            # Coulomb friction along the surface, never more than stops the slide this step
+            vt = (v_rel[0] - vn * n[0], v_rel[1] - vn * n[1], v_rel[2] - vn * n[2])
+            speed = math.sqrt(vt[0] ** 2 + vt[1] ** 2 + vt[2] ** 2)
+            stop = p.stiction * m_perp * speed / dt
+            ft = min(p.mu * fn, stop) / speed if speed > 0 else 0.0
+            f = (fn * n[0] - ft * vt[0], fn * n[1] - ft * vt[1], fn * n[2] - ft * vt[2])
+            wrench.add(f, tip, com)
+            f_axial += f[2]
+            f_radial = (f[0], f[1])
+            radial_sum += math.hypot(f[0], f[1])
+        if state == "on_start":
+            support = sawtooth_support(kin.theta, g.start_angle, g.pitch, g.top)
+            depth = support - tip[2]
+            if depth > 0.0:
+                k, d = spring(p.k_axial, m_axial)
+                # the ramp sinks as the bolt turns clockwise
+                rate = -lead * theta_dot - v_rel[2]
+                fz = max(0.0, k * depth + d * rate)
+                wrench.add((0.0, 0.0, fz), tip, com)
+                f_axial += fz
+                tau_theta += fz * lead  # pushing on the ramp turns the bolt down it
+    else:
+        seated = state == "seated"
+        z_ref = -g.thread_length if seated else helix_height(
+            kin.theta, kin.theta_e, g.pitch, g.top
+        )
+        e = tip[2] - z_ref
+        e_dot = v_rel[2] + (0.0 if seated else lead * theta_dot)
+        k, d = spring(p.k_axial, m_axial)
+        f_axial = -k * e - d * e_dot
+        wrench.add((0.0, 0.0, f_axial), tip, com)
+        if not seated:
+            tau_theta += f_axial * lead  # the flank's slope turns an axial push into torque
+        # radial centring at the tip and where the axis crosses the thread top: the pair
+        # gives the cross force for an offset and the restoring moment for a tilt
+        kr, dr = spring(p.k_radial, m_perp)
+        points = [tip]
+        if tip[2] < g.top and axis[2] > 1e-6:
+            t = (g.top - tip[2]) / axis[2]
+            points.append((tip[0] + t * axis[0], tip[1] + t * axis[1], g.top))
+        share = 1.0 / len(points)
+        fx_sum = fy_sum = 0.0
+        for q in points:
+            wq = cross(w_rel, (q[0] - tip[0], q[1] - tip[1], q[2] - tip[2]))
+            vx, vy = v_rel[0] + wq[0], v_rel[1] + wq[1]
+            fx = -share * (kr * q[0] + dr * vx)
+            fy = -share * (kr * q[1] + dr * vy)
+            wrench.add((fx, fy, 0.0), q, com)
+            fx_sum += fx
+            fy_sum += fy
+            radial_sum += math.hypot(fx, fy)
+        f_radial = (fx_sum, fy_sum)
+        # the head on the face
+        lh = g.thread_length
+        head = (tip[0] + lh * axis[0], tip[1] + lh * axis[1], tip[2] + lh * axis[2])
+        if head[2] < 0.0:
+            kf, df = spring(p.k_face, m_axial)
+            wh = cross(w_rel, (head[0] - tip[0], head[1] - tip[1], head[2] - tip[2]))
+            f_head = max(0.0, -kf * head[2] - df * (v_rel[2] + wh[2]))
+            wrench.add((0.0, 0.0, f_head), head, com)
+        if seated:
+            over = kin.theta - seat_angle(kin.theta_e, g.pitch, g.top, g.thread_length)
+            if over > 0.0:
+                ks = stable_stiffness(p.k_seat_torsion, i_eff, dt, p.max_omega_dt)
+                cs = damping_coefficient(ks, i_eff, p.damping_ratio, dt)
+                tau_theta += -ks * over - cs * theta_dot
+
+    # friction about the axis: stops the relative spin if it can, never exceeds the limit
+    r_mean = 0.5 * (g.shank_radius + g.head_radius)
+    limit = p.mu * (abs(f_axial) + radial_sum) * g.shank_radius + p.mu * f_head * r_mean
+    if state != "free":
+        limit += p.base_torque
+    if state == "jammed":
+        limit += p.jam_torque
+    kb = stable_stiffness(p.k_bristle, i_eff, dt, p.max_omega_dt)
+    cb = damping_coefficient(kb, i_eff, p.damping_ratio, dt)
+    tau_f, anchor = bristle_friction(kin.theta, kin.anchor, theta_dot, kb, cb, limit)
+    wrench.torque[2] -= tau_theta + tau_f  # clockwise is about the hole's -z
+    return ContactWrench(
+        force=(wrench.force[0], wrench.force[1], wrench.force[2]),
+        torque=(wrench.torque[0], wrench.torque[1], wrench.torque[2]),
+        axial_force=f_axial, radial_force=f_radial, radial_load=radial_sum, head_force=f_head,
+        friction_torque=tau_f, axis_torque=tau_theta + tau_f, helix_error=e, anchor=anchor,
+    )
+
+
+# ----------------------------------------------------------------------------------------------
+# The coupling
+
+
+class _Pose(NamedTuple):
+    tip: Vec3  # hole frame
+    axis: Vec3  # bolt +z in the hole frame
+    com: Vec3  # bolt centre of mass, hole frame
+    q_rel: Quat  # bolt orientation relative to the block (hole) frame
+    hole_pos: Vec3  # world
+    q_hole: Quat  # world orientation of the hole frame (= the block's)
+    pos_b: Vec3  # bolt COM, world
+    pos_k: Vec3  # block COM, world
 
 
 class ThreadCoupling:
@@ -590,118 +746,20 @@ class ThreadCoupling:
             self._update_diag(pose, 0.0, (0.0, 0.0), 0.0, 0.0)
             return
         v_rel, w_rel = self._relative_velocity(pose)
-        theta_dot = -w_rel[2]
         m_axial, m_perp, i_eff = self._effective_masses(pose, held_b, held_k)
-        dt = self.dt
-
-        def spring(k: float, m: float) -> tuple[float, float]:
-            ks = stable_stiffness(k, m, dt, p.max_omega_dt)
-            return ks, damping_coefficient(ks, m, p.damping_ratio, dt)
-
-        wrench = _Wrench()
-        f_axial = 0.0  # flank and face force along the hole axis on the bolt
-        radial_sum = 0.0  # sum of the radial contact forces' magnitudes (loads the flanks)
-        f_radial = (0.0, 0.0)  # net radial force on the bolt
-        f_head = 0.0
-        tau_theta = 0.0  # generalised torque on the clockwise angle, except friction
-        e = 0.0  # helical error (engaged, jammed, seated)
-        state = self.state
-        lead = g.pitch / TWO_PI
-
-        if state in ("free", "on_start"):
-            x0, x1, y0, y1 = g.face
-            on_face = x0 <= tip[0] <= x1 and y0 <= tip[1] <= y1
-            depth, n_r, n_z = hole_profile_contact(rho, tip[2], g.clearance, g.chamfer)
-            if on_face and 0.0 < depth < self._face_depth_limit:
-                ux, uy = (tip[0] / rho, tip[1] / rho) if rho > 1e-12 else (1.0, 0.0)
-                n = (n_r * ux, n_r * uy, n_z)
-                k, d = spring(p.k_face, m_perp)
-                vn = v_rel[0] * n[0] + v_rel[1] * n[1] + v_rel[2] * n[2]
-                fn = max(0.0, k * depth - d * vn)
-                # Coulomb friction along the surface, never more than stops the slide this step
-                vt = (v_rel[0] - vn * n[0], v_rel[1] - vn * n[1], v_rel[2] - vn * n[2])
-                speed = math.sqrt(vt[0] ** 2 + vt[1] ** 2 + vt[2] ** 2)
-                stop = p.stiction * m_perp * speed / dt
-                ft = min(p.mu * fn, stop) / speed if speed > 0 else 0.0
-                f = (fn * n[0] - ft * vt[0], fn * n[1] - ft * vt[1], fn * n[2] - ft * vt[2])
-                wrench.add(f, tip, com)
-                f_axial += f[2]
-                f_radial = (f[0], f[1])
-                radial_sum += math.hypot(f[0], f[1])
-            if state == "on_start":
-                support = sawtooth_support(self.theta, g.start_angle, g.pitch, g.top)
-                depth = support - tip[2]
-                if depth > 0.0:
-                    k, d = spring(p.k_axial, m_axial)
-                    # the ramp sinks as the bolt turns clockwise
-                    rate = -lead * theta_dot - v_rel[2]
-                    fz = max(0.0, k * depth + d * rate)
-                    wrench.add((0.0, 0.0, fz), tip, com)
-                    f_axial += fz
-                    tau_theta += fz * lead  # pushing on the ramp turns the bolt down it
-        else:
-            seated = state == "seated"
-            z_ref = -g.thread_length if seated else helix_height(
-                self.theta, self.theta_e, g.pitch, g.top
-            )
-            e = tip[2] - z_ref
-            e_dot = v_rel[2] + (0.0 if seated else lead * theta_dot)
-            k, d = spring(p.k_axial, m_axial)
-            f_axial = -k * e - d * e_dot
-            wrench.add((0.0, 0.0, f_axial), tip, com)
-            if not seated:
-                tau_theta += f_axial * lead  # the flank's slope turns an axial push into torque
-            # radial centring at the tip and where the axis crosses the thread top: the pair
-            # gives the cross force for an offset and the restoring moment for a tilt
-            kr, dr = spring(p.k_radial, m_perp)
-            points = [tip]
-            if tip[2] < g.top and axis[2] > 1e-6:
-                t = (g.top - tip[2]) / axis[2]
-                points.append((tip[0] + t * axis[0], tip[1] + t * axis[1], g.top))
-            share = 1.0 / len(points)
-            fx_sum = fy_sum = 0.0
-            for q in points:
-                wq = cross(w_rel, (q[0] - tip[0], q[1] - tip[1], q[2] - tip[2]))
-                vx, vy = v_rel[0] + wq[0], v_rel[1] + wq[1]
-                fx = -share * (kr * q[0] + dr * vx)
-                fy = -share * (kr * q[1] + dr * vy)
-                wrench.add((fx, fy, 0.0), q, com)
-                fx_sum += fx
-                fy_sum += fy
-                radial_sum += math.hypot(fx, fy)
-            f_radial = (fx_sum, fy_sum)
-            # the head on the face
-            lh = g.thread_length
-            head = (tip[0] + lh * axis[0], tip[1] + lh * axis[1], tip[2] + lh * axis[2])
-            if head[2] < 0.0:
-                kf, df = spring(p.k_face, m_axial)
-                wh = cross(w_rel, (head[0] - tip[0], head[1] - tip[1], head[2] - tip[2]))
-                f_head = max(0.0, -kf * head[2] - df * (v_rel[2] + wh[2]))
-                wrench.add((0.0, 0.0, f_head), head, com)
-            if seated:
-                over = self.theta - seat_angle(self.theta_e, g.pitch, g.top, g.thread_length)
-                if over > 0.0:
-                    ks = stable_stiffness(p.k_seat_torsion, i_eff, dt, p.max_omega_dt)
-                    cs = damping_coefficient(ks, i_eff, p.damping_ratio, dt)
-                    tau_theta += -ks * over - cs * theta_dot
-
-        # friction about the axis: stops the relative spin if it can, never exceeds the limit
-        r_mean = 0.5 * (g.shank_radius + g.head_radius)
-        limit = p.mu * (abs(f_axial) + radial_sum) * g.shank_radius + p.mu * f_head * r_mean
-        if state != "free":
-            limit += p.base_torque
-        if state == "jammed":
-            limit += p.jam_torque
-        kb = stable_stiffness(p.k_bristle, i_eff, dt, p.max_omega_dt)
-        cb = damping_coefficient(kb, i_eff, p.damping_ratio, dt)
-        tau_f, self._anchor = bristle_friction(self.theta, self._anchor, theta_dot, kb, cb, limit)
-        wrench.torque[2] -= tau_theta + tau_f  # clockwise is about the hole's -z
-        self._radial_load = radial_sum
+        kin = Kinematics(
+            tip=tip, axis=axis, com=com, theta=self.theta, theta_e=self.theta_e,
+            theta_dot=-w_rel[2], v_rel=v_rel, w_rel=w_rel, m_axial=m_axial, m_perp=m_perp,
+            i_eff=i_eff, dt=self.dt, anchor=self._anchor, face_depth_limit=self._face_depth_limit,
+        )
+        w = contact_wrench(g, p, self.state, kin)
+        self._anchor = w.anchor
+        self._radial_load = w.radial_load
 
         # to the world frame; the block gets the opposite wrench
         q_k = pose.q_hole
-        f_w = quat_rotate(q_k, (wrench.force[0], wrench.force[1], wrench.force[2]))
-        t_w = quat_rotate(q_k, (wrench.torque[0], wrench.torque[1], wrench.torque[2]))
+        f_w = quat_rotate(q_k, w.force)
+        t_w = quat_rotate(q_k, w.torque)
         pb.applyExternalForce(self.bolt_id, -1, f_w, pose.pos_b, pb.WORLD_FRAME, physicsClientId=c)
         pb.applyExternalTorque(self.bolt_id, -1, t_w, pb.WORLD_FRAME, physicsClientId=c)
         if not math.isinf(self._m_block):
@@ -714,7 +772,10 @@ class ThreadCoupling:
             pb.applyExternalTorque(self.block_id, -1, neg_t, pb.WORLD_FRAME, physicsClientId=c)
         self._last_force_world = f_w
         self._last_torque_world = t_w
-        self._update_diag(pose, f_axial, f_radial, tau_f, f_head, tau_theta + tau_f, e)
+        self._update_diag(
+            pose, w.axial_force, w.radial_force, w.friction_torque, w.head_force, w.axis_torque,
+            w.helix_error,
+        )
 
     def _update_diag(
         self,
