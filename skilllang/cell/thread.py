@@ -740,6 +740,13 @@ class ThreadCoupling:
             g, p, self.state, self.theta_e, rho=rho, pz=tip[2], theta_prev=theta_prev,
             theta=self.theta, tilt=tilt, radial_force=self._radial_load,
         )
+        if self.state == "free" and tip[2] >= 0.0 and self._lock is None:
+            # above the face plane nothing touches: skip the velocities and the wrench
+            self._anchor = self.theta
+            self._radial_load = 0.0
+            self._last_force_world = self._last_torque_world = (0.0, 0.0, 0.0)
+            self._update_diag(pose, 0.0, (0.0, 0.0), 0.0, 0.0)
+            return
         held_b, held_k = self._detect_held()
         if self._update_lock(held_b):
             self._last_force_world = self._last_torque_world = (0.0, 0.0, 0.0)
