@@ -1,4 +1,4 @@
-"""The `skilllang` command line: argument parsing and dispatch only; each command lives in a module."""
+"""The `skilllang` command line: argument parsing and dispatch; each command has its module."""
 
 from __future__ import annotations
 

@@ -149,7 +149,7 @@ class Phase:
 class Task:
     name: str
     phases: tuple[Phase, ...]
-    terminate: tuple[Guard, ...]  # task-level guards watched in every phase; "done" ends with success
+    terminate: tuple[Guard, ...]  # task-level guards watched in every phase; "done" = success
     span: SourceSpan | None = None
 
 
