@@ -298,3 +298,32 @@ def test_contact_wrench_face_and_start_flank():
     # free above the face: nothing at all
     w = contact_wrench(g, p, "free", _kin(g, (0.01, 0.0, 0.001)))
     assert w.force == (0.0, 0.0, 0.0) and w.axis_torque == 0.0
+
+
+@given(st.floats(-0.003, 0.003), st.floats(-0.003, 0.003), st.floats(-0.02, 0.002),
+       st.floats(-20.0, 20.0))
+def test_free_and_start_contacts_only_push(x, y, z, theta):
+    g, p = _g(), ThreadParams()
+    for state in ("free", "on_start"):
+        w = contact_wrench(g, p, state, _kin(g, (x, y, z), theta=theta))
+        # unilateral: out of the face, out of the bore wall, up from the start flank
+        assert w.axial_force >= -1e-12
+        assert w.radial_force[0] * x + w.radial_force[1] * y <= 1e-12
+
+
+@given(st.floats(-0.002, 0.002), st.floats(-0.002, 0.002), st.floats(1.0, 4.0))
+def test_engaged_cross_force_points_back_to_the_axis(x, y, turns):
+    g, p = _g(), ThreadParams()
+    theta = turns * math.tau
+    z = helix_height(theta, 0.0, g.pitch, g.top)
+    w = contact_wrench(g, p, "engaged", _kin(g, (x, y, z), theta=theta))
+    assert w.radial_force == pytest.approx((-p.k_radial * x, -p.k_radial * y), abs=1e-9)
+
+
+@given(st.floats(-30.0, 30.0), st.floats(-30.0, 30.0))
+def test_turning_counterclockwise_never_engages(theta_prev, step):
+    g, p = _g(), ThreadParams()
+    theta = theta_prev - abs(step) * 0.01
+    state, _ = next_state(g, p, "on_start", 0.0, rho=0.0, pz=g.top - 0.9 * g.pitch,
+                          theta_prev=theta_prev, theta=theta, tilt=0.0, radial_force=0.0)
+    assert state == "on_start"
