@@ -21,6 +21,7 @@ import statistics
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from scipy.interpolate import NdBSpline
@@ -117,7 +118,7 @@ def bench_batch(c: Controller, nd: NdBSpline, X: np.ndarray, rounds: int) -> Tim
     return Timing(f"batch evaluation ({n} points)", t_ours / n, t_ref / n, "NdBSpline batch")
 
 
-def fuzzylite_engine(c: Controller):  # -> fl.Engine
+def fuzzylite_engine(c: Controller) -> Any:  # a fuzzylite.Engine (imported lazily)
     """The same rule base as a TSK engine: triangular terms on the order-2 knots, one
     Constant output term per vertex, algebraic product AND, weighted average."""
     import fuzzylite as fl

@@ -62,6 +62,7 @@ def test_few_intervals_repeat_the_innermost_spacing():
     ((2.0, 1.0, 5, 3), "lo < hi"),
     ((0.0, 1.0, 1, 3), "at least 2 terms"),
     ((0.0, 1.0, 1, 2), "at least 2 terms"),
+    ((0.0, 1.0, 4.5, 3), "integer"),
 ])
 def test_uniform_rejects_bad_arguments(args, message):
     with pytest.raises(ValueError, match=message):

@@ -98,6 +98,8 @@ class Partition:
             raise ValueError(f"partition order must be an integer >= 2, got {order!r}")
         if not lo < hi:
             raise ValueError(f"partition universe needs lo < hi, got lo={lo}, hi={hi}")
+        if not isinstance(n_terms, int | np.integer):
+            raise ValueError(f"the number of terms must be an integer, got {n_terms!r}")
         n_intervals = n_terms - core_terms_per_interval_offset(order)
         if n_terms < 2 or n_intervals < 1:
             raise ValueError(f"a partition of order {order} needs at least 2 terms, got {n_terms}")
