@@ -10,7 +10,7 @@ import pybullet as pb
 import pytest
 
 from skilllang.cell.parts import BlockGeometry, BoltGeometry, create_block, create_bolt
-from skilllang.cell.thread import STATE_CODE, ThreadCoupling, ThreadParams
+from skilllang.cell.thread import STATE_CODE, ThreadCoupling, ThreadParams, stable_stiffness
 
 DT = 1.0 / 240.0
 G = 9.81
@@ -389,3 +389,23 @@ def test_a_bolt_placed_in_the_thread_starts_engaged_and_screws_on():
         assert r.log[-1]["depth"] - d0["depth"] == pytest.approx(r.bolt_geom.pitch, rel=0.05)
     finally:
         r.close()
+
+
+def test_bolt_released_on_the_thread_start_rests_there(rig):
+    start_on_thread(rig)
+    d0 = rig.log[-1]
+    rig.release()
+    rig.x += 0.03
+    rig.step(720)
+    tail = rig.log[-240:]
+    assert rig.coupling.state == "on_start"
+    depth = np.array([d["depth"] for d in tail])
+    # only its weight on the flank now, through the flank's spring limited for a free 20 g part
+    assert depth.max() - depth.min() < 1e-5
+    k = ThreadParams().k_axial
+    weight = rig.bolt_geom.mass * G
+    k_free = stable_stiffness(k, rig.bolt_geom.mass, DT, ThreadParams().max_omega_dt)
+    expected = d0["depth"] - (3.0 + weight) / k + weight / k_free
+    assert depth[-1] == pytest.approx(expected, abs=5e-5)
+    assert tail[-1]["turns"] == pytest.approx(d0["turns"], abs=0.01)
+    assert max(d["radial_offset"] for d in tail) < 1e-4
