@@ -57,6 +57,8 @@ class RunOptions:
     jam_window: float = 1.0  # s: window of the screwing stall detector
     jam_ratio: float = 0.25  # the wrist must achieve this share of the commanded turn
     gripper_time: float = 0.2  # s to wait for a gripper to open or close
+    regrasp_lift: float = 0.006  # m the open hand backs off along -Z while it turns back
+    regrasp_higher: float = 0.0015  # m the jaws close above where they let go (never lower)
     progress_every: int = 10  # cycles between progress callbacks
     learn: bool = True  # False: never update vertices (baselines, replays)
 
@@ -82,6 +84,8 @@ class _Regrasp:
     cycles: int = 0
     back_left: float = 0.0
     count: int = 0
+    quiet: int = 0  # cycles left in which the guards still ignore the re-grasp's transient
+    released_at: np.ndarray | None = None  # tool position where the hand let go of the part
 
 
 @dataclass
@@ -284,7 +288,8 @@ class PracticeStep:
             def read(ref, readings=readings, t=t):
                 return read_signal(ref, readings, t)
 
-            busy = kind == "screw_in" and any(r.mode != "turn" for r in regrasp.values())
+            busy = kind == "screw_in" and any(r.mode != "turn" or r.quiet > 0
+                                              for r in regrasp.values())
             if was_busy and not busy:
                 # the re-grasp shook the sensors: restart the impulse windows
                 monitor.reset()
@@ -338,7 +343,7 @@ class PracticeStep:
                 elif kind == "notch_find":
                     rot_n[2] = -CLOCKWISE * p["angular_speed"] * dt
                 elif kind == "screw_in":
-                    rot_n = self._screw(phase, arm, states[arm], regrasp[arm], jam[arm])
+                    tr_n, rot_n = self._screw(phase, arm, states[arm], regrasp[arm], jam[arm])
                 elif kind == "move":
                     tr_n = move_step.copy()
                 elif kind == "rotate":
@@ -350,13 +355,15 @@ class PracticeStep:
             self.result.cycles += 1
 
     def _screw(self, phase: Phase, arm: str, st: ArmState, rg: _Regrasp,
-               jam: tuple[deque[float], deque[float]]) -> np.ndarray:
-        """Nominal rotation of a screwing arm this cycle, running its re-grasp state machine."""
+               jam: tuple[deque[float], deque[float]]) -> tuple[np.ndarray, np.ndarray]:
+        """Nominal motion of a screwing arm this cycle, running its re-grasp state machine:
+        turn -> open (lifting off) -> back -> lower -> close -> turn."""
         p, dt, cell = phase.params, self.dt, self.cell
         w = p["angular_speed"]
-        rot = np.zeros(3)
+        rot, lift = np.zeros(3), np.zeros(3)
         rg.cycles += 1
         settle = max(1, round(self.options.gripper_time / dt))
+        rg.quiet = max(0, rg.quiet - 1)
         if rg.mode == "turn":
             margin = p.get("regrasp_margin", math.radians(5.0))
             commanded, achieved = jam
@@ -375,36 +382,53 @@ class PracticeStep:
                 target = lo + 2.0 * margin if velocity > 0 else hi - 2.0 * margin
                 rg.back_left = min(p.get("regrasp_back", math.inf), abs(st.wrist_angle - target))
                 tr.turn_wrist = None
+                rg.released_at = np.array(st.tool_position, dtype=float)
                 cell.open_gripper(arm)
                 self.track[arm].expect_holding = False
                 self._event("regrasp", f"{arm} opens at wrist {math.degrees(st.wrist_angle):.0f}"
                             " deg to re-grasp", arm)
-                return rot
+                return lift, rot
             rot[2] = CLOCKWISE * w * dt
             if tr.turn_wrist is not None:
                 commanded.append(rot[2])
                 achieved.append(velocity)
             tr.turn_wrist = st.wrist_angle
-            return rot
+            return lift, rot
+        # Released, the compliant hand springs forward by its push; lifting it off keeps the
+        # open fingers clear of the block while they turn back.
+        step_lift = self.options.regrasp_lift / settle
         if rg.mode == "open":
+            lift[2] = -step_lift
             if rg.cycles >= settle:
                 rg.mode, rg.cycles = "back", 0
-            return rot
+            return lift, rot
         if rg.mode == "back":
-            step = min(p.get("back_speed", 2.0 * w) * dt, rg.back_left)
+            step = min(p.get("back_speed", 3.0 * w) * dt, rg.back_left)
             rg.back_left -= step
             rot[2] = -CLOCKWISE * step
             if rg.back_left <= 1e-12:
+                rg.mode, rg.cycles = "lower", 0
+            return lift, rot
+        if rg.mode == "lower":
+            # back to where the hand let go (the part stays put in its thread), so the jaws
+            # close on the same place of the part every time
+            assert rg.released_at is not None
+            togo = st.tool_rotation.T @ (rg.released_at - st.tool_position)  # tool frame
+            togo[2] -= self.options.regrasp_higher
+            dist = float(np.linalg.norm(togo))
+            # proportional approach: the lagging arm must not overshoot onto the part
+            lift = togo * min(0.3, step_lift / dist) if dist > 0.0 else lift
+            if dist < 3e-4 or rg.cycles >= 6 * settle:
                 rg.mode, rg.cycles = "close", 0
                 cell.close_gripper(arm)
-            return rot
+            return lift, rot
         # close: wait for the fingers, then expect the part again and carry on turning
         if rg.cycles >= settle:
             if not st.holding:
                 self._event("abort", f"{phase.name}: re-grasp failed", arm)
                 raise RunAborted(f"phase {phase.name!r} (screw_in): {arm} did not re-grasp "
                                  "the part")
-            rg.mode, rg.cycles = "turn", 0
+            rg.mode, rg.cycles, rg.quiet = "turn", 0, settle
             rg.count += 1
             self.result.regrasps += 1
             self.track[arm].expect_holding = True
@@ -412,7 +436,7 @@ class PracticeStep:
             jam[1].clear()
             self._begin_laws(phase)  # inputs before the re-grasp must not teach the vertices
             self._event("regrasp", f"{arm} re-grasped (regrasp {self.result.regrasps})", arm)
-        return rot
+        return lift, rot
 
     def _act(self, phase: Phase, index: int, readings: dict[str, ArmReading],
              nominal: dict[str, tuple[np.ndarray, np.ndarray, str]],
@@ -443,7 +467,9 @@ class PracticeStep:
                 else:
                     corr_t[arm][AXIS[spec.output.axis]] += u
                     self.track[arm].drift[AXIS[spec.output.axis]] += u
-                if name in self.learning:
+                # In free flight (approach) the force error is not the consequence of the last
+                # correction, which every learning rule assumes: controllers act but don't learn.
+                if name in self.learning and phase.kind != "approach":
                     law.learn(x, error, drift)
                     self.input_sums[name] = self.input_sums.get(name, 0.0) + x
                     self.input_counts[name] = self.input_counts.get(name, 0) + 1
