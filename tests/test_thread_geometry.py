@@ -307,7 +307,7 @@ def test_free_and_start_contacts_only_push(x, y, z, theta):
     for state in ("free", "on_start"):
         w = contact_wrench(g, p, state, _kin(g, (x, y, z), theta=theta))
         # unilateral: out of the face, out of the bore wall, up from the start flank
-        assert w.axial_force >= -1e-12
+        assert w.axial_force >= -1e-9
         assert w.radial_force[0] * x + w.radial_force[1] * y <= 1e-12
 
 

@@ -37,7 +37,7 @@ class ThreadParams:
     k_axial: float = 3000.0  # N/m, thread flank stiffness along the axis (helix and start ramp)
     k_radial: float = 3000.0  # N/m, thread centring stiffness, split over two points on the axis
     k_face: float = 10000.0  # N/m, block face, chamfer, bore wall and bolt head on the face
-    k_seat_torsion: float = 2.0  # N*m/rad, clamping stiffness once the head is seated
+    k_seat_torsion: float = 5.0  # N*m/rad, clamping stiffness once seated (capped for stability)
     damping_ratio: float = 0.7  # of critical, on every penalty (relative velocity)
     mu: float = 0.3  # friction coefficient, wood on wood
     base_torque: float = 2e-4  # N*m, thread drag without load
