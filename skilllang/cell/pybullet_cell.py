@@ -11,8 +11,9 @@ import pybullet as pb
 from skilllang.cell.api import ArmState, BodyPose, Scenario, VisualShape
 from skilllang.cell.arm import FINGER_OPEN, SimArm
 from skilllang.cell.description import load_description
-from skilllang.cell.frames import apply_increment
+from skilllang.cell.frames import apply_increment, quat_to_matrix
 from skilllang.cell.grasp import Grasp
+from skilllang.cell.parts import bolt_part_pose
 from skilllang.cell.scenario import draw_uncertainties, scenario_params
 from skilllang.cell.scenes import BUILDERS, Scene
 
@@ -64,8 +65,7 @@ class PyBulletCell:
         for mount, rng in zip(self.desc.arms, noise_rngs, strict=True):
             arm = SimArm(client=c, mount=mount, desc=self.desc)
             arm.load()
-            arm.joint_offsets = unc.joint_offsets[mount.name].copy()
-            arm.vibration_amplitude, arm.vibration_hz = unc.vibration_amplitude, unc.vibration_hz
+            arm.vibration_hz = unc.vibration_hz
             arm.vibration_phase = unc.vibration_phase[mount.name].copy()
             arm.exact = unc.exact_tracking
             arm.gravity_compensation = unc.gravity_compensation
@@ -98,6 +98,10 @@ class PyBulletCell:
             arm.sensor.reset(arm.sensor.filtered())  # type: ignore[union-attr]
             self.tare(name)
             self._rest_force[name] = self._world_force(arm)
+            # The arms settled on their exact targets; from now on they track with their
+            # errors, so a closed chain builds up internal force the sensors see.
+            arm.joint_offsets = unc.joint_offsets[name].copy()
+            arm.vibration_amplitude = unc.vibration_amplitude
         self.scenario, self.seed = scenario, seed
         self._t, self._steps = 0.0, 0
 
@@ -275,6 +279,16 @@ class PyBulletCell:
         if self._scene is not None:
             for k, v in self._scene.nominal.items():
                 out[f"scene.{k}"] = float(v)
+            if self._scene.bolt is not None and self._scene.block is not None:
+                # Ground truth of the screwing geometry: bolt tip and hole entrance, world.
+                tip, _ = bolt_part_pose(self.client, self._scene.parts["bolt"], self._scene.bolt)
+                bp, bq = pb.getBasePositionAndOrientation(self._scene.parts["block"],
+                                                          physicsClientId=self.client)
+                hole = np.array(bp) + quat_to_matrix(bq) @ np.array(
+                    self._scene.block.hole_position)
+                for i, k in enumerate("xyz"):
+                    out[f"bolt.tip_{k}"] = float(tip[i])
+                    out[f"hole.{k}"] = float(hole[i])
             coupling = self._scene.coupling
             if coupling is not None:
                 out["thread_state"] = THREAD_STATES.get(str(coupling.state), -1.0)

@@ -1,0 +1,155 @@
+"""Cell description, scenarios, seeded uncertainties, frames and the sensor model (no physics)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from skilllang.cell import CellConfigError, load_description, load_scenario, scenario_names
+from skilllang.cell.api import Scenario
+from skilllang.cell.frames import (
+    apply_increment,
+    matrix_to_quat,
+    quat_to_matrix,
+    rot_x,
+    rot_y,
+    rot_z,
+    rot_zyx,
+)
+from skilllang.cell.scenario import PARAMS, draw_uncertainties, scenario_params
+from skilllang.cell.sensor import WristSensor, lowpass_alpha
+
+ARMS = ("bolt_hand", "nut_hand")
+
+
+def test_default_description_is_the_papers_cell() -> None:
+    d = load_description()
+    assert d.control_period == pytest.approx(0.02)
+    assert 1 / 240 >= d.physics_dt >= 1e-3
+    assert d.physics_steps_per_cycle * d.physics_dt == pytest.approx(d.control_period)
+    assert [m.name for m in d.arms] == list(ARMS)
+    assert d.delay_cycles == 1
+    assert d.safety.max_force > 0 and d.safety.max_torque > 0
+    assert d.urdf.is_file()
+
+
+def test_bad_description_files_give_clear_errors(tmp_path: Path) -> None:
+    bad = tmp_path / "cell.toml"
+    bad.write_text("[cell\n")
+    with pytest.raises(CellConfigError, match="not valid TOML"):
+        load_description(bad)
+    with pytest.raises(CellConfigError, match="not found"):
+        load_description(tmp_path / "missing.toml")
+    bad.write_text("[cell]\ncontrol_period = 0.02\n")
+    with pytest.raises(CellConfigError, match="missing key"):
+        load_description(bad)
+
+
+def test_named_scenarios_exist_and_select_their_scene() -> None:
+    names = scenario_names()
+    for name in ("default", "offset_2mm", "transport", "grind", "hole_search", "slot"):
+        assert name in names
+    tasks = {n: load_scenario(n).task for n in names}
+    assert tasks["default"] == "screw" and tasks["offset_2mm"] == "screw"
+    assert tasks["transport"] == "transport" and tasks["slot"] == "slot"
+    assert load_scenario("offset_2mm").params["grasp_offset_mm"] == 2.0
+
+
+def test_scenario_files_and_their_errors(tmp_path: Path) -> None:
+    f = tmp_path / "mine.toml"
+    f.write_text('task = "grind"\n[params]\nbar_friction = 0.5\n')
+    sc = load_scenario(f)
+    assert (sc.name, sc.task, sc.params) == ("mine", "grind", {"bar_friction": 0.5})
+    f.write_text('task = "grind"\n[params]\nbar_fricton = 0.5\n')
+    with pytest.raises(CellConfigError, match="unknown parameter.*bar_fricton"):
+        load_scenario(f)
+    f.write_text('task = "paint"\n')
+    with pytest.raises(CellConfigError, match="unknown task 'paint'"):
+        load_scenario(f)
+    f.write_text('task = "screw"\n[params]\ngrasp_offset_mm = "two"\n')
+    with pytest.raises(CellConfigError, match="must be numbers"):
+        load_scenario(f)
+    with pytest.raises(CellConfigError, match="unknown scenario 'nope'.*default"):
+        load_scenario("nope")
+    with pytest.raises(CellConfigError, match="not found"):
+        load_scenario(tmp_path / "absent.toml")
+
+
+def test_every_parameter_has_a_default_and_a_meaning() -> None:
+    defaults = scenario_params(Scenario("d", "screw"))
+    assert set(defaults) == set(PARAMS)
+    assert all(isinstance(text, str) and text for _, text in PARAMS.values())
+
+
+def test_draws_are_seeded_and_scaled_by_the_scenario() -> None:
+    sc = Scenario("u", "screw", {"grasp_offset_mm": 2.0, "grasp_tilt_deg": 1.0,
+                                 "tracking_error_deg": 0.1, "sensor_offset_n": 0.2,
+                                 "calibration_diff": 0.1, "block_position_error_mm": 1.5})
+    a, b = draw_uncertainties(sc, 7, ARMS), draw_uncertainties(sc, 7, ARMS)
+    c = draw_uncertainties(sc, 8, ARMS)
+    assert np.array_equal(a.grasp_offset, b.grasp_offset)
+    assert np.array_equal(a.joint_offsets["nut_hand"], b.joint_offsets["nut_hand"])
+    assert not np.array_equal(a.grasp_offset, c.grasp_offset)
+    assert np.linalg.norm(a.grasp_offset) == pytest.approx(2e-3)
+    assert np.linalg.norm(a.grasp_tilt) == pytest.approx(np.radians(1.0))
+    assert np.linalg.norm(a.block_offset) == pytest.approx(1.5e-3)
+    assert a.sensor_gain["nut_hand"] - a.sensor_gain["bolt_hand"] == pytest.approx(0.1, rel=0.5)
+    none = draw_uncertainties(Scenario("z", "screw"), 7, ARMS)
+    assert not np.any(none.grasp_offset) and not np.any(none.joint_offsets["bolt_hand"])
+    assert none.sensor_gain == {"bolt_hand": 1.0, "nut_hand": 1.0}
+
+
+def test_rotation_helpers() -> None:
+    a = np.array([0.1, -0.2, 0.3])
+    assert np.allclose(rot_zyx(a), rot_z(0.3) @ rot_y(-0.2) @ rot_x(0.1))
+    for r in (rot_zyx(a), rot_x(np.pi), rot_x(np.pi) @ rot_z(np.pi / 2), rot_y(3.0)):
+        assert np.allclose(quat_to_matrix(matrix_to_quat(r)), r, atol=1e-12)
+
+
+def test_increments_in_tool_and_world_frames() -> None:
+    r = rot_x(np.pi)  # tool Z points down
+    p, r1 = apply_increment(np.zeros(3), r, np.array([0.0, 0.0, 1e-3]), np.zeros(3), "tool")
+    assert np.allclose(p, [0.0, 0.0, -1e-3])  # +Z in the tool frame is downwards
+    p, _ = apply_increment(np.zeros(3), r, np.array([0.0, 0.0, 1e-3]), np.zeros(3), "world")
+    assert np.allclose(p, [0.0, 0.0, 1e-3])
+    _, r2 = apply_increment(np.zeros(3), r, np.zeros(3), np.array([0.0, 0.0, 0.1]), "tool")
+    assert np.allclose(r2[:, 2], r[:, 2])  # turning about approach keeps approach
+    assert np.allclose(r2, r @ rot_z(0.1))
+    with pytest.raises(ValueError, match="unknown frame"):
+        apply_increment(np.zeros(3), r, np.zeros(3), np.zeros(3), "sensor")
+
+
+def test_sensor_delays_filters_and_tares() -> None:
+    s = WristSensor(alpha=lowpass_alpha(0.02, 0.01), delay=1)
+    s.reset(np.zeros(6))
+    step = np.array([0.0, 0.0, -5.0, 0.0, 0.0, 0.0])
+    s.update(step, 5)
+    assert s.reading()[2] == 0.0  # one cycle of delay
+    s.update(step, 5)
+    first = s.reading()[2]
+    assert -5.0 < first < -3.0  # low-passed
+    for _ in range(20):
+        s.update(step, 5)
+    assert s.reading()[2] == pytest.approx(-5.0)
+    s.tare()
+    assert np.allclose(s.reading(), 0.0)
+    s.update(np.full(6, np.nan), 5)
+    s.update(np.zeros(6), 5)
+    assert np.all(np.isnan(s.reading()))  # a non-finite raw value never silently disappears
+
+
+def test_sensor_noise_is_seeded() -> None:
+    def trace(seed: int) -> np.ndarray:
+        s = WristSensor(alpha=1.0, delay=0, noise=0.1, rng=np.random.default_rng(seed))
+        s.reset(np.zeros(6))
+        out = []
+        for _ in range(10):
+            s.update(np.zeros(6), 5)
+            out.append(s.reading())
+        return np.array(out)
+
+    assert np.array_equal(trace(1), trace(1))
+    assert not np.array_equal(trace(1), trace(2))
+    assert 0.02 < trace(1)[:, :3].std() < 0.1  # mean of 5 samples: 0.1 / sqrt(5)
