@@ -80,7 +80,8 @@ class PyBulletCell:
             if part is None:
                 self._grasps[name] = None
                 continue
-            g = Grasp(c, arm.body, arm.tool_link, scene.parts[part], unc.grasp_max_force)
+            g = Grasp(c, arm.body, arm.tool_link, scene.parts[part],
+                      scene.grip.get(part, unc.grasp_max_force))
             g.attach()
             self._grasps[name] = g
             arm.gripper_closed = True
@@ -183,7 +184,7 @@ class PyBulletCell:
         body = self._scene.parts[part]
         g = self._grasps.get(arm)
         if g is None or g.part != body:
-            max_force = g.max_force if g is not None else self._default_grip()
+            max_force = self._scene.grip.get(part, self._default_grip())
             g = Grasp(self.client, a.body, a.tool_link, body, max_force)
             self._grasps[arm] = g
         g.attach()

@@ -19,7 +19,8 @@ PARAMS: dict[str, tuple[float, str]] = {
     "grasp_offset_mm": (0.0, "bolt axis off the gripper's rotation axis by this distance, mm; "
                              "direction drawn from the seed"),
     "grasp_tilt_deg": (0.0, "bolt grasped obliquely by this angle, deg; tilt axis drawn"),
-    "grip_force_n": (40.0, "jaw normal force, N; the grasp holds up to 2 * friction * grip force"),
+    "grip_force_n": (40.0, "jaw normal force on the bolt / ledge, N; the grasp holds up to "
+                           "2 * friction * grip force"),
     "grip_friction": (0.5, "friction coefficient between jaws and part"),
     "tracking_error_deg": (0.0, "std of a constant offset on each joint target, deg (drawn)"),
     "vibration_deg": (0.0, "amplitude of a sinusoidal joint-target vibration, deg"),

@@ -26,6 +26,7 @@ WORK = np.array([0.22, 0.0, 0.20])  # m: the rendezvous point (hole entrance / l
 R_DOWN = rot_x(np.pi)  # tool A down, N along world x
 R_DOWN_ACROSS = rot_x(np.pi) @ rot_z(np.pi / 2)  # tool A down, O along world x
 FIXTURE_MAX_FORCE = 500.0  # N: the block is screwed to its fixture, far stronger than a grasp
+FIXTURE_GRIP = 200.0  # N: the nut-hand clamps the fixture; grip_force_n is for bolt and ledge
 METAL = (150, 155, 165)
 WOOD = (222, 184, 135)
 
@@ -39,6 +40,7 @@ class Scene:
     holds: dict[str, str] = field(default_factory=dict)  # arm -> part grasped at reset
     widths: dict[str, float] = field(default_factory=dict)  # part -> half width across the jaws
     attached: dict[str, list[str]] = field(default_factory=dict)  # part -> parts fixed to it
+    grip: dict[str, float] = field(default_factory=dict)  # part -> grasp limit, N (else drawn)
     shapes: list[VisualShape] = field(default_factory=list)
     shape_body: dict[str, int] = field(default_factory=dict)  # shape name -> body id
     closed_chain: bool = False
@@ -145,6 +147,7 @@ def build_screw(client: int, arms: dict[str, SimArm], unc: Uncertainties,
     scene.parts.update(bolt=bolt, block=block, fixture=bar)
     scene.holds.update(bolt_hand="bolt", nut_hand="fixture")
     scene.attached["fixture"] = ["block"]
+    scene.grip["fixture"] = FIXTURE_GRIP  # a fixture is clamped, not held by friction
     scene.widths.update(bolt=bolt_g.head_radius, fixture=float(bar_half[0]),
                         block=block_g.size[0] / 2)
     for arm_name, part in (("bolt_hand", bolt), ("nut_hand", bar)):

@@ -1,0 +1,353 @@
+"""The simulated cell itself: kinematics, wrist sensors, grasps, closed chains, seeds, every
+uncertainty parameter, drawing data and error handling (real PyBullet, headless)."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator
+
+import numpy as np
+import pybullet as pb
+import pytest
+
+from skilllang.cell import PyBulletCell, load_scenario
+from skilllang.cell.api import Scenario
+from skilllang.cell.kinematics import forward
+from skilllang.cell.scenario import PARAMS
+
+B, N = "bolt_hand", "nut_hand"
+G = 9.81
+
+
+@pytest.fixture(scope="module")
+def cell() -> Iterator[PyBulletCell]:
+    c = PyBulletCell()
+    yield c
+    c.close()
+
+
+def run(cell: PyBulletCell, cycles: int, move: Callable[[int], None] | None = None) -> None:
+    for k in range(cycles):
+        if move is not None:
+            move(k)
+        cell.step()
+
+
+def gripper_mass(cell: PyBulletCell, arm: str) -> float:
+    """Mass hanging below the F/T sensor joint: palm, fingers and the tool marker."""
+    a = cell._arms[arm]
+    links = range(a.sensor_joint, pb.getNumJoints(a.body, physicsClientId=cell.client))
+    return sum(pb.getDynamicsInfo(a.body, j, physicsClientId=cell.client)[0] for j in links)
+
+
+def test_kinematics_agree_with_pybullet(cell: PyBulletCell) -> None:
+    cell.reset(load_scenario("default"), 0)
+    a = cell._arms[B]
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        q = rng.uniform(a.lower, a.upper)
+        a.set_configuration(q)
+        p, r, _, _ = forward(a.chain, q)
+        p_pb, r_pb = a.tool_pose()
+        assert np.allclose(p, p_pb, atol=1e-6) and np.allclose(r, r_pb, atol=1e-6)
+
+
+def test_a_still_grasped_bolt_reads_its_weight_before_tare_and_zero_after(
+        cell: PyBulletCell) -> None:
+    cell.reset(load_scenario("default"), 1)
+    run(cell, 10)
+    d = cell.diagnostics()
+    bolt = pb.getDynamicsInfo(cell._scene.parts["bolt"], -1, physicsClientId=cell.client)[0]
+    weight = (gripper_mass(cell, B) + bolt) * G
+    # Tool Z points down: gravity pulls the tool along +Z, the load on it is +weight.
+    assert d[f"{B}.raw_fz"] == pytest.approx(weight, rel=0.05)
+    assert abs(d[f"{B}.raw_fx"]) < 0.05 * weight and abs(d[f"{B}.raw_fy"]) < 0.05 * weight
+    assert np.abs(cell.state(B).wrench[:3]).max() < 0.05  # tared at reset
+    assert np.abs(cell.state(B).wrench[3:]).max() < 0.005
+    assert cell.state(B).holding and cell.state(N).holding
+
+
+def test_safety_limits_and_arm_state(cell: PyBulletCell) -> None:
+    cell.reset(load_scenario("default"), 1)
+    assert cell.safety.max_force > 10.0 and cell.safety.max_torque > 0.5
+    assert cell.control_period == pytest.approx(0.02)
+    s = cell.state(B)
+    lo, hi = s.wrist_limits
+    assert lo < s.wrist_angle < hi and hi - lo < np.radians(360.0)  # a thread needs regrasps
+    assert np.allclose(s.tool_rotation[:, 2], [0.0, 0.0, -1.0], atol=1e-3)  # facing down
+    assert 0.1 < s.shoulder_wrist_distance < 0.45
+    d0 = s.shoulder_wrist_distance
+    run(cell, 20, lambda k: cell.command(B, np.array([0.0, 0.0, -1e-3]), np.zeros(3)))
+    assert cell.state(B).shoulder_wrist_distance != pytest.approx(d0, abs=1e-3)
+    assert cell.physics_steps() == 20 * 5 and cell.time() == pytest.approx(0.4)
+
+
+def test_commands_move_the_tool_in_its_frame_and_stop_freezes(cell: PyBulletCell) -> None:
+    cell.reset(load_scenario("default"), 1)
+    p0 = cell.state(B).tool_position
+    run(cell, 25, lambda k: cell.command(B, np.array([0.0, 0.0, -4e-4]), np.zeros(3)))
+    run(cell, 15)
+    s = cell.state(B)
+    assert s.tool_position[2] - p0[2] == pytest.approx(0.01, abs=1e-3)  # -Z tool = up
+    cell.stop()
+    held = cell.state(B).tool_position
+    run(cell, 10)
+    assert np.linalg.norm(cell.state(B).tool_position - held) < 5e-4
+
+
+def transport(cell: PyBulletCell, params: dict[str, float]) -> np.ndarray:
+    """Carry the ledge 3 cm along x and back with both hands; the internal force per cycle."""
+    cell.reset(Scenario("t", "transport", params), 4)
+    out = []
+    for k in range(150):
+        v = 0.02 if k < 75 else -0.02
+        for arm in (B, N):
+            cell.command(arm, np.array([v * 0.02, 0.0, 0.0]), np.zeros(3), frame="world")
+        cell.step()
+        out.append(cell.diagnostics()["internal_force"])
+    return np.array(out)
+
+
+def test_a_closed_chain_with_tracking_error_builds_internal_force(cell: PyBulletCell) -> None:
+    with_error = transport(cell, {"tracking_error_deg": 0.1})
+    exact = transport(cell, {"tracking_error_deg": 0.1, "exact_tracking": 1.0})
+    assert with_error.mean() > 1.0  # seed 000 Fig. 3: newtons of internal force
+    assert exact.max() < 0.5  # both arms exactly on their targets: (almost) none
+    assert with_error.mean() > 10 * exact.mean()
+    # The sensors see it too: the two hands are pulled (or pushed) against each other.
+    assert np.abs(cell.state(B).wrench[:3]).max() < 0.5
+
+
+def trace(cell: PyBulletCell, name: str, seed: int, cycles: int = 20) -> np.ndarray:
+    cell.reset(load_scenario(name), seed)
+    rows = []
+    for k in range(cycles):
+        cell.command(B, np.array([0.0, 0.0, 2e-4 * np.sin(k / 3)]), np.zeros(3))
+        cell.step()
+        rows.append(np.concatenate([cell.state(B).wrench, cell.state(N).wrench]))
+    return np.array(rows)
+
+
+def test_identical_seeds_give_identical_sensor_traces(cell: PyBulletCell) -> None:
+    a, b, c = trace(cell, "uncertain", 5), trace(cell, "uncertain", 5), trace(cell, "uncertain", 6)
+    assert np.array_equal(a, b)
+    assert not np.allclose(a, c)
+
+
+def measure_after_reset(cell: PyBulletCell, task: str, params: dict[str, float],
+                        probe: Callable[[PyBulletCell], float], seed: int = 11,
+                        cycles: int = 15) -> float:
+    cell.reset(Scenario("probe", task, params), seed)
+    run(cell, cycles)
+    return probe(cell)
+
+
+def bolt_in_tool(cell: PyBulletCell) -> np.ndarray:
+    pos, rot = cell._grasps[B].part_in_tool()
+    return np.concatenate([pos, rot[:, 2]])
+
+
+def wrench_std(arm: str) -> Callable[[PyBulletCell], float]:
+    def probe(cell: PyBulletCell) -> float:
+        rows = []
+        for _ in range(15):
+            cell.step()
+            rows.append(cell.state(arm).wrench[:3])
+        return float(np.std(rows, axis=0).max())
+    return probe
+
+
+def slips_when_pushed(cell: PyBulletCell) -> float:
+    """Push the bolt on the block face (block 12 mm away) and report whether it slipped."""
+    for _ in range(140):
+        cell.command(B, np.array([0.0, 0.0, 2e-4]), np.zeros(3))
+        cell.step()
+    return float(not cell.state(B).holding)
+
+
+def nut_to_bolt_force_ratio(cell: PyBulletCell) -> float:
+    for _ in range(130):
+        cell.command(B, np.array([0.0, 0.0, 2e-4]), np.zeros(3))
+        cell.step()
+    return float(-cell.state(N).wrench[2] / cell.state(B).wrench[2])
+
+
+def friction_along_x(cell: PyBulletCell) -> float:
+    """Press the ledge onto the bar, then slide it along +x: the mean x force while sliding."""
+    for _ in range(36):  # 21.6 mm down: 20 mm to the bar, then a little into it
+        for arm in (B, N):
+            cell.command(arm, np.array([0.0, 0.0, 6e-4]), np.zeros(3))
+        cell.step()
+    fx = []
+    for _ in range(40):
+        for arm in (B, N):
+            cell.command(arm, np.array([4e-4, 0.0, 0.0]), np.zeros(3), frame="world")
+        cell.step()
+        fx.append(sum((cell.state(a).tool_rotation @ cell.state(a).wrench[:3])[0] for a in (B, N)))
+    return float(np.mean(fx[10:]))
+
+
+def diag(key: str) -> Callable[[PyBulletCell], float]:
+    return lambda cell: cell.diagnostics()[key]
+
+
+def tracking(cell: PyBulletCell) -> float:
+    return cell.diagnostics()[f"{B}.tracking_error"] + cell.diagnostics()[f"{N}.tracking_error"]
+
+
+def raw_fz(arm: str) -> Callable[[PyBulletCell], float]:
+    return lambda cell: cell.diagnostics()[f"{arm}.raw_fz"]
+
+
+def mean_wrench(cell: PyBulletCell) -> float:
+    return float(np.abs(cell.state(B).wrench[:3]).max())
+
+
+def hole_xy(cell: PyBulletCell) -> float:
+    d = cell.diagnostics()
+    return float(np.hypot(d["hole.x"] - d["scene.hole_x"], d["hole.y"] - d["scene.hole_y"]))
+
+
+FACE = {"block_position_error_mm": 12.0}
+# parameter -> (task, baseline params, changed params, probe, how the result must differ)
+EFFECTS: dict[str, tuple] = {
+    "grasp_offset_mm": ("screw", {}, {"grasp_offset_mm": 2.0},
+                        lambda c: float(np.linalg.norm(bolt_in_tool(c)[:2])), "larger"),
+    "grasp_tilt_deg": ("screw", {}, {"grasp_tilt_deg": 3.0},
+                       lambda c: float(np.degrees(np.arccos(-bolt_in_tool(c)[5]))), "larger"),
+    "grip_force_n": ("screw", FACE, {**FACE, "grip_force_n": 0.5}, slips_when_pushed, "larger"),
+    "grip_friction": ("screw", FACE, {**FACE, "grip_friction": 0.005}, slips_when_pushed,
+                      "larger"),
+    "tracking_error_deg": ("transport", {}, {"tracking_error_deg": 0.2}, tracking, "larger"),
+    "vibration_deg": ("screw", {}, {"vibration_deg": 0.1}, wrench_std(B), "larger"),
+    "vibration_hz": ("screw", {"vibration_deg": 0.1}, {"vibration_deg": 0.1, "vibration_hz": 2.0},
+                     wrench_std(B), "different"),
+    "sensor_noise_n": ("screw", {}, {"sensor_noise_n": 0.2}, wrench_std(B), "larger"),
+    "sensor_offset_n": ("screw", {}, {"sensor_offset_n": 0.5}, mean_wrench, "larger"),
+    "calibration_diff": ("screw", FACE, {**FACE, "calibration_diff": 0.3}, nut_to_bolt_force_ratio,
+                         "larger"),
+    "block_position_error_mm": ("screw", {}, {"block_position_error_mm": 3.0}, hole_xy, "larger"),
+    "exact_tracking": ("transport", {"tracking_error_deg": 0.2},
+                       {"tracking_error_deg": 0.2, "exact_tracking": 1.0}, tracking, "smaller"),
+    "gravity_compensation": ("screw", {}, {"gravity_compensation": 0.0}, tracking, "larger"),
+    "bolt_start_height_mm": ("screw", {}, {"bolt_start_height_mm": 30.0}, diag("thread.depth"),
+                             "smaller"),
+    "notch_angle_deg": ("screw", {}, {"notch_angle_deg": 150.0}, diag("thread.turns"), "larger"),
+    "bar_friction": ("grind", {"bar_friction": 0.05}, {"bar_friction": 0.6}, friction_along_x,
+                     "more negative"),
+    "slot_clearance_mm": ("slot", {}, {"slot_clearance_mm": 3.0}, diag("scene.slot_gap"),
+                          "larger"),
+    "ledge_mass_kg": ("transport", {}, {"ledge_mass_kg": 1.0}, raw_fz(B), "larger"),
+    "ledge_start_height_mm": ("grind", {}, {"ledge_start_height_mm": 40.0}, diag("scene.bar_top"),
+                              "smaller"),
+}
+
+
+def test_every_parameter_is_covered() -> None:
+    assert set(EFFECTS) == set(PARAMS)
+
+
+@pytest.mark.parametrize("name", sorted(EFFECTS))
+def test_every_uncertainty_parameter_has_a_visible_effect(cell: PyBulletCell, name: str) -> None:
+    task, base, changed, probe, how = EFFECTS[name]
+    a = measure_after_reset(cell, task, base, probe)
+    b = measure_after_reset(cell, task, changed, probe)
+    if how == "larger":
+        assert b > a + 0.05 * abs(a) + 1e-9
+    elif how == "smaller":
+        assert b < a - 1e-9
+    elif how == "more negative":
+        assert b < a < 0.0 or b < 2 * a - 1e-3
+    else:
+        assert b != pytest.approx(a, rel=0.05)
+
+
+def test_grasp_opens_recloses_and_slips_when_overloaded(cell: PyBulletCell) -> None:
+    cell.reset(Scenario("g", "screw", {}), 2)
+    cell.open_gripper(B)
+    assert not cell.state(B).holding and not cell.state(B).gripper_closed
+    cell.close_gripper(B)  # the bolt is still between the fingers: regrasp at its pose
+    assert cell.state(B).holding and cell.state(B).gripper_closed
+    run(cell, 5)
+    assert cell.diagnostics()[f"{B}.grasp_drift"] < 1e-4
+    # A weak grip: pushing the bolt onto the block face makes it slip out of the jaws.
+    cell.reset(Scenario("g", "screw", {**FACE, "grip_force_n": 0.5}), 2)
+    assert slips_when_pushed(cell) == 1.0
+    assert not cell.state(B).holding and cell.state(B).gripper_closed
+    # Closing on nothing holds nothing.
+    cell.reset(Scenario("g", "screw", {}), 2)
+    cell.open_gripper(B)
+    run(cell, 30, lambda k: cell.command(B, np.array([0.0, 0.0, -1e-3]), np.zeros(3)))
+    cell.close_gripper(B)
+    assert not cell.state(B).holding
+
+
+def test_two_arm_scenes_hold_their_ledge(cell: PyBulletCell) -> None:
+    for name in ("transport", "grind", "hole_search", "slot"):
+        cell.reset(load_scenario(name), 0)
+        run(cell, 10)
+        assert cell.state(B).holding and cell.state(N).holding, name
+        assert "internal_force" in cell.diagnostics()
+        assert np.abs(cell.state(B).wrench[:3]).max() < 1.0
+
+
+def test_grinding_contact_force_and_friction(cell: PyBulletCell) -> None:
+    cell.reset(load_scenario("grind"), 0)
+    fx = friction_along_x(cell)
+    fz = cell.state(B).wrench[2] + cell.state(N).wrench[2]
+    assert -40.0 < fz < -1.0  # pressed on the bar (papers: -5 N held, -23 N peak)
+    assert fx < -0.2  # the bar's friction opposes the motion along +x
+
+
+def test_drawing_data_names_every_body(cell: PyBulletCell) -> None:
+    cell.reset(load_scenario("default"), 0)
+    shapes = cell.visual_shapes()
+    poses = cell.body_poses()
+    names = [s.name for s in shapes]
+    assert len(names) == len(set(names))
+    assert set(names) == set(poses)
+    for arm in (B, N):
+        for link in ("base", "link2", "link3", "palm", "finger_left", "finger_right"):
+            assert any(n.startswith(f"{arm}/{link}") for n in names), (arm, link)
+    assert any(n.startswith("parts/bolt") for n in names)
+    assert any(n.startswith("parts/block") for n in names)
+    for s in shapes:
+        assert s.kind in ("box", "cylinder", "sphere", "mesh")
+        assert all(v > 0 for v in s.size)
+        assert all(0 <= c <= 255 for c in s.color)
+        p = poses[s.name]
+        assert p.position.shape == (3,) and np.linalg.norm(p.quaternion) == pytest.approx(1.0)
+    # The palm of the bolt-hand is drawn where PyBullet has it.
+    a = cell._arms[B]
+    palm = pb.getLinkState(a.body, a.sensor_joint, physicsClientId=cell.client)[4]
+    name = next(n for n in names if n.startswith(f"{B}/palm"))
+    assert np.allclose(poses[name].position, palm, atol=1e-9)
+
+
+def test_non_finite_physics_becomes_a_visible_nan(cell: PyBulletCell) -> None:
+    cell.reset(load_scenario("default"), 0)
+    nan = float("nan")
+    pb.resetBaseVelocity(cell._scene.parts["bolt"], [nan, nan, nan], [0.0, 0.0, 0.0],
+                         physicsClientId=cell.client)
+    run(cell, 2)
+    assert np.isnan(cell.state(B).wrench).all()
+    assert cell.diagnostics()["nonfinite"] == 1.0
+
+
+def test_bad_requests_give_clear_errors() -> None:
+    fresh = PyBulletCell()
+    try:
+        with pytest.raises(RuntimeError, match="call reset"):
+            fresh.step()
+        with pytest.raises(RuntimeError, match="call reset"):
+            fresh.state(B)
+        fresh.reset(load_scenario("default"), 0)
+        with pytest.raises(ValueError, match="unknown arm 'left'"):
+            fresh.state("left")
+        with pytest.raises(ValueError, match="3 values"):
+            fresh.command(B, np.zeros(2), np.zeros(3))
+        with pytest.raises(ValueError, match="non-finite"):
+            fresh.command(B, np.array([np.nan, 0.0, 0.0]), np.zeros(3))
+        with pytest.raises(ValueError, match="unknown frame"):
+            fresh.command(B, np.zeros(3), np.zeros(3), frame="sensor")
+    finally:
+        fresh.close()
