@@ -20,31 +20,44 @@ SIM_SECONDS = 10.0
 SEED = 0
 
 
-def scripted_run(cell: PyBulletCell, cycles: int) -> tuple[float, float]:
-    """Approach, then hold about -5 N while turning the wrist back and forth; returns the wall
-    time of the whole loop and the part of it spent in the thread coupling."""
+def scripted_run(cell: PyBulletCell, cycles: int, instrument: bool = False) -> dict[str, float]:
+    """Approach, then hold about -5 N while turning the wrist back and forth. Returns the wall
+    time of the loop; with `instrument`, also the parts spent in stepSimulation and in the
+    thread coupling (the timers cost a little themselves, so the headline run has none)."""
+    spent = {"physics": 0.0, "thread": 0.0}
+    real_step = pb.stepSimulation
     coupling = cell._scene.coupling if cell._scene is not None else None
-    spent = [0.0]
-    if coupling is not None:
-        apply = coupling.apply
-
-        def timed() -> None:
+    if instrument:
+        def timed_step(*args: object, **kwargs: object) -> None:
             t = time.perf_counter()
-            apply()
-            spent[0] += time.perf_counter() - t
+            real_step(*args, **kwargs)
+            spent["physics"] += time.perf_counter() - t
 
-        coupling.apply = timed  # type: ignore[method-assign]
+        pb.stepSimulation = timed_step  # type: ignore[assignment]
+        if coupling is not None:
+            apply = coupling.apply
+
+            def timed_apply() -> None:
+                t = time.perf_counter()
+                apply()
+                spent["thread"] += time.perf_counter() - t
+
+            coupling.apply = timed_apply  # type: ignore[method-assign]
     arm = "bolt_hand"
-    t0 = time.perf_counter()
-    for k in range(cycles):
-        s = cell.state(arm)
-        contact = s.wrench[2] < -1.0 or k > cycles // 4
-        dz = float(np.clip(2e-4 * (s.wrench[2] + 5.0), -3e-4, 3e-4)) if contact else 2e-4
-        dth = 0.02 * np.radians(60.0) * np.sign(np.sin(2 * np.pi * k / 150)) if contact else 0.0
-        cell.command(arm, np.array([0.0, 0.0, dz]), np.array([0.0, 0.0, dth]))
-        cell.command("nut_hand", np.zeros(3), np.zeros(3))
-        cell.step()
-    return time.perf_counter() - t0, spent[0]
+    try:
+        t0 = time.perf_counter()
+        for k in range(cycles):
+            s = cell.state(arm)
+            contact = s.wrench[2] < -1.0 or k > cycles // 4
+            dz = float(np.clip(2e-4 * (s.wrench[2] + 5.0), -3e-4, 3e-4)) if contact else 2e-4
+            dth = 0.02 * np.radians(60.0) * np.sign(np.sin(2 * np.pi * k / 150)) if contact else 0.0
+            cell.command(arm, np.array([0.0, 0.0, dz]), np.array([0.0, 0.0, dth]))
+            cell.command("nut_hand", np.zeros(3), np.zeros(3))
+            cell.step()
+        spent["wall"] = time.perf_counter() - t0
+    finally:
+        pb.stepSimulation = real_step  # type: ignore[assignment]
+    return spent
 
 
 def bare_run(cell: PyBulletCell, steps: int) -> float:
@@ -61,24 +74,30 @@ def main() -> int:
     try:
         cycles = int(round(SIM_SECONDS / cell.control_period))
         cell.reset(scenario, SEED)
-        t_cell, t_thread = scripted_run(cell, cycles)
+        t_cell = scripted_run(cell, cycles)["wall"]
         steps = cell.physics_steps()
+        cell.reset(scenario, SEED)
+        parts = scripted_run(cell, cycles, instrument=True)
         cell.reset(scenario, SEED)  # the same loaded scene, stepped bare
         t_bare = bare_run(cell, steps)
     finally:
         cell.close()
     ratio = t_cell / t_bare
-    ratio_no_thread = (t_cell - t_thread) / t_bare
+    t_thread, t_physics = parts["thread"], parts["physics"]
+    python = max(parts["wall"] - t_thread - t_physics, 0.0)
     rtf = SIM_SECONDS / t_cell
     print(f"physics steps        {steps} ({cycles} control cycles of {cell.control_period} s)")
     print(f"bare stepSimulation  {t_bare:.3f} s")
-    print(f"cell (scripted)      {t_cell:.3f} s, of which thread coupling {t_thread:.3f} s")
-    print(f"overhead vs bare     {ratio:.2f}x (target <= 1.3x); without the thread coupling "
-          f"{ratio_no_thread:.2f}x")
+    print(f"cell (scripted)      {t_cell:.3f} s")
+    print(f"  instrumented run   {parts['wall']:.3f} s = stepSimulation {t_physics:.3f} s"
+          f" + thread coupling {t_thread:.3f} s + cell Python {python:.3f} s")
+    print(f"overhead vs bare     {ratio:.2f}x (target <= 1.3x); the cell's own Python is "
+          f"{python / t_bare:.2f}x the bare loop, its physics {t_physics / t_bare:.2f}x")
     print(f"real-time factor     {rtf:.1f}x (target >= 10x)")
     print(json.dumps({
         "overhead_vs_bare": round(ratio, 3),
-        "overhead_vs_bare_without_thread": round(ratio_no_thread, 3),
+        "cell_python_vs_bare": round(python / t_bare, 3),
+        "cell_physics_vs_bare": round(t_physics / t_bare, 3),
         "realtime_factor": round(rtf, 2),
         "bare_seconds": round(t_bare, 4),
         "cell_seconds": round(t_cell, 4),

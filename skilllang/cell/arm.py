@@ -231,7 +231,8 @@ class SimArm:
         if not self._samples:
             r = pb.getJointState(self.body, self.sensor_joint, physicsClientId=self.client)[2]
             return -np.array(r, dtype=float)
-        out = -np.mean(np.array(self._samples, dtype=float), axis=0)
+        n = len(self._samples)
+        out = np.array([-sum(col) / n for col in zip(*self._samples, strict=True)])
         self._samples.clear()
         return out
 

@@ -66,7 +66,12 @@ def forward(chain: Chain, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.nda
 
 def jacobian(tool_p: np.ndarray, axes: np.ndarray, origins: np.ndarray) -> np.ndarray:
     """Geometric Jacobian (6, n) at the tool centre point: rows vx vy vz wx wy wz (world)."""
-    return np.vstack([np.cross(axes, tool_p - origins).T, axes.T])
+    d = tool_p - origins
+    # z_i x (p - o_i), written out: np.cross costs more than the rest of a Newton step.
+    lin = np.stack([axes[:, 1] * d[:, 2] - axes[:, 2] * d[:, 1],
+                    axes[:, 2] * d[:, 0] - axes[:, 0] * d[:, 2],
+                    axes[:, 0] * d[:, 1] - axes[:, 1] * d[:, 0]])
+    return np.vstack([lin, axes.T])
 
 
 def rotation_error(r_target: np.ndarray, r: np.ndarray) -> np.ndarray:
