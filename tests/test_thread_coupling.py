@@ -237,6 +237,10 @@ def test_seating_gives_a_torque_impulse_about_the_axis(rig):
     rig.turn(0.15, speed=3.0)
     after = np.abs(rig.series("axis_torque", i1))
     assert after.max() > 10.0 * np.median(running)
+    # the hand feels it: the grasp constraint carries the whole torque about the axis
+    grasp_tz = pb.getConstraintState(rig.grasp, physicsClientId=rig.c)[5]
+    assert grasp_tz == pytest.approx(-rig.log[-1]["axis_torque"], rel=0.02)
+    assert abs(grasp_tz) > 0.3
     assert rig.log[-1]["head_force"] > 0.0
     assert rig.log[-1]["depth"] == pytest.approx(rig.bolt_geom.thread_length, abs=5e-4)
 

@@ -112,3 +112,19 @@ def test_bad_geometry_is_rejected_with_clear_errors():
         check_fit(BoltGeometry(thread_length=0.05), BlockGeometry())
     with pytest.raises(ValueError, match="3 finite numbers"):
         create_bolt(0, BoltGeometry(), (0.0, 0.0))
+
+
+def test_a_held_bolt_passes_a_large_torque_on_to_its_holder(client):
+    # PyBullet's default velocity clamp would drop all but I*100/dt (~0.01 N*m) of it
+    pb.setGravity(0, 0, 0, physicsClientId=client)
+    g = BoltGeometry()
+    body = create_bolt(client, g, (0.0, 0.0, 0.5))
+    com = pb.getBasePositionAndOrientation(body, physicsClientId=client)[0]
+    hold = pb.createConstraint(body, -1, -1, -1, pb.JOINT_FIXED, [0, 0, 0], [0, 0, 0], com,
+                               physicsClientId=client)
+    pb.changeConstraint(hold, maxForce=100.0, physicsClientId=client)
+    for _ in range(20):
+        pb.applyExternalTorque(body, -1, [0.0, 0.0, 1.5], pb.WORLD_FRAME, physicsClientId=client)
+        pb.stepSimulation(physicsClientId=client)
+    held_torque = pb.getConstraintState(hold, physicsClientId=client)[5]
+    assert abs(held_torque) == pytest.approx(1.5, rel=1e-3)

@@ -28,6 +28,10 @@ import pybullet as pb
 from skilllang.cell.api import VisualShape
 
 BOLT_COLOR: tuple[int, int, int] = (222, 184, 135)  # wood
+# PyBullet clamps a multibody's predicted velocity at 100 (rad/s) before its solver; a thread
+# torque on a 20 g bolt (I ~ 5e-7 kg*m^2) predicts far more, so anything above I*100/dt
+# (~0.012 N*m at 1/250 s) would be silently lost instead of reaching the grasp and the sensor.
+MAX_PART_VELOCITY: float = 1e6
 BLOCK_COLOR: tuple[int, int, int] = (196, 60, 50)  # painted construction-set block
 
 
@@ -195,7 +199,8 @@ def create_bolt(
     )
     # PyBullet takes a compound shape's inertia from its bounding box; use the true cylinders.
     pb.changeDynamics(
-        body, -1, localInertiaDiagonal=list(g.inertia()), physicsClientId=client
+        body, -1, localInertiaDiagonal=list(g.inertia()), maxJointVelocity=MAX_PART_VELOCITY,
+        physicsClientId=client,
     )
     return body
 
@@ -222,7 +227,7 @@ def create_block(
         rgbaColor=[c / 255.0 for c in BLOCK_COLOR] + [1.0],
         physicsClientId=client,
     )
-    return pb.createMultiBody(
+    body = pb.createMultiBody(
         baseMass=0.0 if fixed else geometry.mass,
         baseCollisionShapeIndex=col,
         baseVisualShapeIndex=vis,
@@ -230,6 +235,8 @@ def create_block(
         baseOrientation=orn,
         physicsClientId=client,
     )
+    pb.changeDynamics(body, -1, maxJointVelocity=MAX_PART_VELOCITY, physicsClientId=client)
+    return body
 
 
 def bolt_part_pose(

@@ -15,7 +15,7 @@ from typing import NamedTuple
 
 import pybullet as pb
 
-from skilllang.cell.parts import BlockGeometry, BoltGeometry, check_fit
+from skilllang.cell.parts import MAX_PART_VELOCITY, BlockGeometry, BoltGeometry, check_fit
 
 Vec3 = tuple[float, float, float]
 Quat = tuple[float, float, float, float]  # x, y, z, w (PyBullet order)
@@ -585,6 +585,8 @@ class ThreadCoupling:
         self.params = params if params is not None else ThreadParams()
         self.geometry = ThreadGeometry.of(bolt, block, self.params)
         pb.setCollisionFilterPair(bolt_id, block_id, -1, -1, 0, physicsClientId=client)
+        for body in (bolt_id, block_id):  # else torques above I*100/dt are lost (see parts.py)
+            pb.changeDynamics(body, -1, maxJointVelocity=MAX_PART_VELOCITY, physicsClientId=client)
         self._held_override: tuple[bool | None, bool | None] = (None, None)
         self._self_locking = self_locking(self.params.mu, bolt.pitch, bolt.shank_radius)
         self._lock: int | None = None
