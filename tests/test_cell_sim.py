@@ -351,3 +351,19 @@ def test_bad_requests_give_clear_errors() -> None:
             fresh.command(B, np.zeros(3), np.zeros(3), frame="sensor")
     finally:
         fresh.close()
+
+
+@pytest.mark.parametrize("task", ["hole_search", "slot"])
+def test_an_aligned_ledge_goes_over_the_peg_or_into_the_slot(cell: PyBulletCell, task: str) -> None:
+    def lowest_force(error_mm: float) -> float:
+        cell.reset(Scenario("h", task, {"block_position_error_mm": error_mm}), 1)
+        fz = []
+        for _ in range(60):  # 24 mm down: 4 mm past the first contact
+            for arm in (B, N):
+                cell.command(arm, np.array([0.0, 0.0, 4e-4]), np.zeros(3))
+            cell.step()
+            fz.append(cell.state(B).wrench[2] + cell.state(N).wrench[2])
+        return min(fz)
+
+    assert lowest_force(0.0) > -1.5  # hole over the peg / block into the slot: no contact
+    assert lowest_force(5.0) < -3.0  # 5 mm off: the ledge lands on the peg / the walls
