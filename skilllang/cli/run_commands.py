@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
+import ctypes
 import datetime as dt
 import json
 import os
@@ -107,6 +109,34 @@ def load_scene(name: str | None, program: Any) -> Any:
         raise CommandError(f"scenario {chosen!r}: {msg}", EXIT_USAGE) from None
 
 
+@contextlib.contextmanager
+def c_stdout_to_stderr() -> Any:
+    """PyBullet prints a banner on the C-level stdout: send it to stderr, keeping stdout for the
+    summary (and `--json` parseable)."""
+    sys.stdout.flush()
+    try:
+        saved = os.dup(1)
+    except OSError:
+        yield
+        return
+    try:
+        os.dup2(2, 1)
+        yield
+    finally:
+        with contextlib.suppress(OSError, AttributeError):
+            ctypes.CDLL(None).fflush(None)  # C stdio buffers a piped stdout
+        os.dup2(saved, 1)
+        os.close(saved)
+
+
+def new_cell(gui: bool = False) -> Any:
+    """A PyBulletCell, created with its import banner kept off stdout."""
+    with c_stdout_to_stderr():
+        from skilllang.cell import PyBulletCell
+
+        return PyBulletCell(gui=gui)
+
+
 def default_recording(skill: Path) -> Path:
     stamp = dt.datetime.now().strftime("%Y%m%d-%H%M%S")
     return Path("runs") / f"{skill.stem}-{stamp}.rrd"
@@ -139,14 +169,13 @@ def execute(program: Any, scenario: Any, *, practice: int | None, seed: int, gui
             record: Path | None, laws: Any, kind: str, show_progress: bool,
             run_params: dict[str, object]) -> Any:
     """Run the practice plan on a fresh PyBullet cell; the recording is closed in any case."""
-    from skilllang.cell import PyBulletCell
     from skilllang.runtime import RunOptions, practice_plan, run_program
 
     options = RunOptions(practice=practice, seed=seed)
     total = len(practice_plan(program, practice))
     progress = ProgressLine(total, show_progress)
     recorder = None
-    cell = PyBulletCell(gui=gui)
+    cell = new_cell(gui)
     try:
         if record is not None:
             from skilllang.record import Recorder
@@ -251,7 +280,6 @@ def _compare(args: argparse.Namespace) -> int:
     program = load_program(args.skill)
     scenario = load_scene(args.scenario, program)
 
-    from skilllang.cell import PyBulletCell
     from skilllang.runtime import fuzzy_laws, pid_laws, summary_table
     from skilllang.runtime.baseline import tune_pid
     from skilllang.runtime.summary import side_by_side
@@ -265,7 +293,7 @@ def _compare(args: argparse.Namespace) -> int:
     main_only = replace(program, curriculum=())
     tuning = None
     if args.baseline == "pid":
-        cell = PyBulletCell()
+        cell = new_cell()
         try:
             def report(i: int, cost: float) -> None:
                 if tty:

@@ -1,0 +1,75 @@
+"""End-to-end: the two-arm skills of method.md section 6 on the real PyBullet cell."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from skilllang.cell import load_scenario
+from skilllang.cli.run_commands import new_cell
+from skilllang.compile import compile_file
+from skilllang.record import Recorder, load_recording
+from skilllang.runtime import RunOptions, fuzzy_laws, run_program
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def run_skill(name: str, practice: int | None, scenario: str | Path | None = None,
+              rrd: Path | None = None):
+    program = compile_file(ROOT / "skills" / f"{name}.skill")
+    cell = new_cell()
+    recorder = Recorder(rrd, {"skill": name}, arms=tuple(cell.arms)) if rrd else None
+    try:
+        return run_program(program, cell, load_scenario(scenario or program.scenario or name),
+                           RunOptions(practice=practice), fuzzy_laws(program), recorder)
+    finally:
+        if recorder is not None:
+            recorder.close()
+        cell.close()
+
+
+def test_hole_search_finds_the_hole_in_every_practice_step() -> None:
+    result = run_skill("hole_search", None)
+    assert result.success, result.cause
+    for step in result.practice:
+        labels = [e.label for e in step.events]
+        assert labels[-2:] == ["contact", "hole_found"], labels
+        t_contact, t_found = (e.time for e in step.events[-2:])
+        # the ledge starts ~5 mm off the peg: the spiral needs seconds, not a contact bounce
+        assert t_found - t_contact > 2.0
+
+
+def test_transport_internal_force_falls_over_practice_steps(tmp_path) -> None:
+    # tracking errors of the arms make the internal force of the closed chain (seed 000 2.1)
+    scenario = tmp_path / "transport_tracking.toml"
+    scenario.write_text('name = "transport_tracking"\ntask = "transport"\n\n[params]\n'
+                        "tracking_error_deg = 0.3\ncalibration_diff = 0.05\n")
+    result = run_skill("transport", 5, scenario)
+    assert result.success, result.cause
+    # the skill's controllers act along tool x: the internal force along x is what they learn
+    mse = [p.pooled().mse()["x"] for p in result.practice]
+    print("transport: MSE of the internal force along x per practice step (N^2):",
+          [round(m, 4) for m in mse])
+    assert mse[-1] < 0.85 * mse[0]
+    assert all(b <= a * 1.02 for a, b in zip(mse, mse[1:], strict=False))  # no relapse
+
+
+def test_grind_holds_minus_5_newton_after_learning(tmp_path) -> None:
+    rrd = tmp_path / "grind.rrd"
+    result = run_skill("grind", None, rrd=rrd)
+    assert result.success, result.cause
+    last = len(result.practice) - 1
+    rec = load_recording(rrd)
+    phases = [p for p in rec.phases() if p.practice == last]
+    start = next(p.time for p in phases if p.phase == "move")  # the contact phase
+    end = next(p.time for p in phases if p.phase == "move_2")
+    fb = rec.scalars("arms/bolt_hand/force/z").in_practice(last)
+    fn = rec.scalars("arms/nut_hand/force/z").in_practice(last)
+    keep = (fb.sim_time >= start + 1.0) & (fb.sim_time < end)  # after the contact transient
+    total = fb.values[keep] + fn.values[keep]  # both hands press the ledge on the bar
+    print(f"grind contact force after learning: mean {total.mean():.2f} N, "
+          f"5-95% [{np.percentile(total, 5):.2f}, {np.percentile(total, 95):.2f}] N")
+    assert total.mean() == pytest.approx(-5.0, abs=1.0)
+    assert np.mean(np.abs(total + 5.0) <= 1.0) >= 0.95
