@@ -18,6 +18,7 @@ from skilllang.cell import PyBulletCell, load_scenario
 
 SIM_SECONDS = 10.0
 SEED = 0
+REPEATS = 3
 
 
 def scripted_run(cell: PyBulletCell, cycles: int, instrument: bool = False) -> dict[str, float]:
@@ -73,13 +74,18 @@ def main() -> int:
     cell = PyBulletCell()
     try:
         cycles = int(round(SIM_SECONDS / cell.control_period))
-        cell.reset(scenario, SEED)
-        t_cell = scripted_run(cell, cycles)["wall"]
-        steps = cell.physics_steps()
-        cell.reset(scenario, SEED)
-        parts = scripted_run(cell, cycles, instrument=True)
-        cell.reset(scenario, SEED)  # the same loaded scene, stepped bare
-        t_bare = bare_run(cell, steps)
+        # Interleaved repeats, best of each: the machine is shared, the minimum is the cost.
+        t_cell, t_bare, parts = np.inf, np.inf, {}
+        for _ in range(REPEATS):
+            cell.reset(scenario, SEED)
+            t_cell = min(t_cell, scripted_run(cell, cycles)["wall"])
+            steps = cell.physics_steps()
+            cell.reset(scenario, SEED)  # the same loaded scene, stepped bare
+            t_bare = min(t_bare, bare_run(cell, steps))
+            cell.reset(scenario, SEED)
+            run = scripted_run(cell, cycles, instrument=True)
+            if not parts or run["wall"] < parts["wall"]:
+                parts = run
     finally:
         cell.close()
     ratio = t_cell / t_bare
