@@ -4,7 +4,8 @@ All figures come from this one run, on this machine: the full run (interpreter, 
 learning and the Rerun recording, on the real PyBulletCell) against a bare `stepSimulation`
 loop of the same scene for the same number of physics steps, plus the cell alone (`Cell.step`
 with no commands) and the run without recording, to show where the time goes.
-Targets (issue 4): overhead_vs_bare <= 1.5 and realtime_factor >= 5.
+Targets (issue 4): overhead_vs_bare <= 1.5 and realtime_factor >= 5; overhead_vs_cell isolates
+what the interpreter and the recording add to the cell's own stepping.
 The last line printed is one JSON object.
 """
 
@@ -107,6 +108,8 @@ def main(argv: list[str] | None = None) -> int:
         "overhead_vs_bare": round(wall_rec / wall_bare, 3),
         "overhead_no_recording_vs_bare": round(wall_norec / wall_bare, 3),
         "cell_only_vs_bare": round(wall_cell / wall_bare, 3),
+        # what this layer adds on top of the cell: interpreter, controllers, learning, recording
+        "overhead_vs_cell": round(wall_rec / wall_cell, 3),
         "realtime_factor": round(sim_time / wall_rec, 2),
         "targets": {"overhead_vs_bare": "<= 1.5", "realtime_factor": ">= 5"},
     }
@@ -116,6 +119,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"  cell only (Cell.step)         {wall_cell:7.3f} s   {wall_cell / wall_bare:.2f}x")
     print(f"  run without recording         {wall_norec:7.3f} s   {wall_norec / wall_bare:.2f}x")
     print(f"  run with recording            {wall_rec:7.3f} s   {wall_rec / wall_bare:.2f}x")
+    print(f"  run with recording / cell only {wall_rec / wall_cell:6.2f}x")
     print(f"  real-time factor (recording)  {sim_time / wall_rec:7.2f}x")
     print(json.dumps(figures))
     return 0
