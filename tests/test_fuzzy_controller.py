@@ -196,3 +196,28 @@ def test_surface_over_two_inputs():
     gx, gy, z = c.surface((0, 2), at=[0.0, 1.0, 0.0], n=11)
     assert z.shape == (11, 11)
     assert z[3, 7] == pytest.approx(c.evaluate([gx[3], 1.0, gy[7]]), abs=1e-12)
+
+
+@pytest.mark.parametrize("orders", [(5,), (6, 2), (3, 2, 3, 2, 2), (3, 2, 3, 2, 2, 3), (2,) * 6],
+                         ids=lambda o: "k" + "".join(map(str, o)))
+def test_single_point_kernel_for_high_orders_and_many_inputs(orders):
+    """The generated kernel is unrolled per shape: check the shapes the other tests miss."""
+    c = random_controller(11 + len(orders), orders)
+    X = points(c, 30, seed=3, margin=2.0)
+    expected = reference(c)(clip(c, X))
+    np.testing.assert_allclose([c.evaluate(x) for x in X], expected, atol=1e-12, rtol=0)
+    f = c.firing(X[0])
+    assert np.dot(c.flat_vertices[f.index], f.weight) == pytest.approx(expected[0], abs=1e-12)
+
+
+def test_the_memo_sees_a_list_changed_in_place():
+    c = random_controller(12, (3, 3))
+    x = [1.0, -2.0]
+    y0 = c.evaluate(x)
+    x[0] = -7.0
+    assert c.evaluate(x) == pytest.approx(float(reference(c)(np.array(x))[()]), abs=1e-12)
+    assert c.evaluate(x) != y0
+    with pytest.raises(ValueError, match="input 1 is NaN"):
+        c.evaluate([0.0, float("nan")])
+    with pytest.raises(ValueError, match="numbers"):
+        c.evaluate(["a", 0.0])

@@ -12,16 +12,17 @@ touch only those.
 
 from __future__ import annotations
 
-from bisect import bisect_right
 from collections.abc import Sequence
 from dataclasses import dataclass
 from itertools import product
-from typing import NamedTuple
 
 import numpy as np
-from numpy import array
 
+from skilllang.fuzzy.kernel import Active, NaNInput, make_kernel
 from skilllang.fuzzy.partition import Partition
+
+__all__ = ["Active", "Controller", "Firing", "active_block_offsets", "all_rules",
+           "expand_marginal", "rule_index"]
 
 MAX_INPUTS = 6
 BATCH_CHUNK = 16384  # points per vectorised block: bounds the (n, k^q) temporaries (~10 MB)
@@ -41,41 +42,6 @@ def active_block_offsets(shape: Sequence[int], orders: Sequence[int]) -> np.ndar
     grids = np.meshgrid(*[np.arange(k) * s for k, s in zip(orders, strides, strict=True)],
                         indexing="ij")
     return np.sum(grids, axis=0).reshape(-1).astype(np.int64)
-
-
-class Active(NamedTuple):
-    """The active block at a point: corner interval indices, flat index of its first vertex,
-    and weight factors wa (first n//2 inputs) and wb (the rest) with weight = wa (x) wb."""
-
-    base: int
-    corner: tuple[int, ...]
-    wa: np.ndarray  # (k_1 * .. * k_h,) float64
-    wb: np.ndarray  # (k_h+1 * .. * k_q,)
-
-
-def kronecker(factors: Sequence[Sequence[float]]) -> list[float]:
-    """Kronecker product of small vectors in plain floats (C order: last factor fastest)."""
-    n = len(factors)
-    if n == 2:  # the common case (4 inputs split 2 + 2): one comprehension
-        f0, f1 = factors
-        return [a * b for a in f0 for b in f1]
-    if n == 0:
-        return [1.0]
-    out = list(factors[0])
-    for f in factors[1:]:
-        out = [a * b for a in out for b in f]
-    return out
-
-
-def horner_flat(rows: Sequence[float], u: float, k: int) -> tuple[float, ...]:
-    """k polynomials of k ascending coefficients each, stored row after row, at u."""
-    out = []
-    for r in range(k):
-        acc = rows[r * k + k - 1]
-        for m in range(k - 2, -1, -1):
-            acc = acc * u + rows[r * k + m]
-        out.append(acc)
-    return tuple(out)
 
 
 def block_view(vertices: np.ndarray, partitions: Sequence[Partition]) -> np.ndarray:
@@ -144,11 +110,10 @@ class Controller:
         self._half = len(partitions) // 2
         self._nA = int(np.prod(self._orders[: self._half]))
         self._nB = int(np.prod(self._orders[self._half:]))
-        self._fast = tuple(
-            (list(p.inner), p.lo, p.hi, p.n_intervals, p._inv_h, p._flat_rows, p.order - 1,
-             stride)
-            for p, stride in zip(partitions, self._strides, strict=True))
-        self._last_key: tuple[float, ...] | None = None  # memo of the last point's active block
+        # straight-line code for this shape: xs -> Active (see kernel.py)
+        self._kernel = make_kernel(partitions, self._strides, self._half)
+        self._offsets_2d = self._offsets.reshape(self._nA, self._nB)
+        self._last_key: list[float] | None = None  # memo of the last point's active block
         self._last_active: Active = Active(0, (), np.ones(1), np.ones(1))
         self._last_firing: Firing | None = None
 
@@ -232,57 +197,27 @@ class Controller:
     # -- evaluation -------------------------------------------------------------------------
 
     def active(self, x: Sequence[float]) -> Active:
-        """The active block at x: its corner, its flat base index and the two Kronecker
+        """The active block at x: its flat base index, its corner and the two Kronecker
         factors of its weights. Memoised for the last point, because a control cycle
         evaluates and then learns at the same x."""
-        # plain floats: arithmetic on numpy scalars is several times slower
-        key = tuple(x.tolist()) if isinstance(x, np.ndarray) else tuple(x)
+        # plain floats: arithmetic on numpy scalars is several times slower; a fresh list, so
+        # a caller's later in-place change to x cannot make the memo stale
+        key = x.tolist() if isinstance(x, np.ndarray) else list(x)
         if key == self._last_key:
             return self._last_active
-        if len(key) != len(self._fast):
-            raise ValueError(f"controller {self.name!r} takes {len(self._fast)} inputs, "
-                             f"got {len(key)}")
-        base = 0
-        corner: list[int] = []
-        per_input: list[tuple[float, ...]] = []
-        # lengths checked above; strict=False is the cheaper zip
-        for xj, (inner, lo, hi, n_int, inv_h, rows, degree, stride) in zip(key, self._fast,
-                                                                             strict=False):
-            if not lo <= xj <= hi:  # clip to the universe; NaN fails both comparisons
-                if xj != xj:
-                    raise ValueError(f"controller {self.name!r}: input {len(corner)} is NaN")
-                xj = lo if xj < lo else hi
-            i = bisect_right(inner, xj, 0, n_int) - 1  # hi falls in the last interval
-            u = (xj - inner[i]) * inv_h[i]
-            # Horner on the interval's basis polynomials, unrolled for the common orders
-            if degree == 2:
-                a0, a1, a2, b0, b1, b2, c0, c1, c2 = rows[i]
-                per_input.append((a0 + u * (a1 + u * a2), b0 + u * (b1 + u * b2),
-                                  c0 + u * (c1 + u * c2)))
-            elif degree == 1:
-                a0, a1, b0, b1 = rows[i]
-                per_input.append((a0 + u * a1, b0 + u * b1))
-            elif degree == 3:
-                a0, a1, a2, a3, b0, b1, b2, b3, c0, c1, c2, c3, d0, d1, d2, d3 = rows[i]
-                per_input.append((a0 + u * (a1 + u * (a2 + u * a3)),
-                                  b0 + u * (b1 + u * (b2 + u * b3)),
-                                  c0 + u * (c1 + u * (c2 + u * c3)),
-                                  d0 + u * (d1 + u * (d2 + u * d3))))
-            else:
-                per_input.append(horner_flat(rows[i], u, degree + 1))
-            base += i * stride
-            corner.append(i)
-        half = self._half
-        if half == 2 and len(per_input) == 4:  # the common 4-input case, without calls
-            p0, p1, p2, p3 = per_input
-            wa = array([a * b for a in p0 for b in p1])
-            wb = array([a * b for a in p2 for b in p3])
-        else:
-            wa = array(kronecker(per_input[:half]))
-            wb = array(kronecker(per_input[half:]))
+        try:
+            active = self._kernel(key)
+        except NaNInput as err:
+            raise ValueError(f"controller {self.name!r}: {err}") from None
+        except (ValueError, TypeError):  # wrong length, or not numbers
+            if len(key) != len(self.partitions):
+                raise ValueError(f"controller {self.name!r} takes {len(self.partitions)} "
+                                 f"inputs, got {len(key)}") from None
+            raise ValueError(f"controller {self.name!r}: inputs must be numbers, "
+                             f"got {key!r}") from None
         self._last_key = key
         self._last_firing = None
-        self._last_active = active = Active(base, tuple(corner), wa, wb)
+        self._last_active = active
         return active
 
     def firing(self, x: Sequence[float]) -> Firing:
@@ -297,7 +232,14 @@ class Controller:
     def evaluate(self, x: Sequence[float]) -> float:
         """y(x): the weighted sum of the k^q active vertices."""
         a = self.active(x)
-        return float(self._blocks[a.corner].reshape(self._nA, self._nB).dot(a.wb).dot(a.wa))
+        # gather the block from a view starting at its first vertex: no index arithmetic
+        return float(a.wa.dot(self._flat[a.base:].take(self._offsets_2d)).dot(a.wb))
+
+    def add_to_block(self, a: Active, scale: float) -> None:
+        """vertices += scale * firing of block `a`, in place (a learning step)."""
+        # a view from the block's first vertex: the 2-D offsets table then needs no addition
+        seg = self._flat[a.base:]
+        seg[self._offsets_2d] += (scale * a.wa)[:, None] * a.wb
 
     def weights_of(self, a: Active) -> np.ndarray:
         """Flat firing strengths of an active block (wa (x) wb)."""

@@ -135,22 +135,20 @@ class Learner:
         Returns the scalar step c applied (dd_i = c * N_i); 0.0 while the buffer is filling.
         `firing` may pass controller.firing(x_now) when the caller already computed it.
         """
-        applied = 0.0
-        c = self.controller
         buffered = self._firings
+        applied = 0.0
         if len(buffered) == self.delay:
             applied = self.step_size(float(error), float(drift))
-            old = buffered[0]
             if applied != 0.0:
-                # indices within one firing are distinct, so a fancy-index add is exact
+                old = buffered[0]
                 if isinstance(old, Firing):
-                    c.flat_vertices[old.index] += applied * old.weight
-                else:  # an Active block: build its weights only now, scaled on the way
-                    c.flat_vertices[c.block_offsets + old.base] += (
-                        (applied * old.wa)[:, None] * old.wb).reshape(-1)
+                    # indices within one firing are distinct, so a fancy-index add is exact
+                    self.controller.flat_vertices[old.index] += applied * old.weight
+                else:  # an Active block: its weights are built only now, scaled on the way
+                    self.controller.add_to_block(old, applied)
         self._errors.append(float(error))
         # the cheap Active (memoised by the evaluation of x_now) stands in for its Firing
-        buffered.append(firing if firing is not None else c.active(x_now))
+        buffered.append(firing if firing is not None else self.controller.active(x_now))
         return applied
 
     def pending(self) -> list[Firing]:
