@@ -243,6 +243,9 @@ def test_seating_gives_a_torque_impulse_about_the_axis(rig):
     assert abs(grasp_tz) > 0.3
     assert rig.log[-1]["head_force"] > 0.0
     assert rig.log[-1]["depth"] == pytest.approx(rig.bolt_geom.thread_length, abs=5e-4)
+    g = rig.coupling.geometry
+    seat_turns = (g.thread_length + g.top) / g.pitch  # from the thread top to the head
+    assert rig.log[i1]["engaged_turns"] == pytest.approx(seat_turns, abs=0.05)
 
 
 def cross_force_swing(offset: float) -> tuple[float, float]:

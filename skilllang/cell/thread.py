@@ -23,6 +23,7 @@ Quat = tuple[float, float, float, float]  # x, y, z, w (PyBullet order)
 TWO_PI = 2.0 * math.pi
 STATES: tuple[str, ...] = ("free", "on_start", "engaged", "jammed", "seated")
 STATE_CODE: dict[str, int] = {name: i for i, name in enumerate(STATES)}
+_IN_THREAD = ("engaged", "jammed", "seated")
 
 
 # ----------------------------------------------------------------------------------------------
@@ -711,7 +712,7 @@ class ThreadCoupling:
         """A released bolt in a self-locking thread stays where it is: hold it to the block with
         a fixed constraint of finite force until a hand takes it again. Returns locked."""
         c = self.client
-        want = (not held_b) and self._self_locking and self.state in ("engaged", "jammed", "seated")
+        want = (not held_b) and self._self_locking and self.state in _IN_THREAD
         if want and self._lock is None:
             pos_k, q_k = pb.getBasePositionAndOrientation(self.block_id, physicsClientId=c)
             pos_b, q_b = pb.getBasePositionAndOrientation(self.bolt_id, physicsClientId=c)
@@ -807,7 +808,9 @@ class ThreadCoupling:
 
     def diagnostics(self) -> dict[str, float]:
         """Ground truth of the last apply(): depth (m, tip below the hole entrance), turns
-        (clockwise, unwrapped), state_code (index in STATES), axial_force and radial_force (N,
+        (clockwise, unwrapped, since reset), engaged_turns (clockwise turns past the thread top
+        on the engaged helix: (L - chamfer) / P at seating; 0 outside the thread), state_code
+        (index in STATES), axial_force and radial_force (N,
         on the bolt, hole frame), friction_torque and axis_torque (N*m, the friction part and the
         whole torque about the axis on the bolt, clockwise-positive), head_force (N),
         helix_error (m, tip above its helix position; 0 unless engaged/jammed/seated),
@@ -817,6 +820,7 @@ class ThreadCoupling:
         return {
             "depth": -tip[2],
             "turns": theta / TWO_PI,
+            "engaged_turns": (theta - self.theta_e) / TWO_PI if state in _IN_THREAD else 0.0,
             "state_code": float(STATE_CODE[state]),
             "axial_force": f_axial,
             "radial_force": math.hypot(f_radial[0], f_radial[1]),
