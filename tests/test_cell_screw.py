@@ -198,8 +198,6 @@ def test_contact_forces_while_screwing_are_of_the_papers_order(screw_run: ScrewR
     assert np.percentile(cross, 95) < 10.0
 
 
-@pytest.mark.xfail(strict=False, reason="thread model (skilllang/cell/thread.py): once seated, "
-                   "the turned bolt meets only head friction (~0.015 N*m), no clamping torque")
 def test_seating_gives_a_torque_impulse_about_the_approach_axis(screw_run: ScrewRun) -> None:
     before = np.array([r["tz"] for r in screw_run.screw_log if r["state"] == 2.0])
     after = np.array([r["tz"] for r in screw_run.seat_log if r["state"] == 4.0])
