@@ -15,6 +15,7 @@ from skilllang.cell.sensor import WristSensor, lowpass_alpha
 
 FINGER_OPEN = 0.03  # m per finger (URDF limit)
 EXACT_HOLD_FORCE = 1e4  # N*m: the "exact tracking" mode pins the joints to their targets
+GRAVITY_EVERY = 4  # control cycles between two evaluations of the gravity feed-forward
 
 
 def _indices(client: int, body: int) -> dict[str, int]:
@@ -51,6 +52,8 @@ class SimArm:
     _pd_velocity: list = field(default_factory=lambda: [0.0] * 6)
     _pd_feedforward: list = field(default_factory=lambda: [0.0] * 6)
     _pd_active: bool = False
+    _gravity: np.ndarray = field(default_factory=lambda: np.zeros(6))
+    _gravity_age: int = 0
     _cache: dict = field(default_factory=dict)
 
     def load(self) -> None:
@@ -174,20 +177,11 @@ class SimArm:
                     2.0 * np.pi * self.vibration_hz * t + self.vibration_phase)
             tau = np.zeros(6)
             if self.gravity_compensation:
-                states = pb.getJointStates(body, self.movable, physicsClientId=c)
-                q_all = [s[0] for s in states]
-                zero = [0.0] * len(q_all)
-                tau = self.gravity_sign * np.array(pb.calculateInverseDynamics(
-                    body, q_all, zero, zero, physicsClientId=c)[:6])
-                if self.payload_mass > 0.0:
-                    # The held part's weight at its centre of mass; PyBullet's Jacobian is in
-                    # the base frame, so gravity is rotated into it.
-                    jac = np.array(pb.calculateJacobian(
-                        body, self.tool_link, self.payload_com.tolist(), q_all, zero, zero,
-                        physicsClientId=c)[0])[:, :6]
-                    weight = self.base_rotation.T @ np.array(
-                        [0.0, 0.0, self.desc.gravity * self.payload_mass])
-                    tau = tau - jac.T @ weight
+                # The configuration changes little in a few cycles: the torques are reused.
+                if self._gravity_age % GRAVITY_EVERY == 0 or not self._pd_active:
+                    self._gravity = self._gravity_torques()
+                self._gravity_age += 1
+                tau = self._gravity
             # The joint target ramps from where it is to the new one over the cycle, with that
             # ramp's velocity fed forward (the interpolator of a robot controller).
             if not self._pd_active:
@@ -200,6 +194,25 @@ class SimArm:
                                      targetPositions=[self.finger_target] * 2,
                                      forces=[self.desc.control.finger_force] * 2,
                                      physicsClientId=c)
+
+    def _gravity_torques(self) -> np.ndarray:
+        """Joint torques holding the arm and its payload against gravity, now."""
+        c, body = self.client, self.body
+        states = pb.getJointStates(body, self.movable, physicsClientId=c)
+        q_all = [s[0] for s in states]
+        zero = [0.0] * len(q_all)
+        tau = self.gravity_sign * np.array(pb.calculateInverseDynamics(
+            body, q_all, zero, zero, physicsClientId=c)[:6])
+        if self.payload_mass > 0.0:
+            # The held part's weight at its centre of mass; PyBullet's Jacobian is in the base
+            # frame, so gravity is rotated into it.
+            jac = np.array(pb.calculateJacobian(
+                body, self.tool_link, self.payload_com.tolist(), q_all, zero, zero,
+                physicsClientId=c)[0])[:, :6]
+            weight = self.base_rotation.T @ np.array(
+                [0.0, 0.0, self.desc.gravity * self.payload_mass])
+            tau = tau - jac.T @ weight
+        return tau
 
     def torque_step(self) -> None:
         """Every physics step: the joint PD torque, tau = kp (q* - q) + kd (v* - v) + gravity,

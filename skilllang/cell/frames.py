@@ -68,6 +68,10 @@ def apply_increment(
     """x(t+1) = x + dx and R(t+1) = Rot(z)Rot(y)Rot(x) R, with the increment given in the tool
     frame ("tool": dx rotated into the base frame, rotation about the tool's own axes) or in the
     base frame ("world" / "base")."""
+    if frame not in ("tool", "world", "base"):
+        raise ValueError(f"unknown frame {frame!r}: expected 'tool', 'world' or 'base'")
+    if not np.any(angles):
+        return position + (rotation @ translation if frame == "tool" else translation), rotation
     inc = rot_zyx(angles)
     if frame == "tool":
         return position + rotation @ translation, rotation @ inc

@@ -204,6 +204,7 @@ class PyBulletCell:
         for name, a in self._arms.items():
             g = self._grasps.get(name)
             a.payload_mass, a.payload_com = 0.0, np.zeros(3)
+            a._gravity_age = 0  # the feed-forward is recomputed with the new payload
             if g is None or not g.holding:
                 continue
             part = next(k for k, v in self._scene.parts.items() if v == g.part)
