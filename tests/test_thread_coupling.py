@@ -416,3 +416,20 @@ def test_bolt_released_on_the_thread_start_rests_there(rig):
     assert depth[-1] == pytest.approx(expected, abs=5e-5)
     assert tail[-1]["turns"] == pytest.approx(d0["turns"], abs=0.01)
     assert max(d["radial_offset"] for d in tail) < 1e-4
+
+
+def test_a_bolt_pressed_against_the_bore_wall_rests_on_the_thread_start():
+    # 0.5 mm off the axis (beyond the 0.3 mm clearance), already below the chamfer
+    r = Rig(tip=(0.0005, 0.0, -0.002))
+    try:
+        r.push = 3.0
+        r.step(240)
+        d = r.log[-1]
+        assert r.coupling.state == "on_start"
+        g = r.coupling.geometry
+        # carried by the start flank (at most one pitch under the thread top), not fallen through
+        assert d["depth"] < -g.top + g.pitch + 2e-3
+        assert d["axial_force"] == pytest.approx(3.0 + r.bolt_geom.mass * G, rel=0.05)
+        assert d["radial_force"] > 0.5  # the wall holds the tip off its axis
+    finally:
+        r.close()

@@ -181,8 +181,13 @@ def test_state_machine_entry_engage_seat_and_back():
     kw = dict(rho=0.0, tilt=0.0, radial_force=0.0)
     assert next_state(g, p, "free", 0.0, pz=0.001, theta_prev=0, theta=0, **kw)[0] == "free"
     assert next_state(g, p, "free", 0.0, pz=-0.001, theta_prev=0, theta=0, **kw)[0] == "on_start"
-    # off the hole's axis by more than the clearance: stays free
-    off = dict(kw, rho=g.clearance * 1.5)
+    # on the chamfer or against the bore wall the tip is in the hole's mouth too
+    wall = dict(kw, rho=g.clearance * 1.5)
+    assert next_state(g, p, "free", 0.0, pz=-0.005, theta_prev=0, theta=0, **wall)[0] == (
+        "on_start"
+    )
+    # beyond the chamfer it is on (or in) the face: stays free
+    off = dict(kw, rho=g.clearance + g.chamfer + 1e-4)
     assert next_state(g, p, "free", 0.0, pz=-0.001, theta_prev=0, theta=0, **off)[0] == "free"
     # clockwise past the start with the tip on the flank engages; theta_e one turn back
     z = g.top - 0.99 * g.pitch
@@ -239,6 +244,7 @@ def test_initial_state_from_the_placed_pose():
     g = _g()
     assert initial_state(g, 0.0, 0.002, 0.3) == ("free", 0.0)
     assert initial_state(g, 0.005, -0.006, 0.3) == ("free", 0.0)  # beside the hole, in the block
+    assert initial_state(g, 0.001, -0.001, 0.3)[0] == "on_start"  # on the chamfer
     assert initial_state(g, 0.0, g.top - 0.5 * g.pitch, 0.3)[0] == "on_start"
     pz = g.top - 2.5 * g.pitch
     state, theta_e = initial_state(g, 0.0, pz, 0.3)

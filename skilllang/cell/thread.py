@@ -318,7 +318,7 @@ def initial_state(g: ThreadGeometry, rho: float, pz: float, theta: float) -> tup
         theta_e = theta - TWO_PI * (g.top - pz) / g.pitch
         seated = pz <= -g.thread_length
         return ("seated" if seated else "engaged"), theta_e
-    if rho < g.clearance and pz < 0.0:
+    if rho < g.clearance + g.chamfer and pz < 0.0:
         return "on_start", 0.0
     return "free", 0.0
 
@@ -340,7 +340,9 @@ def next_state(
 
     theta_e is the clockwise angle at which the engaged helix stands at the thread top."""
     if state == "free":
-        if rho < g.clearance and pz < 0.0:
+        # below the face within the chamfer: the tip is in the hole's mouth (cone or bore wall
+        # guide it), and the start flank will carry it once it gets down there
+        if rho < g.clearance + g.chamfer and pz < 0.0:
             return "on_start", theta_e
         return "free", theta_e
     if state == "on_start":
