@@ -1,9 +1,9 @@
-"""Cell overhead: the screwing scenario stepped 10 simulated seconds with scripted corrections,
-against a bare stepSimulation loop of the same loaded scene for the same number of steps.
+"""Cell overhead: the screwing scene stepped by the cell against a bare stepSimulation loop."""
 
-Prints both wall times, the ratio (target <= 1.3) and the real-time factor (target >= 10); the
-last line is one JSON object. Run: .venv/bin/python benchmarks/bench_cell.py
-"""
+# 10 simulated seconds with scripted corrections, against the bare loop of the same loaded scene
+# for the same number of steps; prints both wall times, the ratio (target <= 1.3) and the
+# real-time factor (target >= 10); the last line is one JSON object.
+# Run: .venv/bin/python benchmarks/bench_cell.py
 
 from __future__ import annotations
 

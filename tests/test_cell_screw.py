@@ -1,5 +1,4 @@
-"""The screwing task through the cell: the bolt in the bolt-hand's gripper, turned by the wrist,
-in the block held (on its fixture) by the nut-hand; real PyBullet, headless."""
+"""The screwing task through the cell: bolt in the bolt-hand turned by the wrist (PyBullet)."""
 
 from __future__ import annotations
 

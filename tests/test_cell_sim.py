@@ -1,5 +1,4 @@
-"""The simulated cell itself: kinematics, wrist sensors, grasps, closed chains, seeds, every
-uncertainty parameter, drawing data and error handling (real PyBullet, headless)."""
+"""The simulated cell: kinematics, sensors, grasps, closed chains, seeds, uncertainties."""
 
 from __future__ import annotations
 
@@ -367,3 +366,10 @@ def test_an_aligned_ledge_goes_over_the_peg_or_into_the_slot(cell: PyBulletCell,
 
     assert lowest_force(0.0) > -1.5  # hole over the peg / block into the slot: no contact
     assert lowest_force(5.0) < -3.0  # 5 mm off: the ledge lands on the peg / the walls
+
+
+def test_the_gui_without_a_display_is_a_clear_error(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.setattr("sys.platform", "linux")
+    with pytest.raises(RuntimeError, match="needs a display"):
+        PyBulletCell(gui=True)

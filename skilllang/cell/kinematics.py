@@ -1,7 +1,7 @@
-"""Forward kinematics, Jacobian and Newton IK of a 6R arm (pure numpy, warm-started per cycle).
+"""Forward kinematics, Jacobian and warm-started Newton IK of a 6R arm (plain floats, numpy)."""
 
-PyBullet's damped IK needs hundreds of iterations to reach micrometres from a lagging joint
-state; Newton steps from the previous cycle's solution converge in one or two."""
+# Why not PyBullet's IK: its damped solver needs hundreds of iterations to reach micrometres
+# from a lagging joint state; Newton steps from the previous cycle's solution need one.
 
 from __future__ import annotations
 

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import contextlib
+import os
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -35,6 +37,10 @@ class PyBulletCell:
         self.desc = load_description(Path(description) if description is not None else None)
         self.control_period = self.desc.control_period
         self.safety = self.desc.safety
+        if gui and sys.platform.startswith("linux") and not os.environ.get("DISPLAY"):
+            # PyBullet would print "cannot connect to X server" and end the process.
+            raise RuntimeError("the PyBullet GUI needs a display (DISPLAY is not set); "
+                               "run headless instead")
         self.client = pb.connect(pb.GUI if gui else pb.DIRECT)
         if self.client < 0:
             raise RuntimeError("could not connect to PyBullet")
