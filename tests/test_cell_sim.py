@@ -373,3 +373,19 @@ def test_the_gui_without_a_display_is_a_clear_error(monkeypatch: pytest.MonkeyPa
     monkeypatch.setattr("sys.platform", "linux")
     with pytest.raises(RuntimeError, match="needs a display"):
         PyBulletCell(gui=True)
+
+
+def test_two_cells_in_one_process_do_not_interfere(cell: PyBulletCell) -> None:
+    other = PyBulletCell()
+    try:
+        rows = []
+        for c in (cell, other):
+            c.reset(load_scenario("uncertain"), 9)
+        for _ in range(15):
+            for c in (cell, other):
+                c.command(B, np.array([0.0, 0.0, 3e-4]), np.array([0.0, 0.0, 0.01]))
+                c.step()
+            rows.append((cell.state(B).wrench.copy(), other.state(B).wrench.copy()))
+        assert all(np.array_equal(a, b) for a, b in rows)
+    finally:
+        other.close()
