@@ -1,5 +1,7 @@
-"""Threaded contact between the bolt and the block's hole: a geometric state machine whose penalty
-forces are applied to both bodies every physics step (PyBullet has no thread or helical joint).
+"""The threaded contact between bolt and block (PyBullet has none), applied every physics step.
+
+A geometric state machine (free, on_start, engaged, jammed, seated) whose penalty forces and
+torques go to the bolt and, opposite, to the block.
 
 The geometry (hole-frame coordinates, unwrapped rotation, sawtooth thread start, helix, hole
 profile, jam test, stable stiffness) lives in small pure functions of plain floats; the class
