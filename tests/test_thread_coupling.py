@@ -34,9 +34,11 @@ class Rig:
         dt: float = DT,
         block_yaw: float = 0.0,
         block_held: bool = False,
+        gravity: tuple[float, float, float] = (0.0, 0.0, -G),
     ) -> None:
         self.c = pb.connect(pb.DIRECT)
-        pb.setGravity(0, 0, -G, physicsClientId=self.c)
+        pb.setGravity(*gravity, physicsClientId=self.c)
+        self.g_z = -gravity[2]  # what the push compensates on the gripper
         pb.setTimeStep(dt, physicsClientId=self.c)
         self.bolt_geom = bolt or BoltGeometry()
         self.block_geom = block or BlockGeometry()
@@ -110,7 +112,7 @@ class Rig:
                 self.slide, jointChildPivot=[self.x, self.y, pg[2]], jointChildFrameOrientation=q,
                 maxForce=2000.0, physicsClientId=c,
             )
-            up = self.GRIPPER_MASS * G - self.push
+            up = self.GRIPPER_MASS * self.g_z - self.push
             pb.applyExternalForce(
                 self.gripper, -1, [0, 0, up], pg, pb.WORLD_FRAME, physicsClientId=c
             )
@@ -305,7 +307,16 @@ def test_counterclockwise_unscrews(rig):
     assert rig.coupling.state == "on_start"  # out of the thread, back on its start
 
 
-def test_released_bolt_stays_put(rig):
+@pytest.mark.parametrize("gravity", [(0.0, 0.0, -G), (-G, 0.0, 0.0)], ids=["along", "across"])
+def test_released_bolt_stays_put(gravity):
+    rig = Rig(gravity=gravity)  # gravity along the hole axis, or across it (a horizontal bolt)
+    try:
+        _released_bolt_stays_put(rig)
+    finally:
+        rig.close()
+
+
+def _released_bolt_stays_put(rig: Rig) -> None:
     notch_and_engage(rig)
     rig.turn(1.5 * math.tau, speed=3.0)
     rig.push = 0.0
