@@ -203,8 +203,10 @@ class Controller:
         # plain floats: arithmetic on numpy scalars is several times slower; a fresh list, so
         # a caller's later in-place change to x cannot make the memo stale
         key = x.tolist() if isinstance(x, np.ndarray) else list(x)
-        if key == self._last_key:
-            return self._last_active
+        return self._last_active if key == self._last_key else self._locate(key)
+
+    def _locate(self, key: list[float]) -> Active:
+        """Run the kernel on a new point and memoise its active block."""
         try:
             active = self._kernel(key)
         except NaNInput as err:
@@ -231,7 +233,8 @@ class Controller:
 
     def evaluate(self, x: Sequence[float]) -> float:
         """y(x): the weighted sum of the k^q active vertices."""
-        a = self.active(x)
+        key = x.tolist() if isinstance(x, np.ndarray) else list(x)  # as in active(), inlined
+        a = self._last_active if key == self._last_key else self._locate(key)
         # gather the block from a view starting at its first vertex: no index arithmetic
         return float(a.wa.dot(self._flat[a.base:].take(self._offsets_2d)).dot(a.wb))
 
@@ -239,7 +242,8 @@ class Controller:
         """vertices += scale * firing of block `a`, in place (a learning step)."""
         # a view from the block's first vertex: the 2-D offsets table then needs no addition
         seg = self._flat[a.base:]
-        seg[self._offsets_2d] += (scale * a.wa)[:, None] * a.wb
+        # the outer product as a (nA, 1) x (1, nB) dot: half the cost of a broadcast multiply
+        seg[self._offsets_2d] += (scale * a.wa)[:, None].dot(a.wb[None])
 
     def weights_of(self, a: Active) -> np.ndarray:
         """Flat firing strengths of an active block (wa (x) wb)."""

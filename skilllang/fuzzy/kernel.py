@@ -47,13 +47,15 @@ def _kronecker_lines(names: list[list[str]], out: str) -> list[str]:
         return [f"    {out} = (1.0,)"]
     lines: list[str] = []
     current = names[0]
-    for level, factor in enumerate(names[1:], start=1):
+    for level, factor in enumerate(names[1:-1], start=1):  # partial products, named
         nxt = []
         for a, b in product(current, factor):
             name = f"{out}{level}_{len(nxt)}"
             lines.append(f"    {name} = {a} * {b}")
             nxt.append(name)
         current = nxt
+    if len(names) > 1:  # the last level straight into the tuple
+        current = [f"{a} * {b}" for a, b in product(current, names[-1])]
     lines.append(f"    {out} = ({', '.join(current)},)")
     return lines
 
@@ -65,7 +67,8 @@ def kernel_source(orders: tuple[int, ...], half: int) -> str:
     lines = ["def kernel(xs):", f"    {', '.join(f'x{j}' for j in range(q))}, = xs"]
     weights: list[list[str]] = []
     for j, k in enumerate(orders):
-        coeffs = [f"c{j}_{m}" for m in range(k * k)]
+        # the last basis is 1 - the others (partition of unity): its coefficients go unread
+        coeffs = [f"c{j}_{m}" for m in range((k - 1) * k)] + ["_"] * k
         lines += [
             f"    if not lo{j} <= x{j} <= hi{j}:  # clip to the universe; NaN fails both",
             f"        if x{j} != x{j}:",
@@ -76,13 +79,15 @@ def kernel_source(orders: tuple[int, ...], half: int) -> str:
             f"    {', '.join(coeffs)}, = rows{j}[i{j}]",
         ]
         names = []
-        for r in range(k):
+        for r in range(k - 1):
             row = coeffs[r * k:(r + 1) * k]
             horner = row[-1]
             for c in reversed(row[:-1]):
                 horner = f"{c} + u * ({horner})"
             names.append(f"w{j}_{r}")
             lines.append(f"    w{j}_{r} = {horner}")
+        names.append(f"w{j}_{k - 1}")
+        lines.append(f"    w{j}_{k - 1} = 1.0 - {' - '.join(names[:-1])}")
         weights.append(names)
     lines += _kronecker_lines(weights[:half], "wa")
     lines += _kronecker_lines(weights[half:], "wb")

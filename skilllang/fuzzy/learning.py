@@ -104,6 +104,17 @@ class Learner:
         self.rate = rule.rate_at(0)
         self.rate_osc = rule.rate_osc_at(0)
         self.oscillations = 0  # cycles in this practice step where rule (c) saw a sign change
+        self._plain = rule.kind == "a"
+
+    @property
+    def rate(self) -> float:
+        """eps of this practice step."""
+        return self._rate
+
+    @rate.setter
+    def rate(self, value: float) -> None:
+        self._rate = float(value)
+        self._gain = self.rule.sign * self._rate  # rule (a)'s step per unit error
 
     def begin_practice(self, step: int) -> None:
         """Start practice step `step` (from 0): pick the rates, clear the buffers."""
@@ -136,9 +147,11 @@ class Learner:
         `firing` may pass controller.firing(x_now) when the caller already computed it.
         """
         buffered = self._firings
+        e = float(error)
         applied = 0.0
         if len(buffered) == self.delay:
-            applied = self.step_size(float(error), float(drift))
+            # rule (a), the common case, without the call into step_size
+            applied = self._gain * e if self._plain else self.step_size(e, float(drift))
             if applied != 0.0:
                 old = buffered[0]
                 if isinstance(old, Firing):
@@ -146,7 +159,7 @@ class Learner:
                     self.controller.flat_vertices[old.index] += applied * old.weight
                 else:  # an Active block: its weights are built only now, scaled on the way
                     self.controller.add_to_block(old, applied)
-        self._errors.append(float(error))
+        self._errors.append(e)
         # the cheap Active (memoised by the evaluation of x_now) stands in for its Firing
         buffered.append(firing if firing is not None else self.controller.active(x_now))
         return applied
