@@ -41,6 +41,7 @@ class PyBulletCell:
             # PyBullet would print "cannot connect to X server" and end the process.
             raise RuntimeError("the PyBullet GUI needs a display (DISPLAY is not set); "
                                "run headless instead")
+        self.gui = gui
         self.client = pb.connect(pb.GUI if gui else pb.DIRECT)
         if self.client < 0:
             raise RuntimeError("could not connect to PyBullet")
@@ -96,6 +97,9 @@ class PyBulletCell:
         self._update_payloads()
         self._collect_link_shapes()
         self._nonfinite = False
+        if self.gui:
+            # Look at the rendezvous point from the side of the two hanging arms.
+            pb.resetDebugVisualizerCamera(0.9, 60.0, -25.0, [0.22, 0.0, 0.25], physicsClientId=c)
         for arm in self._arms.values():
             arm.refresh()
             arm.sensor.reset(arm.raw_wrench())  # type: ignore[union-attr]
