@@ -54,6 +54,7 @@ class SimArm:
     _pd_active: bool = False
     _gravity: np.ndarray = field(default_factory=lambda: np.zeros(6))
     _gravity_age: int = 0
+    _solved_for: tuple[bytes, bytes] | None = None
     _cache: dict = field(default_factory=dict)
 
     def load(self) -> None:
@@ -144,6 +145,7 @@ class SimArm:
         self.set_configuration(q, self.finger_target)
         self.command_position, self.command_rotation = position.copy(), rotation.copy()
         self.last_target = q.copy()
+        self._solved_for = None
         return err
 
     # --- control ----------------------------------------------------------------------------
@@ -151,10 +153,17 @@ class SimArm:
     def apply_control(self, t: float) -> None:
         """Once per cycle: IK for the commanded pose, then joint targets for the PD motors."""
         c, body = self.client, self.body
-        # Warm start from the last cycle's solution: the target moved by well under a mm.
-        q_t, _ = solve_ik(self.chain, self.command_position, self.command_rotation,
-                          self.last_target, iterations=self.desc.control.ik_iterations,
-                          verify=self.exact)
+        # Warm start from the last cycle's solution: the target moved by well under a mm. An
+        # arm whose command did not change keeps its solution (a holding hand costs nothing).
+        key = (self.command_position.tobytes(), self.command_rotation.tobytes())
+        if key == self._solved_for and not self.exact:
+            q_t = self.last_target.copy()
+        else:
+            q_t, err = solve_ik(self.chain, self.command_position, self.command_rotation,
+                                self.last_target, iterations=self.desc.control.ik_iterations,
+                                verify=self.exact)
+            # Solved to the last digit only when the step started close: else solve again.
+            self._solved_for = key if err < 1e-9 else None
         # A controller never drives a joint into its hard stop: it clamps the targets to the
         # range and the commanded pose saturates there (so it cannot wind up past a limit).
         q_c = np.clip(q_t, self.lower, self.upper)
