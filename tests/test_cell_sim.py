@@ -389,3 +389,25 @@ def test_two_cells_in_one_process_do_not_interfere(cell: PyBulletCell) -> None:
         assert all(np.array_equal(a, b) for a, b in rows)
     finally:
         other.close()
+
+
+def test_the_sensor_reports_one_cycle_late_and_low_passed(cell: PyBulletCell) -> None:
+    cell.reset(Scenario("face", "screw", FACE), 5)
+    for _ in range(150):  # down onto the block face
+        cell.command(B, np.array([0.0, 0.0, 2e-4]), np.zeros(3))
+        cell.step()
+        if cell.diagnostics()[f"{B}.raw_fz"] < 3.0:  # below the tared weight: contact
+            break
+    run(cell, 30)
+    raw, reported = [], []
+    for k in range(12):
+        cell.command(B, np.array([0.0, 0.0, 1e-3 if k == 2 else 0.0]), np.zeros(3))
+        cell.step()
+        raw.append(cell.diagnostics()[f"{B}.raw_fz"])
+        reported.append(cell.state(B).wrench[2])
+    raw0 = raw[0]
+    first = next(k for k, v in enumerate(raw) if v < raw0 - 0.2)  # the push shows in physics
+    assert abs(reported[first] - reported[first - 1]) < 0.05  # ... not yet in the reading
+    assert reported[first + 1] < reported[first] - 0.05  # one cycle later it does,
+    # low-passed: by less than the raw cycle mean moved (first-order filter, 0.01 s)
+    assert reported[first] - reported[first + 1] < raw[first - 1] - raw[first]
