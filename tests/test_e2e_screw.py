@@ -133,45 +133,35 @@ def screw_in_cross_rms(step: dict) -> float:
     return float(np.hypot(rms["x"], rms["y"]))
 
 
-@pytest.fixture(scope="module")
-def from_zero() -> dict:
-    """The main task as the very first practice step, from zero X/Y vertices."""
-    program = compile_file(SCREW)
-    first = dataclasses.replace(program, curriculum=())
-    cell = new_cell()
-    try:
-        res = run_program(first, cell, cell_scenario("default"), RunOptions(practice=1),
-                          fuzzy_laws(first))
-    finally:
-        cell.close()
-    return res.practice[0].to_dict()
-
-
 def cell_scenario(name: str):
     from skilllang.cell import load_scenario
 
     return load_scenario(name)
 
 
-def test_curriculum_lowers_the_cross_force_during_screw_in(screw_run, from_zero) -> None:
-    _, doc, _, _ = screw_run
-    before, after = screw_in_cross_rms(from_zero), screw_in_cross_rms(main_step(doc))
-    print(f"RMS cross force in screw_in: first practice step {before:.3f} N, after the "
-          f"curriculum {after:.3f} N ({100 * (1 - after / before):.0f}% lower)")
-    assert after < before
-
-
-@pytest.mark.xfail(strict=False, reason="measured 19% lower on the default scenario (0.29 N -> "
-                   "0.24 N RMS; 52% on 'uncertain', 3.2 N -> 1.5 N), short of the 70% target")
-def test_curriculum_cuts_the_cross_force_by_70_percent(screw_run, from_zero) -> None:
-    _, doc, _, _ = screw_run
-    assert screw_in_cross_rms(main_step(doc)) <= 0.3 * screw_in_cross_rms(from_zero)
+@pytest.fixture(scope="module")
+def off_centre() -> tuple[int, dict]:
+    """compare on the 2 mm off-centre grasp: the skill (curriculum, main) and no force control."""
+    return cli_json(["compare", str(SCREW), "--baseline", "none", "--scenario", "offset_2mm",
+                     "--json"])
 
 
 @pytest.fixture(scope="module")
-def off_centre() -> tuple[int, dict]:
-    return cli_json(["compare", str(SCREW), "--baseline", "none", "--scenario", "offset_2mm",
-                     "--json"])
+def first_steps() -> dict[str, dict]:
+    """The main task on offset_2mm as the very first practice step, from the skill's initial
+    vertices (zero for X and Y): once learning as it goes, once not learning at all."""
+    program = compile_file(SCREW)
+    first = dataclasses.replace(program, curriculum=())
+    out = {}
+    cell = new_cell()
+    try:
+        for name, learn in (("learning", True), ("untrained", False)):
+            res = run_program(first, cell, cell_scenario("offset_2mm"),
+                              RunOptions(practice=1, learn=learn), fuzzy_laws(first))
+            out[name] = res.practice[0].to_dict()
+    finally:
+        cell.close()
+    return out
 
 
 def test_off_centre_grasp_fails_without_force_control(off_centre) -> None:
@@ -182,14 +172,41 @@ def test_off_centre_grasp_fails_without_force_control(off_centre) -> None:
     assert base["success"] is False
 
 
-@pytest.mark.xfail(strict=False, reason="offset_2mm scene: a bolt tip ~0.5 mm off the hole axis "
-                   "is neither caught on the thread start nor stopped by the bore wall; it "
-                   "sinks 21 mm through the hole in the 'free' state (thread.py), and a later "
-                   "hold loses the part")
 def test_off_centre_grasp_succeeds_with_force_control(off_centre) -> None:
     code, doc = off_centre
-    assert doc["skill"]["success"] is True, doc["skill"]["cause"]
+    skill = doc["skill"]
+    assert skill["success"] is True, skill["cause"]
+    assert skill["practice"][-1]["regrasps"] >= 1
     assert code == 0
+
+
+def test_curriculum_cuts_the_cross_force_of_the_untrained_controllers(off_centre,
+                                                                      first_steps) -> None:
+    before = screw_in_cross_rms(first_steps["untrained"])
+    after = screw_in_cross_rms(off_centre[1]["skill"]["practice"][-1])
+    print(f"offset_2mm, RMS cross force in screw_in: untrained {before:.3f} N, after the "
+          f"curriculum {after:.3f} N ({100 * (1 - after / before):.0f}% lower)")
+    assert after <= 0.3 * before
+
+
+def test_curriculum_lowers_the_cross_force_of_a_first_practice_step(off_centre,
+                                                                    first_steps) -> None:
+    before = screw_in_cross_rms(first_steps["learning"])
+    after = screw_in_cross_rms(off_centre[1]["skill"]["practice"][-1])
+    print(f"offset_2mm, RMS cross force in screw_in: first practice step (learning) "
+          f"{before:.3f} N, after the curriculum {after:.3f} N "
+          f"({100 * (1 - after / before):.0f}% lower)")
+    assert after < before
+
+
+@pytest.mark.xfail(strict=False, reason="a first practice step that learns as it goes already "
+                   "cancels most cross force: measured 18% lower after the curriculum "
+                   "(0.34 N -> 0.28 N RMS on offset_2mm), short of 70%; against untrained "
+                   "controllers it is 81% lower (1.47 N -> 0.28 N)")
+def test_curriculum_cuts_the_cross_force_of_a_first_practice_step_by_70_percent(
+        off_centre, first_steps) -> None:
+    after = screw_in_cross_rms(off_centre[1]["skill"]["practice"][-1])
+    assert after <= 0.3 * screw_in_cross_rms(first_steps["learning"])
 
 
 def test_abort_names_the_phase_keeps_the_recording_and_saves_nothing(tmp_path, capsys) -> None:
