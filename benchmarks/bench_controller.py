@@ -37,13 +37,10 @@ UNIVERSE = (-10.0, 10.0)
 @dataclass(frozen=True)
 class Timing:
     name: str
-    ours: float  # s per unit of work
+    ours: float  # s per unit of work (median over rounds)
     reference: float
     reference_name: str
-
-    @property
-    def ratio(self) -> float:
-        return self.ours / self.reference
+    ratio: float  # median over rounds of ours / reference, each pair timed back to back
 
 
 def build_controller(order: int, rng: np.random.Generator) -> Controller:
@@ -67,13 +64,16 @@ def per_call(fn: Callable[[], object], calls: int) -> float:
 
 
 def interleaved(ours: Callable[[], object], ref: Callable[[], object], calls: int,
-                rounds: int) -> tuple[float, float]:
-    """Median per-call times over `rounds` alternating rounds (ours first, then reference)."""
+                rounds: int) -> tuple[float, float, float]:
+    """Median per-call times over `rounds` alternating rounds, and the median of the rounds'
+    ratios: each round times ours and then the reference back to back, so a change of machine
+    load between rounds cancels in that round's ratio."""
     a, b = [], []
     for _ in range(rounds):
         a.append(per_call(ours, calls))
         b.append(per_call(ref, calls))
-    return statistics.median(a), statistics.median(b)
+    ratio = statistics.median(x / y for x, y in zip(a, b, strict=True))
+    return statistics.median(a), statistics.median(b), ratio
 
 
 def bench_single(c: Controller, nd: NdBSpline, points: np.ndarray, rounds: int) -> list[Timing]:
@@ -92,9 +92,10 @@ def bench_single(c: Controller, nd: NdBSpline, points: np.ndarray, rounds: int) 
         for x in rows:
             nd(x)
 
-    t_ours, t_1d = interleaved(ours, ref_1d, len(points), rounds)
-    _, t_2d = interleaved(ours, ref_2d, len(points), rounds)
-    t_ref = min(t_1d, t_2d)  # NdBSpline's faster calling convention
+    # NdBSpline's faster calling convention is the reference
+    t_1d, t_2d, _ = interleaved(ref_1d, ref_2d, len(points), rounds)
+    ref = ref_1d if t_1d <= t_2d else ref_2d
+    t_ours, t_ref, r_eval = interleaved(ours, ref, len(points), rounds)
 
     learner = Learner(c, LearningRule("a", rate=1e-6))  # tiny rate: vertices stay random
     errors = np.sin(np.arange(len(points))).tolist()
@@ -105,17 +106,17 @@ def bench_single(c: Controller, nd: NdBSpline, points: np.ndarray, rounds: int) 
             c.evaluate(x)
             learner.update(x, e)
 
-    t_learn, t_ref2 = interleaved(ours_learn, ref_1d if t_1d <= t_2d else ref_2d,
-                                  len(points), rounds)
+    t_learn, t_ref2, r_learn = interleaved(ours_learn, ref, len(points), rounds)
     c.vertices = saved
-    return [Timing("single-point evaluation", t_ours, t_ref, "NdBSpline call"),
-            Timing("evaluation + learning update", t_learn, t_ref2, "NdBSpline call")]
+    return [Timing("single-point evaluation", t_ours, t_ref, "NdBSpline call", r_eval),
+            Timing("evaluation + learning update", t_learn, t_ref2, "NdBSpline call", r_learn)]
 
 
 def bench_batch(c: Controller, nd: NdBSpline, X: np.ndarray, rounds: int) -> Timing:
-    t_ours, t_ref = interleaved(lambda: c.evaluate_batch(X), lambda: nd(X), 1, rounds)
+    t_ours, t_ref, ratio = interleaved(lambda: c.evaluate_batch(X), lambda: nd(X), 1, rounds)
     n = X.shape[0]
-    return Timing(f"batch evaluation ({n} points)", t_ours / n, t_ref / n, "NdBSpline batch")
+    return Timing(f"batch evaluation ({n} points)", t_ours / n, t_ref / n, "NdBSpline batch",
+                  ratio)
 
 
 def fuzzylite_engine(c: Controller) -> Any:  # a fuzzylite.Engine (imported lazily)
@@ -163,14 +164,15 @@ def bench_fuzzylite(rng: np.random.Generator, n_points: int) -> tuple[Timing, fl
     t_fl = per_call(lambda: [fl_eval(x) for x in pts], n_points)
     rows = list(rng.uniform(*UNIVERSE, (2000, N_INPUTS)))
     t_ours = min(per_call(lambda: [c2.evaluate(x) for x in rows], len(rows)) for _ in range(5))
-    return Timing("pyfuzzylite TSK, order 2", t_ours, t_fl, "pyfuzzylite process"), worst
+    return Timing("pyfuzzylite TSK, order 2", t_ours, t_fl, "pyfuzzylite process",
+                  t_ours / t_fl), worst
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer rounds and points (smoke run)")
     args = ap.parse_args()
-    rounds, n_single, n_batch, n_fl = (3, 500, 20_000, 3) if args.quick else (9, 2000, 100_000, 20)
+    rounds, n_single, n_batch, n_fl = (3, 500, 20_000, 3) if args.quick else (15, 2000, 100_000, 20)
 
     rng = np.random.default_rng(SEED)
     c = build_controller(3, rng)
