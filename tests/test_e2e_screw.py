@@ -128,6 +128,26 @@ def test_vertices_of_completed_steps_are_saved(screw_run) -> None:
     assert doc["vertices_saved"] == str(vertices)
 
 
+def test_recording_holds_each_controllers_curve_after_each_step(screw_run) -> None:
+    """Fig. 4b for one-input controllers: the output curve after every practice step; the last
+    one is the saved, learned controller."""
+    _, doc, rrd, vertices = screw_run
+    program = compile_file(SCREW)
+    learned = load_vertices(vertices, program.source_hash)
+    rec = load_recording(rrd)
+    last = len(doc["practice"]) - 1
+    for name, spec in program.controllers.items():
+        curves = rec.surfaces(name)
+        assert set(curves) == set(range(len(doc["practice"]))), name
+        curve = curves[last]
+        assert curve.x_name == spec.inputs[0].name and curve.z.shape == (1, curve.x.size)
+        law = fuzzy_laws(program, learned)[name]
+        expected = law.controller.evaluate_batch(curve.x[:, None])
+        np.testing.assert_allclose(curve.z[0], expected, rtol=0, atol=1e-12)
+    # the curriculum taught X from zero vertices: its first and last curves differ
+    assert not np.allclose(rec.surfaces("XCtl")[0].z, rec.surfaces("XCtl")[last].z)
+
+
 def screw_in_cross_rms(step: dict) -> float:
     rms = step["phases"]["screw_in"]["rms_force_error_n"]
     return float(np.hypot(rms["x"], rms["y"]))

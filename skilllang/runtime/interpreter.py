@@ -116,12 +116,19 @@ def output_error(spec: ControllerSpec, reading: ArmReading) -> tuple[float, floa
     return float(reading.error[i]), float(reading.drift[i])
 
 
-def control_surface(law: FuzzyLaw, at: np.ndarray, n: int = 21) -> Surface | None:
-    """Fig. 4b: the controller's output over its first two inputs, the others at `at`."""
+def control_surface(law: FuzzyLaw, at: np.ndarray, n: int = 21) -> Surface:
+    """Fig. 4b: the controller's output over its first two inputs, the others at `at`; a
+    one-input controller gives its output curve (a Surface with one y value)."""
     spec = law.spec
+    unit = "m" if spec.output.motion == "translate" else "rad"
+    c = law.controller
     if len(spec.inputs) < 2:
-        return None
-    gx, gy, z = law.controller.surface((0, 1), at, n)
+        p = c.partitions[0]
+        gx = np.linspace(p.lo, p.hi, n)
+        z = c.evaluate_batch(gx[:, None])[None, :]
+        return Surface(controller=spec.name, x_name=spec.inputs[0].name, y_name="",
+                       x=gx, y=np.zeros(1), z=z, unit=unit)
+    gx, gy, z = c.surface((0, 1), at, n)
     return Surface(
         controller=spec.name,
         x_name=spec.inputs[0].name,
@@ -129,7 +136,7 @@ def control_surface(law: FuzzyLaw, at: np.ndarray, n: int = 21) -> Surface | Non
         x=gx,
         y=gy,
         z=z.T,  # controller.surface is indexed [x, y]; Surface wants [y, x]
-        unit="m" if spec.output.motion == "translate" else "rad",
+        unit=unit,
     )
 
 
@@ -584,12 +591,9 @@ def run_program(
 
 def _surfaces(step: PracticeStep, laws: dict[str, ControlLaw],
               planned: PlannedStep) -> list[Surface]:
-    """One control surface: the first learning controller with two inputs (else any)."""
-    names = [n for n in planned.learn if n in laws] + list(laws)
-    for name in names:
-        law = laws[name]
-        if isinstance(law, FuzzyLaw) and len(law.spec.inputs) >= 2:
-            s = control_surface(law, step.surface_inputs(name, law))
-            if s is not None:
-                return [s]
-    return []
+    """The control surface (or curve, for one input) of every fuzzy controller after the step;
+    those that learned in it first."""
+    names = [n for n in planned.learn if n in laws]
+    names += [n for n in laws if n not in names]
+    return [control_surface(law, step.surface_inputs(name, law))
+            for name in names if isinstance(law := laws[name], FuzzyLaw)]
