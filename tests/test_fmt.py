@@ -45,6 +45,13 @@ def test_fmt_of_every_example_is_idempotent_and_keeps_the_program(path: Path) ->
     same_program(compile_source(text, str(path)), compile_source(formatted, str(path)))
 
 
+@pytest.mark.parametrize("path", SKILLS, ids=lambda p: p.name)
+def test_every_shipped_skill_is_in_the_canonical_layout(path: Path) -> None:
+    """What users copy from should already be what `skilllang fmt` writes."""
+    text = path.read_text(encoding="utf-8")
+    assert format_skill(parse(text, str(path))) == text
+
+
 def test_messy_layout_becomes_canonical_with_comments_kept() -> None:
     once = format_skill(parse(MESSY, "messy.skill"))
     assert format_skill(parse(once, "messy.skill")) == once
