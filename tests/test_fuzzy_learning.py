@@ -41,8 +41,9 @@ def press_practice(plant: PressPlant, rule: LearningRule, steps: int,
                    learner_delay: int | None = None) -> tuple[list[float], Controller]:
     """RMS force error per practice step, from zero vertices.
 
-    The RMS is over cycles 1.. : the error of cycle 0 is measured before any correction could
-    act, is the same 5 N in every step and no controller can change it.
+    The RMS is over cycles `delay`.. : the errors before that are measured before any
+    correction could show, are the same 5 N in every step and no controller can change them
+    (counted in, they would put a floor of 5 N * sqrt((delay - 1) / 99) under every RMS).
     """
     c = Controller.zeros("press", [Partition.from_knots(FORCE_KNOTS, 3)])
     learner = Learner(c, rule, delay=learner_delay or plant.delay)
@@ -61,7 +62,7 @@ def press_practice(plant: PressPlant, rule: LearningRule, steps: int,
             errors.append(e)
             if abs(position) > 100.0:  # the arm would have hit its safety limit
                 return [*rms, float("inf")], c
-        rms.append(float(np.sqrt(np.mean(np.square(errors[1:])))))
+        rms.append(float(np.sqrt(np.mean(np.square(errors[plant.delay:])))))
     return rms, c
 
 
@@ -215,7 +216,7 @@ def test_rule_c_converges_with_two_cycles_of_delay_where_a_oscillates():
     plain, _ = press_practice(plant, LearningRule("a", rate=0.06), steps=8)
     damped, _ = press_practice(plant, LearningRule("c", rate=0.06, rate_osc=0.12, window=3),
                                steps=8)
-    assert plain[-1] > 0.8  # (a) keeps oscillating ...
+    assert plain[-1] > 0.5  # (a) keeps oscillating (about 0.7 N; 0.02 mm/N settles at 0.3 N) ...
     assert damped[-1] < 0.5 * plain[-1]  # ... and (c) should settle
 
 
