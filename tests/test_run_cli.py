@@ -23,7 +23,7 @@ def test_malformed_skill_prints_diagnostics_and_exits_1(command, bad_skill, caps
     code = main([command, str(bad_skill)])
     err = capsys.readouterr().err
     assert code == 1
-    assert f"{bad_skill}:2:" in err
+    assert err.startswith(f"{bad_skill}:2:")  # the documented format, no prefix before it
     assert "^" in err
     assert "Traceback" not in err
 

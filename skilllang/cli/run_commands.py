@@ -19,9 +19,10 @@ EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 class CommandError(Exception):
     """A user-facing failure: printed as one message, with its exit code."""
 
-    def __init__(self, message: str, code: int = EXIT_FAILED) -> None:
+    def __init__(self, message: str, code: int = EXIT_FAILED, prefixed: bool = True) -> None:
         super().__init__(message)
         self.code = code
+        self.prefixed = prefixed  # compiler diagnostics start with `file:line:col:` themselves
 
 
 def positive_int(text: str) -> int:
@@ -93,7 +94,7 @@ def load_program(path: Path) -> Any:
     try:
         return compile_file(path)
     except SkillErrors as exc:
-        raise CommandError(exc.render()) from None
+        raise CommandError(exc.render(), prefixed=False) from None
     except (OSError, UnicodeDecodeError) as exc:
         raise CommandError(f"{path}: cannot read: {exc}") from None
 
@@ -201,7 +202,10 @@ def _guarded(prog: str, fn: Any, args: argparse.Namespace) -> int:
     try:
         return int(fn(args))
     except CommandError as exc:
-        _err(prog, str(exc))
+        if exc.prefixed:
+            _err(prog, str(exc))
+        else:
+            print(str(exc), file=sys.stderr)
         return exc.code
     except KeyboardInterrupt:
         _err(prog, "interrupted")
