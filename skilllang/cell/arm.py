@@ -10,7 +10,7 @@ import pybullet as pb
 from skilllang.cell.api import ArmState
 from skilllang.cell.description import ArmMount, CellDescription
 from skilllang.cell.frames import quat_to_matrix
-from skilllang.cell.kinematics import Chain, forward, solve_ik
+from skilllang.cell.kinematics import TOLERANCE, Chain, forward, solve_ik
 from skilllang.cell.sensor import WristSensor, lowpass_alpha
 
 FINGER_OPEN = 0.03  # m per finger (URDF limit)
@@ -48,6 +48,9 @@ class SimArm:
     payload_mass: float = 0.0  # kg the controller compensates at the tool (the held part)
     payload_com: np.ndarray = field(default_factory=lambda: np.zeros(3))  # tool frame, m
     _samples: list = field(default_factory=list)
+    # The joint states read with the last sample (after the last physics step): the next
+    # physics step's PD needs exactly these, so they are not read twice. None: read afresh.
+    _states: tuple | None = None
     _pd_target: list = field(default_factory=lambda: [0.0] * 6)
     _pd_velocity: list = field(default_factory=lambda: [0.0] * 6)
     _pd_feedforward: list = field(default_factory=lambda: [0.0] * 6)
@@ -70,6 +73,7 @@ class SimArm:
         self.fingers = [idx["finger_left_joint"], idx["finger_right_joint"]]
         self.movable = self.joints + self.fingers  # the order of IK / inverse-dynamics vectors
         self.sensor_joint = idx["ft_sensor"]
+        self._read = [*self.joints, self.sensor_joint]  # one query per physics step: PD + sensor
         self.tool_link = idx["tcp"]
         self.shoulder_link, self.wrist_link = idx["joint2"], idx["joint5"]
         self.gripper_links = [idx["ft_sensor"], *self.fingers, idx["tcp"]]
@@ -123,9 +127,14 @@ class SimArm:
         return Chain(frames[0][1], frames[0][0], np.array(off_r), np.array(off_p),
                      r6.T @ tool[1], r6.T @ (tool[0] - p6))
 
+    def _joint_states(self) -> tuple:
+        """(position, velocity, reaction, torque) of the six joints, now."""
+        if self._states is None:
+            return tuple(pb.getJointStates(self.body, self.joints, physicsClientId=self.client))
+        return self._states[:6]
+
     def joint_positions(self) -> np.ndarray:
-        states = pb.getJointStates(self.body, self.joints, physicsClientId=self.client)
-        return np.array([s[0] for s in states])
+        return np.array([s[0] for s in self._joint_states()])
 
     def tool_pose(self) -> tuple[np.ndarray, np.ndarray]:
         ls = pb.getLinkState(self.body, self.tool_link, computeForwardKinematics=True,
@@ -133,6 +142,7 @@ class SimArm:
         return np.array(ls[4]), quat_to_matrix(ls[5])
 
     def set_configuration(self, q: np.ndarray, finger: float | None = None) -> None:
+        self._states = None  # the joints jump: the states read before are stale
         for j, v in zip(self.joints, q, strict=True):
             pb.resetJointState(self.body, j, float(v), 0.0, physicsClientId=self.client)
         if finger is not None:
@@ -162,8 +172,10 @@ class SimArm:
             q_t, err = solve_ik(self.chain, self.command_position, self.command_rotation,
                                 self.last_target, iterations=self.desc.control.ik_iterations,
                                 verify=self.exact)
-            # Solved to the last digit only when the step started close: else solve again.
-            self._solved_for = key if err < 1e-9 else None
+            # A solve that started within the tolerance took no step and returned its start:
+            # the next one, from there to the same pose, would too (a held hand's target
+            # rests a few nm off its pose, under the tolerance). Else solve again.
+            self._solved_for = key if err < TOLERANCE else None
         # A controller never drives a joint into its hard stop: it clamps the targets to the
         # range and the commanded pose saturates there (so it cannot wind up past a limit).
         q_c = np.clip(q_t, self.lower, self.upper)
@@ -229,7 +241,7 @@ class SimArm:
         if self.exact or not self._pd_active:
             return
         dt = self.desc.physics_dt
-        states = pb.getJointStates(self.body, self.joints, physicsClientId=self.client)
+        states = self._joint_states()
         tau, target = [], []
         for s, qt, vt, ff, kp, kd, lim in zip(states, self._pd_target, self._pd_velocity,
                                                self._pd_feedforward, self._kp, self.kd,
@@ -243,10 +255,12 @@ class SimArm:
                                      physicsClientId=self.client)
 
     def sample(self) -> None:
-        """Every physics step: keep the F/T joint's reaction (force the arm exerts on the
-        gripper side, in the sensor frame)."""
-        self._samples.append(
-            pb.getJointState(self.body, self.sensor_joint, physicsClientId=self.client)[2])
+        """Every physics step, after it: keep the F/T joint's reaction (force the arm exerts on
+        the gripper side, in the sensor frame), read with the joint states the next step's PD
+        and `refresh` use (nothing moves the joints in between but `set_configuration`)."""
+        self._states = states = tuple(
+            pb.getJointStates(self.body, self._read, physicsClientId=self.client))
+        self._samples.append(states[6][2])
 
     def raw_wrench(self) -> np.ndarray:
         """Mean load on the gripper side over the cycle's samples: minus the joint reaction."""

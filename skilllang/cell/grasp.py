@@ -11,6 +11,8 @@ from skilllang.cell.frames import matrix_to_quat, quat_to_matrix, rotation_angle
 
 LOST_DISTANCE = 0.003  # m: a part that drifted this far from its grasp pose has slipped out
 LOST_ANGLE = np.radians(5.0)
+_LOST_DISTANCE_SQ = LOST_DISTANCE**2
+_LOST_COS = float(np.cos(LOST_ANGLE))
 
 
 def relative_pose(
@@ -84,8 +86,39 @@ class Grasp:
         `tool`: the tool pose already read this cycle (saves a query)."""
         if self.constraint is None:
             return False
-        d, a = self.drift(tool)
-        if d > LOST_DISTANCE or a > LOST_ANGLE or not np.isfinite(d + a):
+        if tool is None or self.rel_position is None or self.rel_rotation is None:
+            d, a = self.drift(tool)
+            held = d <= LOST_DISTANCE and a <= LOST_ANGLE
+        else:
+            held = self._within_limits(tool)
+        if not held:  # also a NaN pose
             self.release()
             self.lost = True
         return self.holding
+
+    def _within_limits(self, tool: tuple[np.ndarray, np.ndarray]) -> bool:
+        """`drift` against the limits in plain floats (it runs every cycle for every grasp):
+        the squared distance against the squared limit, and for the angle the rotation's trace
+        against that of the limit angle (the angle grows as the trace falls)."""
+        assert self.rel_position is not None and self.rel_rotation is not None
+        (px, py, pz), (x, y, z, w) = pb.getBasePositionAndOrientation(
+            self.part, physicsClientId=self.client)
+        (tx, ty, tz), r = tool[0].tolist(), tool[1].tolist()
+        dx, dy, dz = px - tx, py - ty, pz - tz
+        e0, e1, e2 = self.rel_position.tolist()
+        # the part's position in the tool frame (r^T d) minus the grasp's
+        ex = r[0][0] * dx + r[1][0] * dy + r[2][0] * dz - e0
+        ey = r[0][1] * dx + r[1][1] * dy + r[2][1] * dz - e1
+        ez = r[0][2] * dx + r[1][2] * dy + r[2][2] * dz - e2
+        # trace(rel^T r^T R_part) = sum over i, j of (r rel)_ij (R_part)_ij
+        part = ((1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)),
+                (2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)),
+                (2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)))
+        rel = self.rel_rotation.tolist()
+        trace = 0.0
+        for ri, pi in zip(r, part, strict=True):
+            for j in range(3):
+                trace += (ri[0] * rel[0][j] + ri[1] * rel[1][j] + ri[2] * rel[2][j]) * pi[j]
+        # written so that NaN fails both tests
+        return (ex * ex + ey * ey + ez * ez <= _LOST_DISTANCE_SQ
+                and 0.5 * (trace - 1.0) >= _LOST_COS)

@@ -10,6 +10,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+TOLERANCE = 1e-8  # m + rad: a solve starting closer than this takes no Newton step
+
 
 @dataclass(frozen=True)
 class Chain:
@@ -91,7 +93,7 @@ def solve_ik(
     rotation: np.ndarray,
     q_start: np.ndarray,
     iterations: int = 4,
-    tolerance: float = 1e-8,
+    tolerance: float = TOLERANCE,
     verify: bool = True,
 ) -> tuple[np.ndarray, float]:
     """Up to `iterations` Newton steps from q_start to the tool pose; returns (q, residual in

@@ -172,6 +172,8 @@ class PyBulletCell:
                              f"got {dx.shape} and {dr.shape}")
         if not (np.all(np.isfinite(dx)) and np.all(np.isfinite(dr))):
             raise ValueError(f"command({arm!r}): non-finite increment {dx} {dr}")
+        if not (dx.any() or dr.any()) and frame in ("tool", "world", "base"):
+            return  # a holding hand, commanded nothing, every cycle
         a.command_position, a.command_rotation = apply_increment(
             a.command_position, a.command_rotation, dx, dr, frame)
 
