@@ -25,6 +25,7 @@ __all__ = ["Active", "Controller", "Firing", "active_block_offsets", "all_rules"
            "expand_marginal", "rule_index"]
 
 MAX_INPUTS = 6
+MAX_SEGMENTS = 1 << 16  # cached per-block vertex views (~100 bytes each)
 BATCH_CHUNK = 16384  # points per vectorised block: bounds the (n, k^q) temporaries (~10 MB)
 
 
@@ -34,6 +35,25 @@ class Firing:
 
     index: np.ndarray  # (k^q,) int64 indices into controller.vertices.ravel()
     weight: np.ndarray  # (k^q,) float64
+
+
+class _Segments(dict):
+    """flat[base:] views by block base index, made on first use and kept (up to MAX_SEGMENTS).
+
+    A dict lookup instead of a slice: slicing makes a new view object each call (~0.3 us, a
+    noticeable share of a single-point evaluation). Views share the vertices' memory, so
+    in-place learning shows through.
+    """
+
+    def __init__(self, flat: np.ndarray) -> None:
+        super().__init__()
+        self._flat = flat
+
+    def __missing__(self, base: int) -> np.ndarray:
+        seg = self._flat[base:]
+        if len(self) < MAX_SEGMENTS:
+            self[base] = seg
+        return seg
 
 
 def active_block_offsets(shape: Sequence[int], orders: Sequence[int]) -> np.ndarray:
@@ -139,6 +159,7 @@ class Controller:
             raise ValueError(f"controller {self.name!r}: vertices must be finite")
         self._vertices = v
         self._flat = v.reshape(-1)  # a view: updates through it change `vertices`
+        self._segments = _Segments(self._flat)
         # read-only view indexed by a block corner (i_1..i_q) -> that block's k_1 x .. x k_q
         # vertices; a view, so in-place learning shows through without copying
         self._blocks = block_view(v, self.partitions)
@@ -235,15 +256,15 @@ class Controller:
         """y(x): the weighted sum of the k^q active vertices."""
         key = x.tolist() if isinstance(x, np.ndarray) else list(x)  # as in active(), inlined
         a = self._last_active if key == self._last_key else self._locate(key)
-        # gather the block from a view starting at its first vertex: no index arithmetic
-        return float(a.wa.dot(self._flat[a.base:].take(self._offsets_2d)).dot(a.wb))
+        # the (nA, nB) block by fancy indexing from a view at its first vertex (cheaper than
+        # take); block . wb first: this matrix-vector dot measured faster than wa . block
+        return float(self._segments[a.base][self._offsets_2d].dot(a.wb).dot(a.wa))
 
     def add_to_block(self, a: Active, scale: float) -> None:
         """vertices += scale * firing of block `a`, in place (a learning step)."""
-        # a view from the block's first vertex: the 2-D offsets table then needs no addition
-        seg = self._flat[a.base:]
-        # the outer product as a (nA, 1) x (1, nB) dot: half the cost of a broadcast multiply
-        seg[self._offsets_2d] += (scale * a.wa)[:, None].dot(a.wb[None])
+        # the outer product by a broadcast multiply: inside a control cycle it costs about
+        # half of an (nA, 1) x (1, nB) BLAS dot (tight timeit loops suggest the opposite)
+        self._segments[a.base][self._offsets_2d] += (scale * a.wa)[:, None] * a.wb
 
     def weights_of(self, a: Active) -> np.ndarray:
         """Flat firing strengths of an active block (wa (x) wb)."""
