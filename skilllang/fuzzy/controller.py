@@ -247,7 +247,7 @@ class Controller:
         """The active rules at x: flat vertex indices and product firing strengths."""
         a = self.active(x)
         if self._last_firing is None:
-            self._last_firing = Firing(self._offsets + a.base, (a.wa[:, None] * a.wb).reshape(-1))
+            self._last_firing = Firing(self._offsets + a.base, (a.wa * a.wb).reshape(-1))
         # a fresh object each call: callers may keep it while the memo moves on
         f = self._last_firing
         return Firing(f.index, f.weight)
@@ -258,17 +258,18 @@ class Controller:
         a = self._last_active if key == self._last_key else self._locate(key)
         # the (nA, nB) block by fancy indexing from a view at its first vertex (cheaper than
         # take); block . wb first: this matrix-vector dot measured faster than wa . block
-        return float(self._segments[a.base][self._offsets_2d].dot(a.wb).dot(a.wa))
+        # (nB,) . (nA, 1) gives a 1-element array; .item() is its Python float
+        return self._segments[a.base][self._offsets_2d].dot(a.wb).dot(a.wa).item()
 
     def add_to_block(self, a: Active, scale: float) -> None:
         """vertices += scale * firing of block `a`, in place (a learning step)."""
-        # the outer product by a broadcast multiply: inside a control cycle it costs about
+        # the outer product by broadcasting the wa column: inside a control cycle it costs about
         # half of an (nA, 1) x (1, nB) BLAS dot (tight timeit loops suggest the opposite)
-        self._segments[a.base][self._offsets_2d] += (scale * a.wa)[:, None] * a.wb
+        self._segments[a.base][self._offsets_2d] += (scale * a.wa) * a.wb
 
     def weights_of(self, a: Active) -> np.ndarray:
         """Flat firing strengths of an active block (wa (x) wb)."""
-        return (a.wa[:, None] * a.wb).reshape(-1)
+        return (a.wa * a.wb).reshape(-1)
 
     def evaluate_batch(self, X: np.ndarray) -> np.ndarray:
         """y at each row of X (n, q), vectorised in blocks of BATCH_CHUNK points."""

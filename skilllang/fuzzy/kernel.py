@@ -12,8 +12,9 @@ Each float operation costs an object allocation in CPython, so the kernel does a
 can: the first and last basis of an interval are single monomials, alpha (1 - u)^p and
 beta u^p (only one term of the Cox-de Boor recursion survives at the ends of the support),
 one middle basis is 1 - the others (partition of unity), and only the rest run Horner. The
-weight factors reach numpy through one struct.pack and np.frombuffer, cheaper than np.array
-on a tuple of floats.
+weight factors reach numpy as struct.pack bytes wrapped by np.frombuffer / np.ndarray, cheaper
+than np.array on a tuple of floats; wa comes out as an (nA, 1) column, the shape the learning
+update's outer product wants.
 """
 
 from __future__ import annotations
@@ -38,8 +39,8 @@ class Active(NamedTuple):
 
     base: int
     corner: tuple[int, ...]
-    wa: np.ndarray  # (k_1 * .. * k_h,) float64, read-only
-    wb: np.ndarray  # (k_h+1 * .. * k_q,), read-only
+    wa: np.ndarray  # (k_1 * .. * k_h, 1) float64 column, read-only
+    wb: np.ndarray  # (k_h+1 * .. * k_q,) float64, read-only
 
 
 class NaNInput(ValueError):
@@ -114,11 +115,11 @@ def kernel_source(orders: tuple[int, ...], half: int) -> str:
     a_lines, a_terms = _kronecker_terms(weights[:half], "wa")
     b_lines, b_terms = _kronecker_terms(weights[half:], "wb")
     lines += a_lines + b_lines
-    lines.append(f"    w = frombuffer(pack({', '.join(a_terms + b_terms)}))")
+    lines.append(f"    wa = ndarray(shape_a, float64, pack_a({', '.join(a_terms)}))")
+    lines.append(f"    wb = frombuffer(pack_b({', '.join(b_terms)}))")
     base = " + ".join(f"b{j}" for j in range(q))
     corner = ", ".join(f"i{j}" for j in range(q))
-    n_a = len(a_terms)
-    lines.append(f"    return tuple_new(Active, ({base}, ({corner},), w[:{n_a}], w[{n_a}:]))")
+    lines.append(f"    return tuple_new(Active, ({base}, ({corner},), wa, wb))")
     return "\n".join(lines) + "\n"
 
 
@@ -153,10 +154,11 @@ def make_kernel(partitions: Sequence[Partition], strides: Sequence[int], half: i
     for a NaN input and ValueError when xs has the wrong length.
     """
     orders = tuple(p.order for p in partitions)
-    n_weights = prod(orders[:half]) + prod(orders[half:])
+    n_a, n_b = prod(orders[:half]), prod(orders[half:])
     namespace: dict[str, object] = {
         "bisect_right": bisect_right, "NaNInput": NaNInput, "frombuffer": np.frombuffer,
-        "pack": struct.Struct(f"{n_weights}d").pack,
+        "ndarray": np.ndarray, "float64": np.dtype(np.float64), "shape_a": (n_a, 1),
+        "pack_a": struct.Struct(f"{n_a}d").pack, "pack_b": struct.Struct(f"{n_b}d").pack,
         # tuple.__new__ directly: Active(...) would run NamedTuple's Python-level __new__
         "tuple_new": tuple.__new__, "Active": Active,
     }
