@@ -201,11 +201,13 @@ def test_surface_over_two_inputs():
 @pytest.mark.parametrize("orders", [(5,), (6, 2), (3, 2, 3, 2, 2), (3, 2, 3, 2, 2, 3), (2,) * 6],
                          ids=lambda o: "k" + "".join(map(str, o)))
 def test_single_point_kernel_for_high_orders_and_many_inputs(orders):
-    """The generated kernel is unrolled per shape: check the shapes the other tests miss."""
+    """The generated kernel is unrolled per shape, and batches use its interval tables: check
+    the shapes the other tests miss."""
     c = random_controller(11 + len(orders), orders)
     X = points(c, 30, seed=3, margin=2.0)
     expected = reference(c)(clip(c, X))
     np.testing.assert_allclose([c.evaluate(x) for x in X], expected, atol=1e-12, rtol=0)
+    np.testing.assert_allclose(c.evaluate_batch(X), expected, atol=1e-12, rtol=0)
     f = c.firing(X[0])
     assert np.dot(c.flat_vertices[f.index], f.weight) == pytest.approx(expected[0], abs=1e-12)
 

@@ -18,7 +18,7 @@ from itertools import product
 
 import numpy as np
 
-from skilllang.fuzzy.kernel import Active, NaNInput, make_kernel
+from skilllang.fuzzy.kernel import Active, NaNInput, interval_rows, make_kernel
 from skilllang.fuzzy.partition import Partition
 
 __all__ = ["Active", "Controller", "Firing", "active_block_offsets", "all_rules",
@@ -54,6 +54,36 @@ class _Segments(dict):
         if len(self) < MAX_SEGMENTS:
             self[base] = seg
         return seg
+
+
+def _basis_columns(cuts: np.ndarray, table: np.ndarray, k: int, x: np.ndarray
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """Batch version of the kernel's basis step for one input: x (n,), clipped to the
+    universe -> first basis index (n,) and the k basis values as rows (k, n).
+
+    `table` holds kernel.interval_rows as columns (one row per field); gathering its columns
+    by interval keeps every field contiguous over the points."""
+    i = np.searchsorted(cuts, x, side="right")
+    row = table.take(i, axis=1)
+    u = (x - row[0]) * row[1]
+    values = np.empty((k, x.shape[0]))
+    if k == 2:
+        np.subtract(1.0, u, out=values[0])
+        values[1] = u
+        return i, values
+    p = k - 1
+    v = 1.0 - u
+    values[0] = row[3] * v ** p  # alpha (1 - u)^p
+    values[k - 1] = row[-1] * u ** p  # beta u^p
+    for r in range(1, k - 2):  # Horner on the middle bases' coefficients
+        c = row[4 + (r - 1) * k: 4 + r * k]
+        acc = c[-1]
+        for m in range(k - 2, -1, -1):
+            acc = acc * u + c[m]
+        values[r] = acc
+    # basis k-2 is 1 - the others (partition of unity), as in the kernel
+    values[k - 2] = 1.0 - (values[:k - 2].sum(axis=0) + values[k - 1])
+    return i, values
 
 
 def active_block_offsets(shape: Sequence[int], orders: Sequence[int]) -> np.ndarray:
@@ -133,6 +163,11 @@ class Controller:
         # straight-line code for this shape: xs -> Active (see kernel.py)
         self._kernel = make_kernel(partitions, self._strides, self._half)
         self._offsets_2d = self._offsets.reshape(self._nA, self._nB)
+        # batches: per input the interior knots and the kernel's interval table as columns
+        self._batch_tables = [(np.array(p.inner[1:-1]), np.array(interval_rows(p, 0)).T.copy(),
+                               p.order) for p in partitions]
+        self._lo = np.array([p.lo for p in partitions])
+        self._hi = np.array([p.hi for p in partitions])
         self._last_key: list[float] | None = None  # memo of the last point's active block
         self._last_active: Active = Active(0, (), np.ones(1), np.ones(1))
         self._last_firing: Firing | None = None
@@ -288,18 +323,19 @@ class Controller:
         n = X.shape[0]
         if np.isnan(X).any():
             raise ValueError(f"controller {self.name!r}: input contains NaN")
+        X = np.minimum(np.maximum(X, self._lo), self._hi).T  # clipped, one row per input
         base = np.zeros(n, dtype=np.intp)
-        wa = np.ones((n, 1))
-        wb = np.ones((n, 1))
-        for j, (p, stride) in enumerate(zip(self.partitions, self._strides, strict=True)):
-            first, values = p.basis_batch_poly(np.clip(X[:, j], p.lo, p.hi))
-            base += first * stride
+        wa = np.ones((1, n))  # Kronecker factors with the points along the last axis
+        wb = np.ones((1, n))
+        for j, (cuts, table, k) in enumerate(self._batch_tables):
+            first, values = _basis_columns(cuts, table, k, X[j])
+            base += first * self._strides[j]
             if j < self._half:
-                wa = (wa[:, :, None] * values[:, None, :]).reshape(n, -1)
+                wa = (wa[:, None, :] * values[None, :, :]).reshape(-1, n)
             else:
-                wb = (wb[:, :, None] * values[:, None, :]).reshape(n, -1)
+                wb = (wb[:, None, :] * values[None, :, :]).reshape(-1, n)
         blocks = np.take(self._blocks_by_base, base, axis=0).reshape(n, self._nA, self._nB)
-        return np.einsum("ni,ni->n", np.einsum("nij,nj->ni", blocks, wb), wa)
+        return np.einsum("ni,in->n", np.einsum("nij,jn->ni", blocks, wb), wa)
 
     def surface(self, axes: tuple[int, int], at: Sequence[float], n: int = 41
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

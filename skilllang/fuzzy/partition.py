@@ -169,8 +169,8 @@ class Partition:
         return j, values
 
     def basis_batch_poly(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """`basis_batch` by Horner on the per-interval polynomials (the controller's batch
-        path); x must be clipped to [lo, hi] already."""
+        """`basis_batch` by Horner on the per-interval polynomials; x must be clipped to
+        [lo, hi] already. (The controller's batch path uses the kernel's interval tables.)"""
         inner = np.asarray(self.inner)
         j = np.minimum(np.searchsorted(inner, x, side="right") - 1, self.n_intervals - 1)
         u = ((x - inner[j]) * (1.0 / np.diff(inner))[j])[:, None]
