@@ -58,6 +58,7 @@ class SimArm:
     _gravity: np.ndarray = field(default_factory=lambda: np.zeros(6))
     _gravity_age: int = 0
     _solved_for: tuple[bytes, bytes] | None = None
+    _finger_sent: float | None = None  # the finger target last sent to the motors
     _cache: dict = field(default_factory=dict)
 
     def load(self) -> None:
@@ -178,8 +179,8 @@ class SimArm:
             self._solved_for = key if err < TOLERANCE else None
         # A controller never drives a joint into its hard stop: it clamps the targets to the
         # range and the commanded pose saturates there (so it cannot wind up past a limit).
-        q_c = np.clip(q_t, self.lower, self.upper)
-        if np.any(q_c != q_t):
+        q_c = np.minimum(np.maximum(q_t, self.lower), self.upper)  # = np.clip, cheaper
+        if (q_c != q_t).any():
             p_c, r_c, _, _ = forward(self.chain, q_c)
             self.command_position, self.command_rotation = p_c, r_c
         q_t = q_c
@@ -211,10 +212,13 @@ class SimArm:
                                  / self.desc.control_period).tolist()
             self._pd_feedforward = tau.tolist()
             self._pd_active = True
-        pb.setJointMotorControlArray(body, self.fingers, pb.POSITION_CONTROL,
-                                     targetPositions=[self.finger_target] * 2,
-                                     forces=[self.desc.control.finger_force] * 2,
-                                     physicsClientId=c)
+        # The finger motors keep their settings: they are sent again only when they change.
+        if self._finger_sent != self.finger_target:
+            pb.setJointMotorControlArray(body, self.fingers, pb.POSITION_CONTROL,
+                                         targetPositions=[self.finger_target] * 2,
+                                         forces=[self.desc.control.finger_force] * 2,
+                                         physicsClientId=c)
+            self._finger_sent = self.finger_target
 
     def _gravity_torques(self) -> np.ndarray:
         """Joint torques holding the arm and its payload against gravity, now."""

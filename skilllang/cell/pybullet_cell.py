@@ -147,7 +147,7 @@ class PyBulletCell:
         self._t += self.control_period
         for arm in arms:
             arm.end_cycle()
-            if not np.all(np.isfinite(arm._cache["raw"])):
+            if not np.isfinite(arm._cache["raw"]).all():
                 self._nonfinite = True  # the NaN reaches the wrench: the interpreter aborts
         lost = False
         for name, g in self._grasps.items():
@@ -170,7 +170,7 @@ class PyBulletCell:
         if dx.shape != (3,) or dr.shape != (3,):
             raise ValueError(f"command({arm!r}): translation and rotation must have 3 values, "
                              f"got {dx.shape} and {dr.shape}")
-        if not (np.all(np.isfinite(dx)) and np.all(np.isfinite(dr))):
+        if not (np.isfinite(dx).all() and np.isfinite(dr).all()):
             raise ValueError(f"command({arm!r}): non-finite increment {dx} {dr}")
         if not (dx.any() or dr.any()) and frame in ("tool", "world", "base"):
             return  # a holding hand, commanded nothing, every cycle

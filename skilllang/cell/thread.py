@@ -135,19 +135,22 @@ def quat_multiply(a: Quat, b: Quat) -> Quat:
 def quat_rotate(q: Quat, v: Vec3) -> Vec3:
     """Rotate v by the unit quaternion q."""
     x, y, z, w = q
+    vx, vy, vz = v
     # t = 2 q_vec x v ; v' = v + w t + q_vec x t
-    tx = 2.0 * (y * v[2] - z * v[1])
-    ty = 2.0 * (z * v[0] - x * v[2])
-    tz = 2.0 * (x * v[1] - y * v[0])
+    tx = 2.0 * (y * vz - z * vy)
+    ty = 2.0 * (z * vx - x * vz)
+    tz = 2.0 * (x * vy - y * vx)
     return (
-        v[0] + w * tx + (y * tz - z * ty),
-        v[1] + w * ty + (z * tx - x * tz),
-        v[2] + w * tz + (x * ty - y * tx),
+        vx + w * tx + (y * tz - z * ty),
+        vy + w * ty + (z * tx - x * tz),
+        vz + w * tz + (x * ty - y * tx),
     )
 
 
 def cross(a: Vec3, b: Vec3) -> Vec3:
-    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+    ax, ay, az = a
+    bx, by, bz = b
+    return (ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx)
 
 
 def hole_coordinates(point: Vec3, hole_position: Vec3, hole_orientation: Quat) -> Vec3:
@@ -183,8 +186,12 @@ def clockwise_angle(q_rel: Quat) -> float:
 
 def tilt_angle(q_rel: Quat) -> float:
     """Angle between the bolt axis and the hole axis, rad, in [0, pi]."""
-    a = quat_rotate(q_rel, (0.0, 0.0, 1.0))
-    return math.atan2(math.hypot(a[0], a[1]), a[2])
+    return axis_tilt(quat_rotate(q_rel, (0.0, 0.0, 1.0)))
+
+
+def axis_tilt(axis: Vec3) -> float:
+    """Angle between a unit axis (in the hole frame) and the hole axis, rad, in [0, pi]."""
+    return math.atan2(math.hypot(axis[0], axis[1]), axis[2])
 
 
 def frac(x: float) -> float:
@@ -389,13 +396,16 @@ class _Wrench:
     torque: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])  # about the bolt COM
 
     def add(self, f: Vec3, at: Vec3, com: Vec3) -> None:
-        self.force[0] += f[0]
-        self.force[1] += f[1]
-        self.force[2] += f[2]
-        t = cross((at[0] - com[0], at[1] - com[1], at[2] - com[2]), f)
-        self.torque[0] += t[0]
-        self.torque[1] += t[1]
-        self.torque[2] += t[2]
+        fx, fy, fz = f
+        force, torque = self.force, self.torque
+        force[0] += fx
+        force[1] += fy
+        force[2] += fz
+        # (at - com) x f, written out
+        rx, ry, rz = at[0] - com[0], at[1] - com[1], at[2] - com[2]
+        torque[0] += ry * fz - rz * fy
+        torque[1] += rz * fx - rx * fz
+        torque[2] += rx * fy - ry * fx
 
 
 class Kinematics(NamedTuple):
@@ -741,7 +751,7 @@ class ThreadCoupling:
         tip, axis, com = pose.tip, pose.axis, pose.com
         theta_prev = self.theta
         self.theta = unwrap_angle(theta_prev, clockwise_angle(pose.q_rel))
-        tilt = tilt_angle(pose.q_rel)
+        tilt = axis_tilt(axis)  # = tilt_angle(pose.q_rel): the axis is that rotation's z
         rho = math.hypot(tip[0], tip[1])
         self.state, self.theta_e = next_state(
             g, p, self.state, self.theta_e, rho=rho, pz=tip[2], theta_prev=theta_prev,
