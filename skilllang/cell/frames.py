@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 
@@ -70,14 +72,31 @@ def apply_increment(
     base frame ("world" / "base")."""
     if frame not in ("tool", "world", "base"):
         raise ValueError(f"unknown frame {frame!r}: expected 'tool', 'world' or 'base'")
-    if not np.any(angles):
+    if not angles.any():
         return position + (rotation @ translation if frame == "tool" else translation), rotation
-    inc = rot_zyx(angles)
     if frame == "tool":
-        return position + rotation @ translation, rotation @ inc
+        # Every cycle for a moving hand: written out, numpy costs more than the arithmetic.
+        r = rotation.tolist()
+        tx, ty, tz = translation.tolist()
+        return (np.array([position[0] + (r[0][0] * tx + r[0][1] * ty + r[0][2] * tz),
+                          position[1] + (r[1][0] * tx + r[1][1] * ty + r[1][2] * tz),
+                          position[2] + (r[2][0] * tx + r[2][1] * ty + r[2][2] * tz)]),
+                np.array(_times_zyx(r, angles.tolist())))
+    inc = rot_zyx(angles)
     if frame in ("world", "base"):
         return position + translation, inc @ rotation
     raise ValueError(f"unknown frame {frame!r}: expected 'tool', 'world' or 'base'")
+
+
+def _times_zyx(r: list[list[float]], angles: list[float]) -> list[list[float]]:
+    """r Rot(z) Rot(y) Rot(x) for angles = (dx, dy, dz), in plain floats (see rot_zyx)."""
+    cx, sx = math.cos(angles[0]), math.sin(angles[0])
+    cy, sy = math.cos(angles[1]), math.sin(angles[1])
+    cz, sz = math.cos(angles[2]), math.sin(angles[2])
+    inc = ((cz * cy, cz * sy * sx - sz * cx, cz * sy * cx + sz * sx),
+           (sz * cy, sz * sy * sx + cz * cx, sz * sy * cx - cz * sx),
+           (-sy, cy * sx, cy * cx))
+    return [[a * inc[0][j] + b * inc[1][j] + c * inc[2][j] for j in range(3)] for a, b, c in r]
 
 
 def rotation_angle(r: np.ndarray) -> float:

@@ -34,18 +34,22 @@ class Chain:
         object.__setattr__(self, "_offsets", offsets)
         object.__setattr__(self, "_base", (tuple(self.base_R.reshape(-1).tolist()),
                                            tuple(self.base_p.tolist())))
+        object.__setattr__(self, "_tool", (tuple(self.tool_p.tolist()),
+                                           tuple(map(tuple, self.tool_R.tolist()))))
 
 
-def forward(chain: Chain, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Tool position and rotation, and every joint's axis and origin (world), for angles q.
+Vec = tuple[float, float, float]
+Mat = tuple[Vec, Vec, Vec]  # rows
 
-    Written out in plain floats: for 3x3 matrices that is twice as fast as numpy calls."""
+
+def _fk(chain: Chain, q: list[float]) -> tuple[Vec, Mat, list[Vec], list[Vec]]:
+    """`forward` in plain floats: tool position, tool rotation (rows), joint axes, origins."""
     base = chain._base  # type: ignore[attr-defined]
     (r00, r01, r02, r10, r11, r12, r20, r21, r22), (px, py, pz) = base
     axes, origins = [], []
     offsets = chain._offsets  # type: ignore[attr-defined]
     for (((c00, c01, c02), (c10, c11, c12), (c20, c21, c22)), (ox, oy, oz)), qi in zip(
-            offsets, np.asarray(q, dtype=float).tolist(), strict=True):
+            offsets, q, strict=True):
         px += r00 * ox + r01 * oy + r02 * oz
         py += r10 * ox + r11 * oy + r12 * oz
         pz += r20 * ox + r21 * oy + r22 * oz
@@ -61,30 +65,57 @@ def forward(chain: Chain, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.nda
         r20, r21 = m20 * c + m21 * s, m21 * c - m20 * s
         axes.append((r02, r12, r22))
         origins.append((px, py, pz))
-    r = np.array([[r00, r01, r02], [r10, r11, r12], [r20, r21, r22]])
-    p = np.array([px, py, pz])
-    return p + r @ chain.tool_p, r @ chain.tool_R, np.array(axes), np.array(origins)
+    (tx, ty, tz), tool_r = chain._tool  # type: ignore[attr-defined]
+    rows = ((r00, r01, r02), (r10, r11, r12), (r20, r21, r22))
+    p = (px + r00 * tx + r01 * ty + r02 * tz, py + r10 * tx + r11 * ty + r12 * tz,
+         pz + r20 * tx + r21 * ty + r22 * tz)
+    r = tuple(tuple(a * tool_r[0][j] + b * tool_r[1][j] + c * tool_r[2][j] for j in range(3))
+              for a, b, c in rows)
+    return p, r, axes, origins  # type: ignore[return-value]
+
+
+def forward(chain: Chain, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Tool position and rotation, and every joint's axis and origin (world), for angles q.
+
+    Written out in plain floats: for 3x3 matrices that is twice as fast as numpy calls."""
+    p, r, axes, origins = _fk(chain, np.asarray(q, dtype=float).tolist())
+    return np.array(p), np.array(r), np.array(axes), np.array(origins)
 
 
 def jacobian(tool_p: np.ndarray, axes: np.ndarray, origins: np.ndarray) -> np.ndarray:
     """Geometric Jacobian (6, n) at the tool centre point: rows vx vy vz wx wy wz (world)."""
-    d = tool_p - origins
-    # z_i x (p - o_i), written out: np.cross costs more than the rest of a Newton step.
-    lin = np.stack([axes[:, 1] * d[:, 2] - axes[:, 2] * d[:, 1],
-                    axes[:, 2] * d[:, 0] - axes[:, 0] * d[:, 2],
-                    axes[:, 0] * d[:, 1] - axes[:, 1] * d[:, 0]])
-    return np.vstack([lin, axes.T])
+    return np.array(_jacobian(tuple(tool_p.tolist()), axes.tolist(), origins.tolist()))
+
+
+def _jacobian(p: Vec, axes: list[Vec], origins: list[Vec]) -> list[list[float]]:
+    """`jacobian` in plain floats, as rows: z_i x (p - o_i) over z_i."""
+    px, py, pz = p
+    lin_x, lin_y, lin_z = [], [], []
+    for (ax, ay, az), (ox, oy, oz) in zip(axes, origins, strict=True):
+        dx, dy, dz = px - ox, py - oy, pz - oz
+        lin_x.append(ay * dz - az * dy)
+        lin_y.append(az * dx - ax * dz)
+        lin_z.append(ax * dy - ay * dx)
+    return [lin_x, lin_y, lin_z, [a[0] for a in axes], [a[1] for a in axes],
+            [a[2] for a in axes]]
 
 
 def rotation_error(r_target: np.ndarray, r: np.ndarray) -> np.ndarray:
     """Rotation vector (world) that turns r into r_target (exact log map)."""
-    e = r_target @ r.T
-    v = 0.5 * np.array([e[2, 1] - e[1, 2], e[0, 2] - e[2, 0], e[1, 0] - e[0, 1]])
-    s = np.linalg.norm(v)
-    c = 0.5 * (np.trace(e) - 1.0)
+    return np.array(_rotation_error(r_target.tolist(), r.tolist()))
+
+
+def _rotation_error(rt: list[list[float]] | Mat, r: list[list[float]] | Mat) -> Vec:
+    """`rotation_error` in plain floats: the log map of rt r^T."""
+    e = [[a[0] * b[0] + a[1] * b[1] + a[2] * b[2] for b in r] for a in rt]  # rt r^T
+    vx = 0.5 * (e[2][1] - e[1][2])
+    vy = 0.5 * (e[0][2] - e[2][0])
+    vz = 0.5 * (e[1][0] - e[0][1])
+    s = math.sqrt(vx * vx + vy * vy + vz * vz)
     if s < 1e-12:
-        return v
-    return v * (np.arctan2(s, c) / s)
+        return vx, vy, vz
+    f = math.atan2(s, 0.5 * (e[0][0] + e[1][1] + e[2][2] - 1.0)) / s
+    return vx * f, vy * f, vz * f
 
 
 def solve_ik(
@@ -102,15 +133,17 @@ def solve_ik(
     cycle's motion."""
     q = np.array(q_start, dtype=float)
     err = np.inf
+    (x, y, z), rt = position.tolist(), rotation.tolist()
     for k in range(iterations + 1):
-        p, r, axes, origins = forward(chain, q)
-        e = np.concatenate([position - p, rotation_error(rotation, r)])
-        err = float(np.linalg.norm(e))
+        # plain floats but for the solve: numpy costs more than the arithmetic at this size
+        p, r, axes, origins = _fk(chain, q.tolist())
+        e = [x - p[0], y - p[1], z - p[2], *_rotation_error(rt, r)]
+        err = math.sqrt(sum(v * v for v in e))
         if err < tolerance or k == iterations:
             break
-        j = jacobian(p, axes, origins)
+        j = np.array(_jacobian(p, axes, origins))
         # Tiny damping keeps the step finite near a singular wrist without slowing convergence.
-        q = q + np.linalg.solve(j.T @ j + 1e-9 * np.eye(len(q)), j.T @ e)
+        q = q + np.linalg.solve(j.T @ j + 1e-9 * np.eye(len(q)), j.T @ np.array(e))
         if not verify and k == iterations - 1:
             break  # skip the checking pass: the next cycle starts from here anyway
     return q, err
