@@ -169,7 +169,7 @@ class Controller:
         self._lo = np.array([p.lo for p in partitions])
         self._hi = np.array([p.hi for p in partitions])
         self._last_key: list[float] | None = None  # memo of the last point's active block
-        self._last_active: Active = Active(0, (), np.ones(1), np.ones(1))
+        self._last_active: Active = Active(0, (), np.ones((1, 1)), np.ones(1))
         self._last_firing: Firing | None = None
 
     @classmethod
@@ -298,8 +298,8 @@ class Controller:
 
     def add_to_block(self, a: Active, scale: float) -> None:
         """vertices += scale * firing of block `a`, in place (a learning step)."""
-        # the outer product by broadcasting the wa column: inside a control cycle it costs about
-        # half of an (nA, 1) x (1, nB) BLAS dot (tight timeit loops suggest the opposite)
+        # the outer product by broadcasting the wa column: inside a control cycle this measured
+        # cheaper than an (nA, 1) x (1, nB) BLAS dot (tight timeit loops suggest the opposite)
         self._segments[a.base][self._offsets_2d] += (scale * a.wa) * a.wb
 
     def weights_of(self, a: Active) -> np.ndarray:
