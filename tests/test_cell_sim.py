@@ -280,6 +280,27 @@ def test_grasp_opens_recloses_and_slips_when_overloaded(cell: PyBulletCell) -> N
     assert not cell.state(B).holding
 
 
+def test_the_grasp_check_agrees_with_the_drift_around_its_limits(cell: PyBulletCell) -> None:
+    """The per-cycle check works in plain floats (squared distance, trace); drift() is the
+    reference: the same verdict on both sides of the 3 mm and 5 deg limits, and NaN is lost."""
+    from skilllang.cell.frames import rot_x, rot_z
+    from skilllang.cell.grasp import LOST_ANGLE, LOST_DISTANCE
+
+    cell.reset(Scenario("g", "screw", {}), 2)
+    g = cell._grasps[B]
+    p, r = cell._arms[B].tool_pose()
+    verdicts = set()
+    for shift in (0.0, 0.9, 0.99, 1.01, 1.5):
+        for turn in (0.0, 0.9, 0.99, 1.01, 1.5):
+            tool = (p + r @ np.array([0.0, shift * LOST_DISTANCE, 0.0]),
+                    r @ rot_z(0.3) @ rot_x(turn * LOST_ANGLE) @ rot_z(-0.3))
+            d, a = g.drift(tool)
+            assert g._within_limits(tool) == (d <= LOST_DISTANCE and a <= LOST_ANGLE), (shift, turn)
+            verdicts.add(d <= LOST_DISTANCE and a <= LOST_ANGLE)
+    assert verdicts == {True, False}
+    assert not g._within_limits((p * np.nan, r))
+
+
 def test_two_arm_scenes_hold_their_ledge(cell: PyBulletCell) -> None:
     for name in ("transport", "grind", "hole_search", "slot"):
         cell.reset(load_scenario(name), 0)
