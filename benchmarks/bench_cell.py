@@ -2,12 +2,16 @@
 
 # 10 simulated seconds with scripted corrections, against the bare loop of the same loaded scene
 # for the same number of steps; prints both wall times, the ratio (target <= 1.3) and the
-# real-time factor (target >= 10); the last line is one JSON object.
+# real-time factor (target >= 10); the last line is one JSON object. The ratio is the median of
+# the rounds' ratios, each round timing the cell and then the bare loop back to back, so a change
+# of machine load between rounds cancels in that round's ratio (as bench_controller does);
+# the ratio of the best times of all rounds is printed too.
 # Run: .venv/bin/python benchmarks/bench_cell.py
 
 from __future__ import annotations
 
 import json
+import statistics
 import sys
 import time
 
@@ -18,7 +22,7 @@ from skilllang.cell import PyBulletCell, load_scenario
 
 SIM_SECONDS = 10.0
 SEED = 0
-REPEATS = 3
+ROUNDS = 5
 
 
 def scripted_run(cell: PyBulletCell, cycles: int, instrument: bool = False) -> dict[str, float]:
@@ -74,21 +78,24 @@ def main() -> int:
     cell = PyBulletCell()
     try:
         cycles = int(round(SIM_SECONDS / cell.control_period))
-        # Interleaved repeats, best of each: the machine is shared, the minimum is the cost.
-        t_cell, t_bare, parts = np.inf, np.inf, {}
-        for _ in range(REPEATS):
+        # Interleaved rounds: the machine is shared; the best time is the cost, and each
+        # round's ratio compares two loops run under the same load.
+        t_cell, t_bare, parts, ratios = np.inf, np.inf, {}, []
+        for _ in range(ROUNDS):
             cell.reset(scenario, SEED)
-            t_cell = min(t_cell, scripted_run(cell, cycles)["wall"])
+            c = scripted_run(cell, cycles)["wall"]
             steps = cell.physics_steps()
             cell.reset(scenario, SEED)  # the same loaded scene, stepped bare
-            t_bare = min(t_bare, bare_run(cell, steps))
+            b = bare_run(cell, steps)
+            t_cell, t_bare = min(t_cell, c), min(t_bare, b)
+            ratios.append(c / b)
             cell.reset(scenario, SEED)
             run = scripted_run(cell, cycles, instrument=True)
             if not parts or run["wall"] < parts["wall"]:
                 parts = run
     finally:
         cell.close()
-    ratio = t_cell / t_bare
+    ratio = statistics.median(ratios)
     t_thread, t_physics = parts["thread"], parts["physics"]
     python = max(parts["wall"] - t_thread - t_physics, 0.0)
     rtf = SIM_SECONDS / t_cell
@@ -97,11 +104,15 @@ def main() -> int:
     print(f"cell (scripted)      {t_cell:.3f} s")
     print(f"  instrumented run   {parts['wall']:.3f} s = stepSimulation {t_physics:.3f} s"
           f" + thread coupling {t_thread:.3f} s + cell Python {python:.3f} s")
-    print(f"overhead vs bare     {ratio:.2f}x (target <= 1.3x); the cell's own Python is "
-          f"{python / t_bare:.2f}x the bare loop, its physics {t_physics / t_bare:.2f}x")
+    print(f"overhead vs bare     {ratio:.2f}x (target <= 1.3x; median of {ROUNDS} rounds' "
+          f"ratios {min(ratios):.2f}-{max(ratios):.2f}x, best times {t_cell / t_bare:.2f}x); "
+          f"the cell's own Python is {python / t_bare:.2f}x the bare loop, its physics "
+          f"{t_physics / t_bare:.2f}x")
     print(f"real-time factor     {rtf:.1f}x (target >= 10x)")
     print(json.dumps({
         "overhead_vs_bare": round(ratio, 3),
+        "overhead_best_times": round(t_cell / t_bare, 3),
+        "overhead_rounds": [round(r, 3) for r in ratios],
         "cell_python_vs_bare": round(python / t_bare, 3),
         "cell_physics_vs_bare": round(t_physics / t_bare, 3),
         "realtime_factor": round(rtf, 2),
