@@ -51,6 +51,8 @@ class PyBulletCell:
         self._t = 0.0
         self._steps = 0
         self._link_shapes: list[tuple[VisualShape, int, int]] = []  # shape, body, link
+        self._fixed_link_poses: dict[tuple[int, int], BodyPose] = {}
+        self._moving_links: dict[int, list[int]] = {}  # body -> links drawn
         self._rest_force: dict[str, np.ndarray] = {}
         self._nonfinite = False
         self.scenario: Scenario | None = None
@@ -96,6 +98,7 @@ class PyBulletCell:
             arm.set_configuration(arm.last_target, arm.finger_target)
         self._update_payloads()
         self._collect_link_shapes()
+        self._index_link_poses()
         self._nonfinite = False
         if self.gui:
             # Look at the rendezvous point from the side of the two hanging arms.
@@ -345,23 +348,14 @@ class PyBulletCell:
     def body_poses(self) -> dict[str, BodyPose]:
         """Link frames for the arms' shapes, centre-of-mass frames for the parts' shapes."""
         c = self.client
-        out: dict[str, BodyPose] = {}
-        cache: dict[tuple[int, int], BodyPose] = {}
-        for shape, body, link in self._link_shapes:
-            key = (body, link)
-            if key not in cache:
-                if link < 0:
-                    pos, orn = pb.getBasePositionAndOrientation(body, physicsClientId=c)
-                    info = pb.getDynamicsInfo(body, -1, physicsClientId=c)
-                    # Base link frame = centre of mass composed with the inverse inertial frame.
-                    inv = pb.invertTransform(info[3], info[4])
-                    pos, orn = pb.multiplyTransforms(pos, orn, inv[0], inv[1])
-                else:
-                    ls = pb.getLinkState(body, link, computeForwardKinematics=True,
-                                         physicsClientId=c)
-                    pos, orn = ls[4], ls[5]
-                cache[key] = BodyPose(np.array(pos), np.array(orn))
-            out[shape.name] = cache[key]
+        link_poses = self._fixed_link_poses.copy()  # the arms' bases are fixed: posed at reset
+        for body, links in self._moving_links.items():
+            # one batched query per arm (each PyBullet query copies its whole state buffer)
+            states = pb.getLinkStates(body, links, computeForwardKinematics=True,
+                                      physicsClientId=c)
+            for link, ls in zip(links, states, strict=True):
+                link_poses[(body, link)] = BodyPose(np.array(ls[4]), np.array(ls[5]))
+        out = {shape.name: link_poses[(body, link)] for shape, body, link in self._link_shapes}
         if self._scene is not None:
             part_cache: dict[int, BodyPose] = {}
             for name, body in self._scene.shape_body.items():
@@ -370,6 +364,24 @@ class PyBulletCell:
                     part_cache[body] = BodyPose(np.array(pos), np.array(orn))
                 out[name] = part_cache[body]
         return out
+
+    def _index_link_poses(self) -> None:
+        """After a reset: the poses of the arms' fixed base links (frame = centre of mass
+        composed with the inverse inertial frame), and the moving links to query per call."""
+        c = self.client
+        self._fixed_link_poses: dict[tuple[int, int], BodyPose] = {}
+        self._moving_links: dict[int, list[int]] = {}
+        for _, body, link in self._link_shapes:
+            if link < 0:
+                if (body, link) not in self._fixed_link_poses:
+                    pos, orn = pb.getBasePositionAndOrientation(body, physicsClientId=c)
+                    info = pb.getDynamicsInfo(body, -1, physicsClientId=c)
+                    inv = pb.invertTransform(info[3], info[4])
+                    pos, orn = pb.multiplyTransforms(pos, orn, inv[0], inv[1])
+                    self._fixed_link_poses[(body, link)] = BodyPose(np.array(pos),
+                                                                     np.array(orn))
+            elif link not in self._moving_links.setdefault(body, []):
+                self._moving_links[body].append(link)
 
     def close(self) -> None:
         if self.client >= 0:
