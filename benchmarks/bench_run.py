@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import statistics
 import sys
 import tempfile
 import time
@@ -28,10 +29,29 @@ from skilllang.runtime import RunOptions, fuzzy_laws, run_program
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def timed_run(program, scenario, seed: int, record: Path | None) -> tuple[float, object]:
-    """Wall time of run_program (the interpreter loop, resets included) and its result."""
+def timed(spent: dict[str, float], key: str, fn):
+    """`fn` wrapped so that its wall time adds to spent[key] (a perf_counter pair per call)."""
+    def wrapper(*args, **kwargs):
+        t = time.perf_counter()
+        try:
+            return fn(*args, **kwargs)
+        finally:
+            spent[key] += time.perf_counter() - t
+    return wrapper
+
+
+def timed_run(program, scenario, seed: int, record: Path | None,
+              spent: dict[str, float] | None = None) -> tuple[float, object]:
+    """Wall time of run_program (the interpreter loop, resets included) and its result. With
+    `spent`, the time inside Cell.step and in the recording (poses and logging) is added up."""
     cell = PyBulletCell()
     recorder = Recorder(record, {"bench": True}, arms=tuple(cell.arms)) if record else None
+    if spent is not None:
+        cell.step = timed(spent, "cell_step", cell.step)  # type: ignore[method-assign]
+        cell.body_poses = timed(spent, "record", cell.body_poses)  # type: ignore[method-assign]
+        if recorder is not None:
+            for name in ("log_cycle", "log_event", "end_practice", "close"):
+                setattr(recorder, name, timed(spent, "record", getattr(recorder, name)))
     try:
         t0 = time.perf_counter()
         result = run_program(program, cell, scenario, RunOptions(seed=seed), fuzzy_laws(program),
@@ -85,11 +105,24 @@ def main(argv: list[str] | None = None) -> int:
         rrd = Path(tmp) / "bench.rrd"
         wall_rec, result = timed_run(program, scenario, args.seed, rrd)
         rrd_bytes = rrd.stat().st_size
-    wall_norec, _ = timed_run(program, scenario, args.seed, None)
     steps = result.physics_steps
     cycles = sum(p.cycles for p in result.practice)
     sim_time = sum(p.sim_time_s for p in result.practice)
-    wall_bare = bare_loop(scenario, args.seed, steps)
+    # the bare loop after each run, and its median: the machine's speed drifts over a minute
+    bares = [bare_loop(scenario, args.seed, steps)]
+    wall_norec, _ = timed_run(program, scenario, args.seed, None)
+    bares.append(bare_loop(scenario, args.seed, steps))
+    # a third, instrumented run: where the wall time of a recorded run goes
+    spent = {"cell_step": 0.0, "record": 0.0}
+    with tempfile.TemporaryDirectory() as tmp:
+        wall_inst, _ = timed_run(program, scenario, args.seed, Path(tmp) / "inst.rrd", spent)
+    bares.append(bare_loop(scenario, args.seed, steps))
+    shares = {
+        "cell_step": spent["cell_step"] / wall_inst,
+        "recording": spent["record"] / wall_inst,
+        "interpreter": 1.0 - (spent["cell_step"] + spent["record"]) / wall_inst,
+    }
+    wall_bare = statistics.median(bares)
     wall_cell = cell_loop(scenario, args.seed, cycles)
 
     figures = {
@@ -104,6 +137,7 @@ def main(argv: list[str] | None = None) -> int:
         "wall_run_no_recording_s": round(wall_norec, 3),
         "wall_cell_only_s": round(wall_cell, 3),
         "wall_bare_loop_s": round(wall_bare, 3),
+        "wall_bare_loops_s": [round(b, 3) for b in bares],
         "recording_bytes": rrd_bytes,
         "overhead_vs_bare": round(wall_rec / wall_bare, 3),
         "overhead_no_recording_vs_bare": round(wall_norec / wall_bare, 3),
@@ -111,16 +145,25 @@ def main(argv: list[str] | None = None) -> int:
         # what this layer adds on top of the cell: interpreter, controllers, learning, recording
         "overhead_vs_cell": round(wall_rec / wall_cell, 3),
         "realtime_factor": round(sim_time / wall_rec, 2),
+        # an instrumented recorded run: shares of its wall time, and the cell's stepping in it
+        # (the moving, in-contact scene) against the bare loop of the idle scene
+        "share_of_run": {k: round(v, 3) for k, v in shares.items()},
+        "run_cell_step_vs_bare": round(spent["cell_step"] / wall_bare, 3),
         "targets": {"overhead_vs_bare": "<= 1.5", "realtime_factor": ">= 5"},
     }
     print(f"screw run: {len(result.practice)} practice steps, {cycles} cycles, {steps} physics "
           f"steps, {sim_time:.2f} s simulated, success {result.success}")
-    print(f"  bare stepSimulation loop      {wall_bare:7.3f} s   1.00x")
+    print(f"  bare stepSimulation loop      {wall_bare:7.3f} s   1.00x   (median of "
+          f"{', '.join(f'{b:.2f}' for b in bares)} s)")
     print(f"  cell only (Cell.step)         {wall_cell:7.3f} s   {wall_cell / wall_bare:.2f}x")
     print(f"  run without recording         {wall_norec:7.3f} s   {wall_norec / wall_bare:.2f}x")
     print(f"  run with recording            {wall_rec:7.3f} s   {wall_rec / wall_bare:.2f}x")
     print(f"  run with recording / cell only {wall_rec / wall_cell:6.2f}x")
     print(f"  real-time factor (recording)  {sim_time / wall_rec:7.2f}x")
+    print(f"  instrumented recorded run: Cell.step {100 * shares['cell_step']:.0f}%, recording "
+          f"{100 * shares['recording']:.0f}%, interpreter and controllers "
+          f"{100 * shares['interpreter']:.0f}%; Cell.step in the run / bare loop "
+          f"{spent['cell_step'] / wall_bare:.2f}x")
     print(json.dumps(figures))
     return 0
 
