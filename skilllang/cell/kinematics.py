@@ -82,13 +82,9 @@ def forward(chain: Chain, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.nda
     return np.array(p), np.array(r), np.array(axes), np.array(origins)
 
 
-def jacobian(tool_p: np.ndarray, axes: np.ndarray, origins: np.ndarray) -> np.ndarray:
-    """Geometric Jacobian (6, n) at the tool centre point: rows vx vy vz wx wy wz (world)."""
-    return np.array(_jacobian(tuple(tool_p.tolist()), axes.tolist(), origins.tolist()))
-
-
 def _jacobian(p: Vec, axes: list[Vec], origins: list[Vec]) -> list[list[float]]:
-    """`jacobian` in plain floats, as rows: z_i x (p - o_i) over z_i."""
+    """Geometric Jacobian (6 rows vx vy vz wx wy wz, world) at the tool centre point, in plain
+    floats: z_i x (p - o_i) over z_i."""
     px, py, pz = p
     lin_x, lin_y, lin_z = [], [], []
     for (ax, ay, az), (ox, oy, oz) in zip(axes, origins, strict=True):
@@ -100,13 +96,9 @@ def _jacobian(p: Vec, axes: list[Vec], origins: list[Vec]) -> list[list[float]]:
             [a[2] for a in axes]]
 
 
-def rotation_error(r_target: np.ndarray, r: np.ndarray) -> np.ndarray:
-    """Rotation vector (world) that turns r into r_target (exact log map)."""
-    return np.array(_rotation_error(r_target.tolist(), r.tolist()))
-
-
 def _rotation_error(rt: list[list[float]] | Mat, r: list[list[float]] | Mat) -> Vec:
-    """`rotation_error` in plain floats: the log map of rt r^T."""
+    """Rotation vector (world) that turns r into rt: the exact log map of rt r^T, in plain
+    floats."""
     e = [[a[0] * b[0] + a[1] * b[1] + a[2] * b[2] for b in r] for a in rt]  # rt r^T
     vx = 0.5 * (e[2][1] - e[1][2])
     vy = 0.5 * (e[0][2] - e[2][0])
