@@ -94,14 +94,6 @@ def active_block_offsets(shape: Sequence[int], orders: Sequence[int]) -> np.ndar
     return np.sum(grids, axis=0).reshape(-1).astype(np.int64)
 
 
-def block_view(vertices: np.ndarray, partitions: Sequence[Partition]) -> np.ndarray:
-    """Read-only strided view V[i_1..i_q, r_1..r_q] = vertices[i_1 + r_1, .., i_q + r_q]."""
-    shape = tuple(p.n_intervals for p in partitions) + tuple(p.order for p in partitions)
-    view = np.lib.stride_tricks.as_strided(vertices, shape=shape, strides=vertices.strides * 2,
-                                           writeable=False)
-    return view
-
-
 def base_view(vertices: np.ndarray, partitions: Sequence[Partition]) -> np.ndarray:
     """Read-only strided view B[s, r_1..r_q] = vertices.flat[s + sum_j r_j * stride_j]."""
     orders = tuple(p.order for p in partitions)
@@ -195,11 +187,9 @@ class Controller:
         self._vertices = v
         self._flat = v.reshape(-1)  # a view: updates through it change `vertices`
         self._segments = _Segments(self._flat)
-        # read-only view indexed by a block corner (i_1..i_q) -> that block's k_1 x .. x k_q
-        # vertices; a view, so in-place learning shows through without copying
-        self._blocks = block_view(v, self.partitions)
-        # the same blocks indexed by the flat index of their first vertex, for batches:
-        # np.take along axis 0 copies each k^q block without an (n, k^q) index array
+        # read-only view: the k_1 x .. x k_q block starting at each flat index, for batches (a
+        # view, so in-place learning shows through; np.take along axis 0 copies each block
+        # without an (n, k^q) index array)
         self._blocks_by_base = base_view(v, self.partitions)
 
     @property
