@@ -82,10 +82,7 @@ def apply_increment(
                           position[1] + (r[1][0] * tx + r[1][1] * ty + r[1][2] * tz),
                           position[2] + (r[2][0] * tx + r[2][1] * ty + r[2][2] * tz)]),
                 np.array(_times_zyx(r, angles.tolist())))
-    inc = rot_zyx(angles)
-    if frame in ("world", "base"):
-        return position + translation, inc @ rotation
-    raise ValueError(f"unknown frame {frame!r}: expected 'tool', 'world' or 'base'")
+    return position + translation, rot_zyx(angles) @ rotation  # world / base
 
 
 def _times_zyx(r: list[list[float]], angles: list[float]) -> list[list[float]]:

@@ -369,8 +369,8 @@ class PyBulletCell:
         """After a reset: the poses of the arms' fixed base links (frame = centre of mass
         composed with the inverse inertial frame), and the moving links to query per call."""
         c = self.client
-        self._fixed_link_poses: dict[tuple[int, int], BodyPose] = {}
-        self._moving_links: dict[int, list[int]] = {}
+        self._fixed_link_poses = {}
+        self._moving_links = {}
         for _, body, link in self._link_shapes:
             if link < 0:
                 if (body, link) not in self._fixed_link_poses:

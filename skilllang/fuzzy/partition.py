@@ -52,9 +52,6 @@ class Partition:
     # per interval: polynomial rows of the k active bases in the local coordinate u in [0, 1]
     _rows: tuple[tuple[tuple[float, ...], ...], ...] = field(init=False, repr=False)
     _inv_h: tuple[float, ...] = field(init=False, repr=False)
-    _flat_rows: tuple[tuple[float, ...], ...] = field(init=False, repr=False)
-    # the same polynomials as arrays for batches: [interval, basis r, power m]
-    _poly: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         if not isinstance(self.order, int | np.integer) or self.order < 2:
@@ -76,13 +73,8 @@ class Partition:
         rows = tuple(tuple(tuple(r) for r in span_polynomials(self._t, j + degree, degree).tolist())
                      for j in range(len(inner) - 1))
         object.__setattr__(self, "_rows", rows)
-        flat_rows = tuple(tuple(c for r in rs for c in r) for rs in rows)
-        object.__setattr__(self, "_flat_rows", flat_rows)
         widths = np.diff(inner)
         object.__setattr__(self, "_inv_h", tuple((1.0 / widths).tolist()))
-        poly = np.array(rows, dtype=float).reshape(len(inner) - 1, self.order, self.order)
-        poly.setflags(write=False)
-        object.__setattr__(self, "_poly", poly)
 
     # -- construction ---------------------------------------------------------------------
 
@@ -166,18 +158,6 @@ class Partition:
         inner = np.asarray(self.inner)
         j = np.clip(np.searchsorted(inner, x, side="right") - 1, 0, self.n_intervals - 1)
         values = basis_in_span_batch(self.knots, j + self.order - 1, x, self.order - 1)
-        return j, values
-
-    def basis_batch_poly(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """`basis_batch` by Horner on the per-interval polynomials; x must be clipped to
-        [lo, hi] already. (The controller's batch path uses the kernel's interval tables.)"""
-        inner = np.asarray(self.inner)
-        j = np.minimum(np.searchsorted(inner, x, side="right") - 1, self.n_intervals - 1)
-        u = ((x - inner[j]) * (1.0 / np.diff(inner))[j])[:, None]
-        coeff = self._poly.take(j, axis=0)  # (n, k basis, k powers)
-        values = coeff[:, :, -1]
-        for m in range(self.order - 2, -1, -1):
-            values = values * u + coeff[:, :, m]
         return j, values
 
     def basis_matrix(self, xs: np.ndarray) -> np.ndarray:
