@@ -219,10 +219,11 @@ def test_curriculum_lowers_the_cross_force_of_a_first_practice_step(off_centre,
     assert after < before
 
 
-@pytest.mark.xfail(strict=False, reason="a first practice step that learns as it goes already "
-                   "cancels most cross force: measured 18% lower after the curriculum "
-                   "(0.34 N -> 0.28 N RMS on offset_2mm), short of 70%; against untrained "
-                   "controllers it is 81% lower (1.47 N -> 0.28 N)")
+@pytest.mark.xfail(strict=False, reason="measured 18% lower after the curriculum (0.34 N -> "
+                   "0.28 N RMS on offset_2mm), short of 70%: the curriculum helps before the "
+                   "first regrasp (0.79 -> 0.44 N), after it both runs show the same re-grasp "
+                   "transients (0.28, 0.27 N); against untrained controllers it is 81% lower "
+                   "(docs/running.md)")
 def test_curriculum_cuts_the_cross_force_of_a_first_practice_step_by_70_percent(
         off_centre, first_steps) -> None:
     after = screw_in_cross_rms(off_centre[1]["skill"]["practice"][-1])
