@@ -245,3 +245,50 @@ def test_abort_names_the_phase_keeps_the_recording_and_saves_nothing(tmp_path, c
     assert f"recording: {rrd}" in out
     assert not vertices.exists()  # no practice step completed
     assert "abort" in [e.label for e in load_recording(rrd).events()]
+
+
+def test_ctrl_c_closes_the_step_keeps_the_recording_and_saves_completed_steps(
+        tmp_path, capsys, monkeypatch) -> None:
+    """A KeyboardInterrupt 50 cycles into the second practice step (the real cell stepping):
+    exit 130, the step is closed out as stopped, the first step's vertices are saved."""
+    from skilllang.cli import run_commands
+
+    def interrupting_cell(gui: bool = False):
+        cell = new_cell(gui)
+        step, resets = cell.step, []
+        calls = {"n": 0}
+
+        def reset(*args, **kwargs):
+            resets.append(1)
+            calls["n"] = 0
+            return type(cell).reset(cell, *args, **kwargs)
+
+        def stepped():
+            calls["n"] += 1
+            if len(resets) == 2 and calls["n"] == 50:
+                raise KeyboardInterrupt
+            step()
+
+        cell.reset, cell.step = reset, stepped
+        return cell
+
+    monkeypatch.setattr(run_commands, "new_cell", interrupting_cell)
+    rrd, vertices = tmp_path / "int.rrd", tmp_path / "int.json"
+    code = main(["run", str(SCREW), "--record", str(rrd), "--save", str(vertices), "--json"])
+    out, err = capsys.readouterr()
+    assert code == 130
+    assert "Traceback" not in err
+    # thread_hold's 2 mm move takes 20 cycles: cycle 50 is in the approach
+    assert "practice step 1 (normal_orientation), phase 'approach'" in err
+    doc = json.loads(out)
+    assert doc["interrupted"] is True and doc["success"] is False
+    assert [p["success"] for p in doc["practice"]] == [True, False]
+    assert doc["practice"][1]["interrupted"] is True
+    assert 0.0 < doc["practice"][1]["sim_time_s"] < 1.0  # stopped after 50 cell steps
+    saved = load_vertices(vertices, compile_file(SCREW).source_hash)
+    initial = compile_file(SCREW).controllers["ZCtl"].controller.vertices
+    assert not np.array_equal(saved["ZCtl"], initial)  # stage 0 taught Z, and it was kept
+    rec = load_recording(rrd)
+    aborts = [e for e in rec.events() if e.label == "abort"]
+    assert [e.practice for e in aborts] == [1] and "interrupted" in aborts[0].message
+    assert set(rec.practice_summaries()) == {0, 1}

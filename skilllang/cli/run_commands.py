@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
+EXIT_INTERRUPTED = 130  # 128 + SIGINT, what shells report for a Ctrl-C
 
 
 class CommandError(Exception):
@@ -185,7 +186,12 @@ def execute(program: Any, scenario: Any, *, practice: int | None, seed: int, gui
                 recorder = Recorder(record, run_params, arms=tuple(cell.arms))
             except (OSError, ValueError) as exc:
                 raise CommandError(f"cannot write the recording {record}: {exc}") from None
-        result = run_program(program, cell, scenario, options, laws, recorder, progress, kind)
+        from skilllang.runtime import RunInterrupted
+
+        try:
+            result = run_program(program, cell, scenario, options, laws, recorder, progress, kind)
+        except RunInterrupted as stop:
+            result = stop.result  # closed out: summary, recording and completed vertices kept
         result.recording = str(record) if record is not None else None
         if recorder is not None:
             recorder.log_summary(result.to_dict())
@@ -209,7 +215,7 @@ def _guarded(prog: str, fn: Any, args: argparse.Namespace) -> int:
         return exc.code
     except KeyboardInterrupt:
         _err(prog, "interrupted")
-        return EXIT_FAILED
+        return EXIT_INTERRUPTED
     except Exception as exc:  # noqa: BLE001 - the promise is: no traceback for users
         if os.environ.get("SKILLLANG_DEBUG"):
             raise
@@ -267,6 +273,10 @@ def _run(args: argparse.Namespace) -> int:
             print(f"vertices saved: {result.vertices_saved}")
         for note in result.notes:
             print(f"note: {note}")
+    if result.interrupted:
+        last = result.practice[-1]
+        _err("run", f"practice step {last.index} ({last.stage}), {last.cause}")
+        return EXIT_INTERRUPTED
     if not result.success:
         _err("run", f"failed: {result.cause}")
         return EXIT_FAILED
@@ -294,6 +304,8 @@ def _compare(args: argparse.Namespace) -> int:
                     laws=fuzzy_laws(program), kind="fuzzy",
                     run_params={**params, "controller": "fuzzy"}, **common)
     skill.recording = str(args.record) if args.record else None
+    if skill.interrupted:  # do not go on to tune and run the baseline
+        raise CommandError(f"skill run, {skill.cause}", EXIT_INTERRUPTED)
     main_only = replace(program, curriculum=())
     tuning = None
     if args.baseline == "pid":
@@ -314,6 +326,8 @@ def _compare(args: argparse.Namespace) -> int:
     base = execute(main_only, scenario, practice=1, record=None, laws=laws,
                    kind=args.baseline, run_params={**params, "controller": args.baseline},
                    **common)
+    if base.interrupted:
+        raise CommandError(f"baseline run, {base.cause}", EXIT_INTERRUPTED)
     if args.json:
         out: dict[str, object] = {"skill": skill.to_dict(), "baseline": base.to_dict()}
         if tuning is not None:

@@ -76,6 +76,16 @@ class RunAborted(Exception):
     """A practice step ended without success: a fail guard, a safety stop or a time-out."""
 
 
+class RunInterrupted(KeyboardInterrupt):
+    """Ctrl-C during `run_program`, raised after the interrupted step was closed out (arms
+    stopped, abort event and step summary recorded); `result` is the run so far. A
+    KeyboardInterrupt, so loops over runs (PID tuning, scripts) stop too."""
+
+    def __init__(self, result: RunResult) -> None:
+        super().__init__(result.cause or "interrupted by the user")
+        self.result = result
+
+
 @dataclass
 class _Regrasp:
     """Re-grasp state of one screwing arm: turn -> open -> back -> close -> turn."""
@@ -239,6 +249,13 @@ class PracticeStep:
         except RunAborted as exc:
             self.result.cause = str(exc)
             cell.stop()
+        except KeyboardInterrupt:
+            # Ctrl-C: end this step like an abort, so the caller still gets the summary, the
+            # recording and the vertices of the steps completed before it
+            cell.stop()
+            self.result.interrupted = True
+            self.result.cause = f"phase {self.result.phase!r}: interrupted by the user (Ctrl-C)"
+            self._event("abort", self.result.cause)
         self.result.sim_time_s = cell.time()
         self.result.diagnostics = {k: float(v) for k, v in cell.diagnostics().items()}
         return self.result
@@ -560,7 +577,8 @@ def run_program(
     """Run the practice plan; stop at the first step that fails (its cause names the phase).
 
     `laws` are updated in place (learning); `RunResult.completed_vertices` holds the vertices
-    after the last step that completed, which is what `--save` writes."""
+    after the last step that completed, which is what `--save` writes. Ctrl-C inside a step
+    ends it like an abort and then raises RunInterrupted carrying the run so far."""
     plan = practice_plan(program, options.practice)
     result = RunResult(program.name, scenario.name, options.seed, controller_kind)
     started = wallclock.perf_counter()
@@ -586,6 +604,8 @@ def run_program(
             break
         result.completed_vertices = learned_vertices(laws)
     result.wall_time_s = wallclock.perf_counter() - started
+    if result.interrupted:
+        raise RunInterrupted(result)
     return result
 
 

@@ -61,6 +61,7 @@ class PracticeResult:
     task: str
     success: bool = False
     cause: str | None = None  # why it failed or was aborted, naming the phase
+    interrupted: bool = False  # stopped by the user (Ctrl-C), not by the task or the cell
     phase: str = ""  # the phase it ended in
     regrasps: int = 0
     sim_time_s: float = 0.0
@@ -87,6 +88,7 @@ class PracticeResult:
             "task": self.task,
             "success": self.success,
             "cause": self.cause,
+            "interrupted": self.interrupted,
             "phase": self.phase,
             "regrasps": self.regrasps,
             "sim_time_s": round(self.sim_time_s, 6),
@@ -133,6 +135,10 @@ class RunResult:
     def cause(self) -> str | None:
         return next((p.cause for p in self.practice if not p.success), None)
 
+    @property
+    def interrupted(self) -> bool:
+        return any(p.interrupted for p in self.practice)
+
     def to_dict(self) -> dict[str, object]:
         return {
             "skill": self.skill,
@@ -141,6 +147,7 @@ class RunResult:
             "controller": self.controller,
             "success": self.success,
             "cause": self.cause,
+            "interrupted": self.interrupted,
             "recording": self.recording,
             "vertices_saved": self.vertices_saved,
             "wall_time_s": round(self.wall_time_s, 3),
@@ -168,7 +175,7 @@ def summary_table(result: RunResult) -> str:
         )
     for p in result.practice:
         if p.cause:
-            lines.append(f"step {p.index} failed: {p.cause}")
+            lines.append(f"step {p.index} {'stopped' if p.interrupted else 'failed'}: {p.cause}")
     return "\n".join(lines)
 
 
