@@ -133,3 +133,15 @@ def test_show_one_controller(capsys: pytest.CaptureFixture[str]) -> None:
     assert re.search(r"rate [0-9.e+-]+ deg/\(N\*m\)", out)  # in source units
     assert main(["show", screw, "-c", "NoSuchCtl"]) == 2
     assert "no controller 'NoSuchCtl'" in capsys.readouterr().err
+
+
+def test_ctrl_c_in_a_language_command_exits_130_without_a_traceback(monkeypatch, capsys):
+    from skilllang.cli import lang_commands
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(lang_commands, "compile_file", interrupted)
+    assert main(["check", SKILLS[0]]) == 130
+    err = capsys.readouterr().err
+    assert "interrupted" in err and "Traceback" not in err

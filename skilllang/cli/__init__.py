@@ -32,7 +32,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # argparse exits 2 on usage errors and 0 on --help
         return int(exc.code or 0)
-    return int(args.func(args))
+    try:
+        return int(args.func(args))
+    except KeyboardInterrupt:  # run and compare close out their own runs; this is the rest
+        print("skilllang: interrupted", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":
