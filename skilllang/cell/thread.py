@@ -12,7 +12,7 @@ each body. docs/thread.md describes the model, the states, the parameters and th
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import NamedTuple
 
 import pybullet as pb
@@ -230,7 +230,8 @@ def _segment_distance(
     """Distance from (r, z) to segment a-b and the unit vector from the segment to the point."""
     ex, ez = b[0] - a[0], b[1] - a[1]
     t = ((r - a[0]) * ex + (z - a[1]) * ez) / (ex * ex + ez * ez)
-    t = min(1.0, max(0.0, t))
+    t = t if t > 0.0 else 0.0  # min(1.0, max(0.0, t)) without the calls, NaN alike
+    t = t if t < 1.0 else 1.0
     cr, cz = a[0] + t * ex, a[1] + t * ez
     dr, dz = r - cr, z - cz
     d = math.hypot(dr, dz)
@@ -388,26 +389,6 @@ def next_state(
 # The contact wrench (pure)
 
 
-@dataclass
-class _Wrench:
-    """Forces at points and a pure torque on the bolt, all in the hole frame."""
-
-    force: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
-    torque: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])  # about the bolt COM
-
-    def add(self, f: Vec3, at: Vec3, com: Vec3) -> None:
-        fx, fy, fz = f
-        force, torque = self.force, self.torque
-        force[0] += fx
-        force[1] += fy
-        force[2] += fz
-        # (at - com) x f, written out
-        rx, ry, rz = at[0] - com[0], at[1] - com[1], at[2] - com[2]
-        torque[0] += ry * fz - rz * fy
-        torque[1] += rz * fx - rx * fz
-        torque[2] += rx * fy - ry * fx
-
-
 class Kinematics(NamedTuple):
     """What the contact wrench depends on, in the hole frame (SI)."""
 
@@ -446,99 +427,144 @@ def contact_wrench(
     g: ThreadGeometry, p: ThreadParams, state: str, kin: Kinematics
 ) -> ContactWrench:
     """The penalty forces, lead torques and friction of one physics step in `state` (pure)."""
-    tip, axis, com = kin.tip, kin.axis, kin.com
-    v_rel, w_rel, theta_dot = kin.v_rel, kin.w_rel, kin.theta_dot
-    m_axial, m_perp, i_eff, dt = kin.m_axial, kin.m_perp, kin.i_eff, kin.dt
-    rho = math.hypot(tip[0], tip[1])
+    return ContactWrench(*_contact_wrench(g, p, state, *kin))
+
+
+def _contact_wrench(
+    g: ThreadGeometry, p: ThreadParams, state: str, tip: Vec3, axis: Vec3, com: Vec3,
+    theta: float, theta_e: float, theta_dot: float, v_rel: Vec3, w_rel: Vec3, m_axial: float,
+    m_perp: float, i_eff: float, dt: float, anchor: float, face_depth_limit: float,
+) -> tuple:
+    """contact_wrench on the fields of Kinematics, returning the fields of ContactWrench as a
+    plain tuple (apply() calls it every physics step: no named tuples built or read).
+
+    Each force f at a point a adds f to the force and (a - com) x f to the torque, written out
+    per force with its zero components left out."""
+    px, py, pz = tip
+    rx, ry, rz = px - com[0], py - com[1], pz - com[2]  # tip - com, the lever of tip forces
+    vx, vy, vz = v_rel
+    rho = math.hypot(px, py)
+    omega_dt2 = (p.max_omega_dt / dt) ** 2
+    ratio = p.damping_ratio
 
     def spring(k: float, m: float) -> tuple[float, float]:
-        ks = stable_stiffness(k, m, dt, p.max_omega_dt)
-        return ks, damping_coefficient(ks, m, p.damping_ratio, dt)
+        # stable_stiffness and damping_coefficient written out, min(a, b) as b if b < a else a
+        ks = m * omega_dt2
+        ks = ks if ks < k else k
+        c = 2.0 * ratio * math.sqrt(ks * m)
+        c_max = m / dt
+        return ks, c_max if c_max < c else c
 
-    wrench = _Wrench()
+    fx_w = fy_w = fz_w = 0.0  # the force on the bolt
+    tx_w = ty_w = tz_w = 0.0  # the torque on it about its COM
     f_axial = 0.0  # flank and face force along the hole axis on the bolt
     radial_sum = 0.0  # sum of the radial contact forces' magnitudes (loads the flanks)
     f_radial = (0.0, 0.0)  # net radial force on the bolt
     f_head = 0.0
     tau_theta = 0.0  # generalised torque on the clockwise angle, except friction
     e = 0.0  # helical error (engaged, jammed, seated)
-    lead = g.pitch / TWO_PI
+    pitch = g.pitch
+    top = -g.chamfer  # = g.top
+    lead = pitch / TWO_PI
 
-    if state in ("free", "on_start"):
+    if state == "free" or state == "on_start":
         x0, x1, y0, y1 = g.face
-        on_face = x0 <= tip[0] <= x1 and y0 <= tip[1] <= y1
-        depth, n_r, n_z = hole_profile_contact(rho, tip[2], g.clearance, g.chamfer)
-        if on_face and 0.0 < depth < kin.face_depth_limit:
-            ux, uy = (tip[0] / rho, tip[1] / rho) if rho > 1e-12 else (1.0, 0.0)
-            n = (n_r * ux, n_r * uy, n_z)
-            k, d = spring(p.k_face, m_perp)
-            vn = v_rel[0] * n[0] + v_rel[1] * n[1] + v_rel[2] * n[2]
-            fn = max(0.0, k * depth - d * vn)
-            # Coulomb friction along the surface, never more than stops the slide this step
-            vt = (v_rel[0] - vn * n[0], v_rel[1] - vn * n[1], v_rel[2] - vn * n[2])
-            speed = math.sqrt(vt[0] ** 2 + vt[1] ** 2 + vt[2] ** 2)
-            stop = p.stiction * m_perp * speed / dt
-            ft = min(p.mu * fn, stop) / speed if speed > 0 else 0.0
-            f = (fn * n[0] - ft * vt[0], fn * n[1] - ft * vt[1], fn * n[2] - ft * vt[2])
-            wrench.add(f, tip, com)
-            f_axial += f[2]
-            f_radial = (f[0], f[1])
-            radial_sum += math.hypot(f[0], f[1])
+        # off the face the profile's depth is not used: not computed
+        if x0 <= px <= x1 and y0 <= py <= y1:
+            depth, n_r, n_z = hole_profile_contact(rho, pz, g.clearance, g.chamfer)
+            if 0.0 < depth < face_depth_limit:
+                ux, uy = (px / rho, py / rho) if rho > 1e-12 else (1.0, 0.0)
+                nx, ny, nz = n_r * ux, n_r * uy, n_z
+                k, d = spring(p.k_face, m_perp)
+                vn = vx * nx + vy * ny + vz * nz
+                fn = max(0.0, k * depth - d * vn)
+                # Coulomb friction along the surface, never more than stops the slide this step
+                sx, sy, sz = vx - vn * nx, vy - vn * ny, vz - vn * nz
+                speed = math.sqrt(sx ** 2 + sy ** 2 + sz ** 2)
+                stop = p.stiction * m_perp * speed / dt
+                ft = min(p.mu * fn, stop) / speed if speed > 0 else 0.0
+                fx, fy, fz = fn * nx - ft * sx, fn * ny - ft * sy, fn * nz - ft * sz
+                fx_w += fx
+                fy_w += fy
+                fz_w += fz
+                tx_w += ry * fz - rz * fy
+                ty_w += rz * fx - rx * fz
+                tz_w += rx * fy - ry * fx
+                f_axial += fz
+                f_radial = (fx, fy)
+                radial_sum += math.hypot(fx, fy)
         if state == "on_start":
-            support = sawtooth_support(kin.theta, g.start_angle, g.pitch, g.top)
-            depth = support - tip[2]
+            turns = (theta - g.start_angle) / TWO_PI
+            depth = top - pitch * (turns - math.floor(turns)) - pz  # sawtooth_support - pz
             if depth > 0.0:
                 k, d = spring(p.k_axial, m_axial)
                 # the ramp sinks as the bolt turns clockwise
-                rate = -lead * theta_dot - v_rel[2]
+                rate = -lead * theta_dot - vz
                 fz = max(0.0, k * depth + d * rate)
-                wrench.add((0.0, 0.0, fz), tip, com)
+                fz_w += fz
+                tx_w += ry * fz
+                ty_w -= rx * fz
                 f_axial += fz
                 tau_theta += fz * lead  # pushing on the ramp turns the bolt down it
     else:
         seated = state == "seated"
-        z_ref = -g.thread_length if seated else helix_height(
-            kin.theta, kin.theta_e, g.pitch, g.top
-        )
-        e = tip[2] - z_ref
-        e_dot = v_rel[2] + (0.0 if seated else lead * theta_dot)
+        z_ref = -g.thread_length if seated else top - pitch * (theta - theta_e) / TWO_PI
+        e = pz - z_ref  # helical_error
+        e_dot = vz + (0.0 if seated else lead * theta_dot)
         k, d = spring(p.k_axial, m_axial)
         f_axial = -k * e - d * e_dot
-        wrench.add((0.0, 0.0, f_axial), tip, com)
+        fz_w += f_axial
+        tx_w += ry * f_axial
+        ty_w -= rx * f_axial
         if not seated:
             tau_theta += f_axial * lead  # the flank's slope turns an axial push into torque
         # radial centring at the tip and where the axis crosses the thread top: the pair
         # gives the cross force for an offset and the restoring moment for a tilt
         kr, dr = spring(p.k_radial, m_perp)
-        points = [tip]
-        if tip[2] < g.top and axis[2] > 1e-6:
-            t = (g.top - tip[2]) / axis[2]
-            points.append((tip[0] + t * axis[0], tip[1] + t * axis[1], g.top))
-        share = 1.0 / len(points)
-        fx_sum = fy_sum = 0.0
-        for q in points:
-            wq = cross(w_rel, (q[0] - tip[0], q[1] - tip[1], q[2] - tip[2]))
-            vx, vy = v_rel[0] + wq[0], v_rel[1] + wq[1]
-            fx = -share * (kr * q[0] + dr * vx)
-            fy = -share * (kr * q[1] + dr * vy)
-            wrench.add((fx, fy, 0.0), q, com)
+        ax, ay, az = axis
+        wx, wy, wz = w_rel
+        two_points = pz < top and az > 1e-6
+        share = 0.5 if two_points else 1.0
+        # at the tip (its material point moves with v_rel)
+        fx = -share * (kr * px + dr * vx)
+        fy = -share * (kr * py + dr * vy)
+        fx_w += fx
+        fy_w += fy
+        tx_w -= rz * fy
+        ty_w += rz * fx
+        tz_w += rx * fy - ry * fx
+        fx_sum, fy_sum = fx, fy
+        radial_sum += math.hypot(fx, fy)
+        if two_points:
+            t = (top - pz) / az
+            qx, qy = px + t * ax, py + t * ay
+            dx, dy, dz = qx - px, qy - py, top - pz  # from the tip, for the rotation's part
+            fx = -share * (kr * qx + dr * (vx + (wy * dz - wz * dy)))
+            fy = -share * (kr * qy + dr * (vy + (wz * dx - wx * dz)))
+            lx, ly, lz = qx - com[0], qy - com[1], top - com[2]
+            fx_w += fx
+            fy_w += fy
+            tx_w -= lz * fy
+            ty_w += lz * fx
+            tz_w += lx * fy - ly * fx
             fx_sum += fx
             fy_sum += fy
             radial_sum += math.hypot(fx, fy)
         f_radial = (fx_sum, fy_sum)
         # the head on the face
         lh = g.thread_length
-        head = (tip[0] + lh * axis[0], tip[1] + lh * axis[1], tip[2] + lh * axis[2])
-        if head[2] < 0.0:
+        hx, hy, hz = px + lh * ax, py + lh * ay, pz + lh * az
+        if hz < 0.0:
             kf, df = spring(p.k_face, m_axial)
-            wh = cross(w_rel, (head[0] - tip[0], head[1] - tip[1], head[2] - tip[2]))
-            f_head = max(0.0, -kf * head[2] - df * (v_rel[2] + wh[2]))
-            wrench.add((0.0, 0.0, f_head), head, com)
+            wh_z = wx * (hy - py) - wy * (hx - px)  # (w_rel x (head - tip))_z
+            f_head = max(0.0, -kf * hz - df * (vz + wh_z))
+            fz_w += f_head
+            tx_w += (hy - com[1]) * f_head
+            ty_w -= (hx - com[0]) * f_head
         if seated:
-            over = kin.theta - seat_angle(kin.theta_e, g.pitch, g.top, g.thread_length)
+            over = theta - seat_angle(theta_e, pitch, top, g.thread_length)
             if over > 0.0:
-                ks = stable_stiffness(p.k_seat_torsion, i_eff, dt, p.max_omega_dt)
-                cs = damping_coefficient(ks, i_eff, p.damping_ratio, dt)
+                ks, cs = spring(p.k_seat_torsion, i_eff)
                 tau_theta += -ks * over - cs * theta_dot
 
     # friction about the axis: stops the relative spin if it can, never exceeds the limit
@@ -548,15 +574,12 @@ def contact_wrench(
         limit += p.base_torque
     if state == "jammed":
         limit += p.jam_torque
-    kb = stable_stiffness(p.k_bristle, i_eff, dt, p.max_omega_dt)
-    cb = damping_coefficient(kb, i_eff, p.damping_ratio, dt)
-    tau_f, anchor = bristle_friction(kin.theta, kin.anchor, theta_dot, kb, cb, limit)
-    wrench.torque[2] -= tau_theta + tau_f  # clockwise is about the hole's -z
-    return ContactWrench(
-        force=(wrench.force[0], wrench.force[1], wrench.force[2]),
-        torque=(wrench.torque[0], wrench.torque[1], wrench.torque[2]),
-        axial_force=f_axial, radial_force=f_radial, radial_load=radial_sum, head_force=f_head,
-        friction_torque=tau_f, axis_torque=tau_theta + tau_f, helix_error=e, anchor=anchor,
+    kb, cb = spring(p.k_bristle, i_eff)
+    tau_f, anchor = bristle_friction(theta, anchor, theta_dot, kb, cb, limit)
+    tz_w -= tau_theta + tau_f  # clockwise is about the hole's -z
+    return (
+        (fx_w, fy_w, fz_w), (tx_w, ty_w, tz_w), f_axial, f_radial, radial_sum, f_head, tau_f,
+        tau_theta + tau_f, e, anchor,
     )
 
 
@@ -634,6 +657,7 @@ class ThreadCoupling:
             self._lock = None
         self._n_constraints = -1
         self._held = (False, False)
+        self._held_masses: dict[bool, tuple[float, float, float]] = {}  # by held_k, bolt held
         self._radial_load = 0.0
         self._last_force_world: Vec3 = (0.0, 0.0, 0.0)
         self._last_torque_world: Vec3 = (0.0, 0.0, 0.0)
@@ -671,43 +695,87 @@ class ThreadCoupling:
         return (self._held[0] if ob is None else ob, self._held[1] if ok is None else ok)
 
     def _poses(self) -> _Pose:
-        """Both bodies' poses, expressed in the hole frame where the state machine works."""
+        """Both bodies' poses, expressed in the hole frame where the state machine works.
+
+        (The quaternion products of quat_rotate and quat_multiply are written out: this runs
+        every physics step.)"""
         c = self.client
         pos_b, q_b = pb.getBasePositionAndOrientation(self.bolt_id, physicsClientId=c)
         pos_k, q_k = pb.getBasePositionAndOrientation(self.block_id, physicsClientId=c)
-        off = quat_rotate(q_k, self._hole_in_block)
-        hole_pos = (pos_k[0] + off[0], pos_k[1] + off[1], pos_k[2] + off[2])
-        q_rel = quat_multiply(quat_conjugate(q_k), q_b)
-        com = hole_coordinates(pos_b, hole_pos, q_k)
-        axis = quat_rotate(q_rel, (0.0, 0.0, 1.0))
-        cb = quat_rotate(q_rel, self._com_bolt)
-        tip = (com[0] - cb[0], com[1] - cb[1], com[2] - cb[2])
+        x, y, z, w = q_k
+        # the hole's offset in the block, to the world: quat_rotate(q_k, hole_in_block)
+        vx, vy, vz = self._hole_in_block
+        tx, ty, tz = 2.0 * (y * vz - z * vy), 2.0 * (z * vx - x * vz), 2.0 * (x * vy - y * vx)
+        hole_pos = (pos_k[0] + (vx + w * tx + (y * tz - z * ty)),
+                    pos_k[1] + (vy + w * ty + (z * tx - x * tz)),
+                    pos_k[2] + (vz + w * tz + (x * ty - y * tx)))
+        # the bolt's COM in the hole frame: hole_coordinates(pos_b, hole_pos, q_k)
+        x, y, z = -x, -y, -z  # the conjugate of q_k, world to hole frame
+        vx, vy, vz = pos_b[0] - hole_pos[0], pos_b[1] - hole_pos[1], pos_b[2] - hole_pos[2]
+        tx, ty, tz = 2.0 * (y * vz - z * vy), 2.0 * (z * vx - x * vz), 2.0 * (x * vy - y * vx)
+        com = (vx + w * tx + (y * tz - z * ty), vy + w * ty + (z * tx - x * tz),
+               vz + w * tz + (x * ty - y * tx))
+        # q_rel = quat_multiply(quat_conjugate(q_k), q_b)
+        bx, by, bz, bw = q_b
+        q_rel = (w * bx + x * bw + y * bz - z * by, w * by - x * bz + y * bw + z * bx,
+                 w * bz + x * by - y * bx + z * bw, w * bw - x * bx - y * by - z * bz)
+        x, y, z, w = q_rel
+        # the bolt axis: quat_rotate(q_rel, (0, 0, 1)), its zero terms left out
+        tx, ty = 2.0 * y, 2.0 * -x
+        axis = (w * tx - z * ty, w * ty + z * tx, 1.0 + (x * ty - y * tx))
+        # the tip: the COM less quat_rotate(q_rel, COM in the bolt part frame)
+        vx, vy, vz = self._com_bolt
+        tx, ty, tz = 2.0 * (y * vz - z * vy), 2.0 * (z * vx - x * vz), 2.0 * (x * vy - y * vx)
+        tip = (com[0] - (vx + w * tx + (y * tz - z * ty)),
+               com[1] - (vy + w * ty + (z * tx - x * tz)),
+               com[2] - (vz + w * tz + (x * ty - y * tx)))
         return _Pose(tip, axis, com, q_rel, hole_pos, q_k, pos_b, pos_k)
 
     def _relative_velocity(self, pose: _Pose) -> tuple[Vec3, Vec3]:
         """Velocity of the bolt's material point at the tip relative to the block's material
-        point there, and the relative angular velocity, both in the hole frame."""
+        point there, and the relative angular velocity, both in the hole frame (quat_rotate and
+        cross written out)."""
         c = self.client
-        v_b, w_b = pb.getBaseVelocity(self.bolt_id, physicsClientId=c)
-        v_k, w_k = pb.getBaseVelocity(self.block_id, physicsClientId=c)
-        qi = quat_conjugate(pose.q_hole)
-        tip_w = quat_rotate(pose.q_hole, pose.tip)
-        tip_w = (pose.hole_pos[0] + tip_w[0], pose.hole_pos[1] + tip_w[1],
-                 pose.hole_pos[2] + tip_w[2])
-        rb = (tip_w[0] - pose.pos_b[0], tip_w[1] - pose.pos_b[1], tip_w[2] - pose.pos_b[2])
-        rk = (tip_w[0] - pose.pos_k[0], tip_w[1] - pose.pos_k[1], tip_w[2] - pose.pos_k[2])
-        ob = cross(w_b, rb)
-        ok = cross(w_k, rk)
-        v = (v_b[0] + ob[0] - v_k[0] - ok[0], v_b[1] + ob[1] - v_k[1] - ok[1],
-             v_b[2] + ob[2] - v_k[2] - ok[2])
-        w = (w_b[0] - w_k[0], w_b[1] - w_k[1], w_b[2] - w_k[2])
-        return quat_rotate(qi, v), quat_rotate(qi, w)
+        (vbx, vby, vbz), (wbx, wby, wbz) = pb.getBaseVelocity(self.bolt_id, physicsClientId=c)
+        (vkx, vky, vkz), (wkx, wky, wkz) = pb.getBaseVelocity(self.block_id, physicsClientId=c)
+        tip, hole_pos, pos_b, pos_k = pose.tip, pose.hole_pos, pose.pos_b, pose.pos_k
+        # the tip in the world: hole_pos + quat_rotate(q_hole, tip)
+        x, y, z, w = pose.q_hole
+        vx, vy, vz = tip
+        tx, ty, tz = 2.0 * (y * vz - z * vy), 2.0 * (z * vx - x * vz), 2.0 * (x * vy - y * vx)
+        px = hole_pos[0] + (vx + w * tx + (y * tz - z * ty))
+        py = hole_pos[1] + (vy + w * ty + (z * tx - x * tz))
+        pz = hole_pos[2] + (vz + w * tz + (x * ty - y * tx))
+        # the material points there: v + w x r, r from each body's COM
+        rx, ry, rz = px - pos_b[0], py - pos_b[1], pz - pos_b[2]
+        obx, oby, obz = wby * rz - wbz * ry, wbz * rx - wbx * rz, wbx * ry - wby * rx
+        rx, ry, rz = px - pos_k[0], py - pos_k[1], pz - pos_k[2]
+        okx, oky, okz = wky * rz - wkz * ry, wkz * rx - wkx * rz, wkx * ry - wky * rx
+        # both to the hole frame: quat_rotate(quat_conjugate(q_hole), .)
+        x, y, z = -x, -y, -z
+        vx, vy, vz = vbx + obx - vkx - okx, vby + oby - vky - oky, vbz + obz - vkz - okz
+        tx, ty, tz = 2.0 * (y * vz - z * vy), 2.0 * (z * vx - x * vz), 2.0 * (x * vy - y * vx)
+        v = (vx + w * tx + (y * tz - z * ty), vy + w * ty + (z * tx - x * tz),
+             vz + w * tz + (x * ty - y * tx))
+        vx, vy, vz = wbx - wkx, wby - wky, wbz - wkz
+        tx, ty, tz = 2.0 * (y * vz - z * vy), 2.0 * (z * vx - x * vz), 2.0 * (x * vy - y * vx)
+        return v, (vx + w * tx + (y * tz - z * ty), vy + w * ty + (z * tx - x * tz),
+                   vz + w * tz + (x * ty - y * tx))
 
     def _effective_masses(
         self, pose: _Pose, held_b: bool, held_k: bool
     ) -> tuple[float, float, float]:
         """Effective masses of the coupled pair at the tip, along the axis and across it, and
         the effective inertia about the axis."""
+        if held_b:
+            # a held bolt's do not depend on the pose: computed once per reset and holding
+            masses = self._held_masses.get(held_k)
+            if masses is None:
+                masses = self._held_masses[held_k] = self._masses(pose, True, held_k)
+            return masses
+        return self._masses(pose, False, held_k)
+
+    def _masses(self, pose: _Pose, held_b: bool, held_k: bool) -> tuple[float, float, float]:
         p = self.params
         m_k = self._m_block + (p.held_mass if held_k else 0.0)
         i_b = self._i_bolt[2] + (p.held_inertia if held_b else 0.0)
@@ -748,18 +816,22 @@ class ThreadCoupling:
         g = self.geometry
         c = self.client
         pose = self._poses()
-        tip, axis, com = pose.tip, pose.axis, pose.com
+        tip, axis = pose.tip, pose.axis
         theta_prev = self.theta
-        self.theta = unwrap_angle(theta_prev, clockwise_angle(pose.q_rel))
-        tilt = axis_tilt(axis)  # = tilt_angle(pose.q_rel): the axis is that rotation's z
+        # unwrap_angle(theta_prev, clockwise_angle(q_rel)), its twist_angle written out
+        qz, qw = pose.q_rel[2], pose.q_rel[3]
+        twist = math.pi if qz == 0.0 and qw == 0.0 else wrap_angle(2.0 * math.atan2(qz, qw))
+        self.theta = theta = theta_prev + wrap_angle(-twist - theta_prev)
+        # axis_tilt(axis) = tilt_angle(q_rel): the axis is that rotation's z
+        tilt = math.atan2(math.hypot(axis[0], axis[1]), axis[2])
         rho = math.hypot(tip[0], tip[1])
-        self.state, self.theta_e = next_state(
+        self.state, self.theta_e = state, theta_e = next_state(
             g, p, self.state, self.theta_e, rho=rho, pz=tip[2], theta_prev=theta_prev,
-            theta=self.theta, tilt=tilt, radial_force=self._radial_load,
+            theta=theta, tilt=tilt, radial_force=self._radial_load,
         )
-        if self.state == "free" and tip[2] >= 0.0 and self._lock is None:
+        if state == "free" and tip[2] >= 0.0 and self._lock is None:
             # above the face plane nothing touches: skip the velocities and the wrench
-            self._anchor = self.theta
+            self._anchor = theta
             self._radial_load = 0.0
             self._last_force_world = self._last_torque_world = (0.0, 0.0, 0.0)
             self._update_diag(pose, 0.0, (0.0, 0.0), 0.0, 0.0)
@@ -771,35 +843,40 @@ class ThreadCoupling:
             return
         v_rel, w_rel = self._relative_velocity(pose)
         m_axial, m_perp, i_eff = self._effective_masses(pose, held_b, held_k)
-        kin = Kinematics(
-            tip=tip, axis=axis, com=com, theta=self.theta, theta_e=self.theta_e,
-            theta_dot=-w_rel[2], v_rel=v_rel, w_rel=w_rel, m_axial=m_axial, m_perp=m_perp,
-            i_eff=i_eff, dt=self.dt, anchor=self._anchor, face_depth_limit=self._face_depth_limit,
+        # contact_wrench on plain arguments (the fields of Kinematics) and a plain result
+        force, torque, f_axial, f_radial, radial_load, f_head, tau_f, axis_torque, e, anchor = (
+            _contact_wrench(
+                g, p, state, tip, axis, pose.com, theta, theta_e, -w_rel[2], v_rel, w_rel,
+                m_axial, m_perp, i_eff, self.dt, self._anchor, self._face_depth_limit,
+            )
         )
-        w = contact_wrench(g, p, self.state, kin)
-        self._anchor = w.anchor
-        self._radial_load = w.radial_load
+        self._anchor = anchor
+        self._radial_load = radial_load
 
-        # to the world frame; the block gets the opposite wrench
-        q_k = pose.q_hole
-        f_w = quat_rotate(q_k, w.force)
-        t_w = quat_rotate(q_k, w.torque)
-        pb.applyExternalForce(self.bolt_id, -1, f_w, pose.pos_b, pb.WORLD_FRAME, physicsClientId=c)
+        # to the world frame (quat_rotate(q_hole, .) written out); the block gets the opposite
+        x, y, z, w = pose.q_hole
+        vx, vy, vz = force
+        tx, ty, tz = 2.0 * (y * vz - z * vy), 2.0 * (z * vx - x * vz), 2.0 * (x * vy - y * vx)
+        f_w = (vx + w * tx + (y * tz - z * ty), vy + w * ty + (z * tx - x * tz),
+               vz + w * tz + (x * ty - y * tx))
+        vx, vy, vz = torque
+        tx, ty, tz = 2.0 * (y * vz - z * vy), 2.0 * (z * vx - x * vz), 2.0 * (x * vy - y * vx)
+        t_w = (vx + w * tx + (y * tz - z * ty), vy + w * ty + (z * tx - x * tz),
+               vz + w * tz + (x * ty - y * tx))
+        pos_b = pose.pos_b
+        pb.applyExternalForce(self.bolt_id, -1, f_w, pos_b, pb.WORLD_FRAME, physicsClientId=c)
         pb.applyExternalTorque(self.bolt_id, -1, t_w, pb.WORLD_FRAME, physicsClientId=c)
         if not math.isinf(self._m_block):
             # the opposite force at the same point, so the block also feels the moment of its arm
             neg_f = (-f_w[0], -f_w[1], -f_w[2])
             neg_t = (-t_w[0], -t_w[1], -t_w[2])
-            pb.applyExternalForce(
-                self.block_id, -1, neg_f, pose.pos_b, pb.WORLD_FRAME, physicsClientId=c
-            )
+            pb.applyExternalForce(self.block_id, -1, neg_f, pos_b, pb.WORLD_FRAME,
+                                  physicsClientId=c)
             pb.applyExternalTorque(self.block_id, -1, neg_t, pb.WORLD_FRAME, physicsClientId=c)
         self._last_force_world = f_w
         self._last_torque_world = t_w
-        self._update_diag(
-            pose, w.axial_force, w.radial_force, w.friction_torque, w.head_force, w.axis_torque,
-            w.helix_error,
-        )
+        # _update_diag, without the call
+        self._diag_raw = (pose, f_axial, f_radial, tau_f, f_head, axis_torque, e, theta, state)
 
     def _update_diag(
         self,
