@@ -8,7 +8,7 @@ from typing import Protocol
 import numpy as np
 
 from skilllang.compile.program import ControllerSpec, Program
-from skilllang.fuzzy import Controller, Firing, Learner
+from skilllang.fuzzy import Controller, Learner
 
 
 class ControlLaw(Protocol):
@@ -45,7 +45,6 @@ class FuzzyLaw:
     spec: ControllerSpec
     controller: Controller
     learner: Learner | None = None
-    _firing: Firing | None = None  # firing of this cycle's inputs, reused by `learn`
 
     @classmethod
     def from_spec(cls, spec: ControllerSpec, vertices: np.ndarray | None = None) -> FuzzyLaw:
@@ -54,16 +53,13 @@ class FuzzyLaw:
         return cls(spec, c, learner)
 
     def correction(self, x: np.ndarray, error: float) -> float:
-        # One firing serves both the evaluation now and the learner's buffer.
-        self._firing = self.controller.firing(x)
-        w = self._firing
-        return float(np.dot(self.controller.flat_vertices[w.index], w.weight))
+        # the single-point path bench_controller measures; its memo of x's active block also
+        # serves the learner's buffer in `learn`
+        return self.controller.evaluate(x)
 
     def learn(self, x: np.ndarray, error: float, drift: float) -> None:
         if self.learner is not None:
-            firing = self._firing if self._firing is not None else None
-            self.learner.update(x, error, drift, firing=firing)
-            self._firing = None
+            self.learner.update(x, error, drift)
 
     def begin_practice(self, step: int) -> None:
         if self.learner is not None:
