@@ -18,7 +18,7 @@ from skilllang.cell.frames import (
     rot_z,
     rot_zyx,
 )
-from skilllang.cell.scenario import PARAMS, draw_uncertainties, scenario_params
+from skilllang.cell.scenario import PARAMS, RANGES, draw_uncertainties, scenario_params
 from skilllang.cell.sensor import WristSensor, lowpass_alpha
 
 ARMS = ("bolt_hand", "nut_hand")
@@ -81,6 +81,20 @@ def test_every_parameter_has_a_default_and_a_meaning() -> None:
     defaults = scenario_params(Scenario("d", "screw"))
     assert set(defaults) == set(PARAMS)
     assert all(isinstance(text, str) and text for _, text in PARAMS.values())
+
+
+def test_every_parameter_has_a_range_that_holds_its_default_and_is_enforced() -> None:
+    assert set(RANGES) == set(PARAMS)
+    for name, (default, _) in PARAMS.items():
+        lo, hi = RANGES[name]
+        assert lo <= default <= hi, name
+        assert scenario_params(Scenario("edge", "screw", {name: hi}))[name] == hi
+        with pytest.raises(CellConfigError, match=rf"{name} = .* is outside \[{lo:g}, {hi:g}\]"):
+            scenario_params(Scenario("wild", "screw", {name: hi + 1.0}))
+    with pytest.raises(CellConfigError, match="grasp_offset_mm = -1 is outside"):
+        scenario_params(Scenario("neg", "screw", {"grasp_offset_mm": -1.0}))
+    for name in scenario_names():
+        scenario_params(load_scenario(name))  # every shipped scenario is within range
 
 
 def test_draws_are_seeded_and_scaled_by_the_scenario() -> None:

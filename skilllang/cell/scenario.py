@@ -41,6 +41,31 @@ PARAMS: dict[str, tuple[float, str]] = {
     "ledge_start_height_mm": (20.0, "grind/hole_search/slot: ledge above contact at reset, mm"),
 }
 
+# name -> (lo, hi): the values the cell can represent (a magnitude, a std or a flag is never
+# negative; an offset must leave the bolt between the jaws; vibration below the physics rate's
+# Nyquist frequency). A value outside is a scenario error, not a strange run.
+RANGES: dict[str, tuple[float, float]] = {
+    "grasp_offset_mm": (0.0, 10.0),
+    "grasp_tilt_deg": (0.0, 30.0),
+    "grip_force_n": (0.0, 1000.0),
+    "grip_friction": (0.0, 2.0),
+    "tracking_error_deg": (0.0, 10.0),
+    "vibration_deg": (0.0, 10.0),
+    "vibration_hz": (0.0, 100.0),
+    "sensor_noise_n": (0.0, 50.0),
+    "sensor_offset_n": (0.0, 50.0),
+    "calibration_diff": (-0.5, 0.5),
+    "block_position_error_mm": (0.0, 50.0),
+    "exact_tracking": (0.0, 1.0),
+    "gravity_compensation": (0.0, 1.0),
+    "bolt_start_height_mm": (0.0, 300.0),
+    "notch_angle_deg": (0.0, 360.0),
+    "bar_friction": (0.0, 2.0),
+    "slot_clearance_mm": (0.0, 20.0),
+    "ledge_mass_kg": (0.01, 5.0),
+    "ledge_start_height_mm": (0.0, 300.0),
+}
+
 
 @dataclass(frozen=True)
 class Uncertainties:
@@ -79,6 +104,10 @@ def scenario_params(scenario: Scenario) -> dict[str, float]:
     for k, v in scenario.params.items():
         if not math.isfinite(float(v)):
             raise CellConfigError(f"scenario {scenario.name!r}: {k} = {v} is not finite")
+        lo, hi = RANGES[k]
+        if not lo <= float(v) <= hi:
+            raise CellConfigError(f"scenario {scenario.name!r}: {k} = {v:g} is outside "
+                                  f"[{lo:g}, {hi:g}] ({PARAMS[k][1]})")
         out[k] = float(v)
     return out
 
