@@ -70,6 +70,10 @@ def test_missing_and_corrupt_files(tmp_path):
     ragged.write_text(json.dumps(doc))
     with pytest.raises(VertexFileError, match="corrupt vertices for controller 'c'"):
         load_vertices(ragged, HASH)
+    doc["controllers"]["c"]["vertices"] = [[0.0, float("nan")], [float("inf"), 1.0]]
+    ragged.write_text(json.dumps(doc))  # Python's json writes NaN and Infinity
+    with pytest.raises(VertexFileError, match=r"controller 'c' \(2 not finite\)"):
+        load_vertices(ragged, HASH)
     binary = tmp_path / "binary.json"
     binary.write_bytes(b"\xff\xfe\x00garbage")
     with pytest.raises(VertexFileError):

@@ -116,9 +116,13 @@ def load_vertices(path: str | os.PathLike[str], expected_hash: str,
             values = np.array(entry["vertices"], dtype=np.float64)
         except (TypeError, KeyError, ValueError):
             raise VertexFileError(f"{target}: corrupt vertices for controller {name!r}") from None
-        if values.shape != shape or not np.all(np.isfinite(values)):
+        if values.shape != shape:
             raise VertexFileError(f"{target}: corrupt vertices for controller {name!r} "
                                   f"(shape {values.shape}, header says {shape})")
+        if not np.all(np.isfinite(values)):
+            bad = int(np.count_nonzero(~np.isfinite(values)))
+            raise VertexFileError(f"{target}: corrupt vertices for controller {name!r} "
+                                  f"({bad} not finite)")
         out[name] = values
     for name, shape in (expected_shapes or {}).items():
         if name not in out:
