@@ -1,4 +1,4 @@
-"""`skilllang check` and `skilllang show` through the real CLI entry point, in-process."""
+"""`skilllang check`, `show`, `fmt` on directories and `--version`, in-process via main()."""
 
 from __future__ import annotations
 
@@ -37,7 +37,34 @@ def test_unreadable_file_is_an_error_of_that_file(tmp_path: Path,
     assert main(["check", str(missing)]) == 1
     first = capsys.readouterr().err.splitlines()[0]
     assert re.match(rf"^{re.escape(str(missing))}:1:1: cannot read the file", first)
-    assert main(["check", str(tmp_path)]) == 1  # a directory is not a skill either
+    assert main(["check", str(tmp_path)]) == 2  # a directory with no skill in it
+    assert "no .skill files below this directory" in capsys.readouterr().err
+
+
+def test_a_directory_stands_for_the_skill_files_below_it(tmp_path: Path,
+                                                        capsys: pytest.CaptureFixture[str]) -> None:
+    (tmp_path / "sub").mkdir()
+    good = tmp_path / "good.skill"
+    good.write_text(Path(SKILLS[0]).read_text())
+    bad = tmp_path / "sub" / "bad.skill"
+    bad.write_text("task t\n    wait for 1 mm\n")
+    (tmp_path / "notes.txt").write_text("not a skill")
+    assert main(["check", str(tmp_path)]) == 1
+    captured = capsys.readouterr()
+    assert f"{good}: ok (" in captured.out
+    assert f"{bad}:2:14: wait duration: mm is a length" in captured.err
+    assert "notes.txt" not in captured.out + captured.err
+    (tmp_path / "other").mkdir()
+    ugly = tmp_path / "other" / "ugly.skill"
+    ugly.write_text("task   t\n    wait for 1 s\n")
+    assert main(["fmt", "--check", str(tmp_path / "other")]) == 1  # fmt expands it too
+    captured = capsys.readouterr()
+    assert str(ugly) in captured.out + captured.err
+
+
+def test_version(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["--version"]) == 0
+    assert re.fullmatch(r"skilllang \d+\.\d+\.\d+\n", capsys.readouterr().out)
 
 
 def test_usage_errors_exit_2(capsys: pytest.CaptureFixture[str]) -> None:

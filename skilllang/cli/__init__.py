@@ -14,12 +14,22 @@ EXIT_FAILED = 1  # the file has errors, or the run failed / was aborted
 EXIT_USAGE = 2
 
 
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("skilllang")
+    except PackageNotFoundError:  # run from a source tree that was never installed
+        return "(not installed)"
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="skilllang",
         description="Write robot assembly skills as linguistic rules, compile them to learning "
         "B-spline fuzzy controllers and run them on a simulated two-arm cell.",
     )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     lang_commands.register(sub)
     run_commands.register(sub)

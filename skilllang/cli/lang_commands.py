@@ -22,7 +22,8 @@ EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 def register(sub: argparse._SubParsersAction) -> None:
     """Add this module's subcommands; each sets `func(args) -> exit code`."""
     p = sub.add_parser("check", help="report every error in skill files (exit 1 if any)")
-    p.add_argument("files", nargs="+", metavar="FILE")
+    p.add_argument("files", nargs="+", metavar="FILE",
+                   help="a .skill file, or a directory: every .skill file below it")
     p.add_argument("-q", "--quiet", action="store_true", help="print errors only")
     p.set_defaults(func=cmd_check)
 
@@ -33,7 +34,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=cmd_show)
 
     p = sub.add_parser("fmt", help="rewrite skill files in the canonical layout")
-    p.add_argument("files", nargs="+", metavar="FILE")
+    p.add_argument("files", nargs="+", metavar="FILE",
+                   help="a .skill file, or a directory: every .skill file below it")
     p.add_argument("--check", action="store_true",
                    help="change nothing; exit 1 if any file is not in canonical layout")
     p.set_defaults(func=cmd_fmt)
@@ -70,8 +72,26 @@ def check_files(paths: list[str], out: TextIO, err: TextIO, quiet: bool = False)
     return status
 
 
+def expand_dirs(paths: list[str]) -> list[str] | None:
+    """Each directory replaced by the .skill files below it (sorted); files stay as given.
+    None (after saying so on stderr) when a directory holds no .skill file."""
+    out: list[str] = []
+    for path in paths:
+        p = Path(path)
+        if not p.is_dir():
+            out.append(path)
+            continue
+        found = sorted(str(f) for f in p.rglob("*.skill") if f.is_file())
+        if not found:
+            print(f"skilllang: {path}: no .skill files below this directory", file=sys.stderr)
+            return None
+        out += found
+    return out
+
+
 def cmd_check(args: argparse.Namespace) -> int:
-    return check_files(args.files, sys.stdout, sys.stderr, args.quiet)
+    files = expand_dirs(args.files)
+    return EXIT_USAGE if files is None else check_files(files, sys.stdout, sys.stderr, args.quiet)
 
 
 def cmd_show(args: argparse.Namespace) -> int:
@@ -128,7 +148,8 @@ def fmt_files(paths: list[str], check: bool, out: TextIO, err: TextIO) -> int:
 
 
 def cmd_fmt(args: argparse.Namespace) -> int:
-    return fmt_files(args.files, args.check, sys.stdout, sys.stderr)
+    files = expand_dirs(args.files)
+    return EXIT_USAGE if files is None else fmt_files(files, args.check, sys.stdout, sys.stderr)
 
 
 def cmd_export(args: argparse.Namespace) -> int:
