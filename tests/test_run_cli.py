@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import sys
+
 import pytest
 
 from skilllang.cli import main
@@ -59,3 +61,14 @@ def test_vertices_of_another_skill_are_refused(tmp_path, capsys) -> None:
     err = capsys.readouterr().err
     assert code == 1
     assert "another version of the skill" in err
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="the display check is Linux's")
+def test_gui_without_a_display_is_a_usage_error(monkeypatch, tmp_path, capsys) -> None:
+    monkeypatch.delenv("DISPLAY", raising=False)
+    rrd = tmp_path / "gui.rrd"
+    code = main(["run", "skills/screw.skill", "--gui", "--record", str(rrd)])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert "skilllang run: --gui: the PyBullet GUI needs a display" in err
+    assert "internal error" not in err and "Traceback" not in err

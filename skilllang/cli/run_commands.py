@@ -136,7 +136,12 @@ def new_cell(gui: bool = False) -> Any:
     with c_stdout_to_stderr():
         from skilllang.cell import PyBulletCell
 
-        return PyBulletCell(gui=gui)
+        try:
+            return PyBulletCell(gui=gui)
+        except RuntimeError as exc:  # no display for --gui: the user's setting, not a bug
+            if gui:
+                raise CommandError(f"--gui: {exc}", EXIT_USAGE) from None
+            raise
 
 
 def default_recording(skill: Path) -> Path:
