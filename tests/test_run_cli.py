@@ -72,3 +72,50 @@ def test_gui_without_a_display_is_a_usage_error(monkeypatch, tmp_path, capsys) -
     assert code == 2
     assert "skilllang run: --gui: the PyBullet GUI needs a display" in err
     assert "internal error" not in err and "Traceback" not in err
+
+
+TINY = """skill tiny
+input FzErr: force_error(bolt_hand, z) in [-10 N, 10 N] granularity 3
+    terms Neg, Zero, Pos
+output MoveZ: translate(bolt_hand, z) in mm
+    singletons Down = -0.1 mm, Stay = 0 mm, Up = 0.1 mm
+controller ZCtl: MoveZ from FzErr
+    IF FzErr IS Neg THEN MoveZ Down
+    IF FzErr IS Zero THEN MoveZ Stay
+    IF FzErr IS Pos THEN MoveZ Up
+    learn rule a rate 0.01 mm/N
+task t
+    hold bolt_hand for 0.2 s force z = -1 N using ZCtl
+main t
+"""
+
+
+def test_save_to_a_directory_is_refused_before_the_run(tmp_path, capsys) -> None:
+    skill = tmp_path / "tiny.skill"
+    skill.write_text(TINY)
+    rrd = tmp_path / "t.rrd"
+    code = main(["run", str(skill), "--save", str(tmp_path), "--record", str(rrd)])
+    assert code == 2
+    assert f"skilllang run: --save {tmp_path} is a directory" in capsys.readouterr().err
+    assert not rrd.exists()  # refused before anything ran
+
+
+def test_a_save_that_fails_after_the_run_still_prints_the_summary(tmp_path, capsys,
+                                                                 monkeypatch) -> None:
+    from skilllang import fuzzy
+
+    def full_disk(*args, **kwargs):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(fuzzy, "save_vertices", full_disk)
+    skill = tmp_path / "tiny.skill"
+    skill.write_text(TINY)
+    nested = tmp_path / "new" / "dir" / "v.json"  # the parent is made before the run
+    code = main(["run", str(skill), "--practice", "1", "--save", str(nested),
+                 "--record", str(tmp_path / "t.rrd")])
+    out, err = capsys.readouterr()
+    assert code == 1
+    assert nested.parent.is_dir()
+    assert "   0 main               yes" in out  # the summary table
+    assert "note: cannot save the vertices" in out
+    assert "skilllang run: cannot save the vertices" in err and "No space left" in err

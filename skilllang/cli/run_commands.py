@@ -249,6 +249,15 @@ def _run(args: argparse.Namespace) -> int:
             vertices = load_vertices(args.load, program.source_hash, shapes)
         except VertexFileError as exc:
             raise CommandError(str(exc)) from None
+    if args.save is not None:
+        # checked before the run, so that a long practice run does not end in a lost save
+        if args.save.is_dir():
+            raise CommandError(f"--save {args.save} is a directory; give a file, e.g. "
+                               f"{args.save / 'vertices.json'}", EXIT_USAGE)
+        try:
+            args.save.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise CommandError(f"--save {args.save}: {exc}", EXIT_USAGE) from None
     record = args.record or default_recording(args.skill)
     params = {
         "skill": str(args.skill), "source_hash": program.source_hash,
@@ -258,15 +267,17 @@ def _run(args: argparse.Namespace) -> int:
     result = execute(program, scenario, practice=args.practice, seed=args.seed, gui=args.gui,
                      record=record, laws=fuzzy_laws(program, vertices), kind="fuzzy",
                      show_progress=sys.stderr.isatty() and not args.json, run_params=params)
+    save_error = None
     if args.save is not None:
         if result.completed_vertices:
             try:
                 save_vertices(args.save, program.source_hash, result.completed_vertices,
                               meta={"skill": str(args.skill), "practice_steps":
                                     sum(p.success for p in result.practice)})
-            except (OSError, ValueError) as exc:
-                raise CommandError(f"cannot save the vertices to {args.save}: {exc}") from None
-            result.vertices_saved = str(args.save)
+                result.vertices_saved = str(args.save)
+            except (OSError, ValueError) as exc:  # e.g. a full disk: the summary still shows
+                save_error = f"cannot save the vertices to {args.save}: {exc}"
+                result.notes.append(save_error)
         else:
             result.notes.append("no practice step completed: vertices not saved")
     if args.json:
@@ -282,6 +293,9 @@ def _run(args: argparse.Namespace) -> int:
         last = result.practice[-1]
         _err("run", f"practice step {last.index} ({last.stage}), {last.cause}")
         return EXIT_INTERRUPTED
+    if save_error is not None:
+        _err("run", save_error)
+        return EXIT_FAILED
     if not result.success:
         _err("run", f"failed: {result.cause}")
         return EXIT_FAILED
