@@ -444,3 +444,45 @@ def test_a_bolt_pressed_against_the_bore_wall_rests_on_the_thread_start():
         assert d["radial_force"] > 0.5  # the wall holds the tip off its axis
     finally:
         r.close()
+
+
+def test_written_out_pose_and_velocity_match_the_reference_helpers(rig):
+    """apply() inlines quat_rotate/quat_multiply/hole_coordinates/cross for speed; on a moving,
+    tilted, off-centre bolt they must give what the named helpers give (to rounding)."""
+    from skilllang.cell import thread as t
+
+    rig.x += 0.0015
+    rig.tilt = math.radians(3.0)
+    start_on_thread(rig)
+    rig.turn(0.7, speed=3.0)
+    c, cp = rig.c, rig.coupling
+    pose = cp._poses()
+    pos_b, q_b = pb.getBasePositionAndOrientation(rig.bolt, physicsClientId=c)
+    pos_k, q_k = pb.getBasePositionAndOrientation(rig.block, physicsClientId=c)
+    off = t.quat_rotate(q_k, cp._hole_in_block)
+    hole_pos = tuple(p + o for p, o in zip(pos_k, off, strict=True))
+    q_rel = t.quat_multiply(t.quat_conjugate(q_k), q_b)
+    com = t.hole_coordinates(pos_b, hole_pos, q_k)
+    cb = t.quat_rotate(q_rel, cp._com_bolt)
+    tip = tuple(a - b for a, b in zip(com, cb, strict=True))
+    for got, want in ((pose.hole_pos, hole_pos), (pose.q_rel, q_rel), (pose.com, com),
+                      (pose.axis, t.quat_rotate(q_rel, (0.0, 0.0, 1.0))), (pose.tip, tip)):
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-15)
+
+    v_b, w_b = pb.getBaseVelocity(rig.bolt, physicsClientId=c)
+    v_k, w_k = pb.getBaseVelocity(rig.block, physicsClientId=c)
+    tip_w = tuple(h + r for h, r in zip(hole_pos, t.quat_rotate(q_k, tip), strict=True))
+    ob = t.cross(w_b, tuple(a - b for a, b in zip(tip_w, pos_b, strict=True)))
+    ok = t.cross(w_k, tuple(a - b for a, b in zip(tip_w, pos_k, strict=True)))
+    v = tuple(vb + o1 - vk - o2 for vb, o1, vk, o2 in zip(v_b, ob, v_k, ok, strict=True))
+    w = tuple(a - b for a, b in zip(w_b, w_k, strict=True))
+    v_rel, w_rel = cp._relative_velocity(pose)
+    qi = t.quat_conjugate(q_k)
+    np.testing.assert_allclose(v_rel, t.quat_rotate(qi, v), rtol=0, atol=1e-15)
+    np.testing.assert_allclose(w_rel, t.quat_rotate(qi, w), rtol=0, atol=1e-15)
+    assert math.hypot(*v_rel) > 0.0 or math.hypot(*w_rel) > 0.0  # it was moving
+    # the inlined twist/unwrap of apply() gives the helpers' angle for this same pose
+    theta_prev = cp.theta
+    cp.apply()
+    assert cp.theta == pytest.approx(
+        t.unwrap_angle(theta_prev, t.clockwise_angle(pose.q_rel)), rel=0, abs=1e-15)
