@@ -110,13 +110,24 @@ def test_screw_recording_holds_the_run(screw_run) -> None:
     for step in doc["practice"]:
         rms = step["per_arm"]["bolt_hand"]["rms_force_error_n"]["z"]
         assert mse["bolt_hand.z"][step["index"]] == pytest.approx(rms**2)
-    # the recorded force error along z over the last step holds the RMS of the summary
+    # the recorded force error along z over the last step holds the RMS of the summary, which
+    # leaves out the cycles from each re-grasp's opening to its re-closing
     last = len(doc["practice"]) - 1
+    step = main_step(doc)
     fz = rec.scalars("arms/bolt_hand/force_error/z").in_practice(last)
-    assert len(fz) == main_step(doc)["cycles"]
-    rms = float(np.sqrt(np.mean(np.square(fz.values))))
-    assert rms == pytest.approx(main_step(doc)["per_arm"]["bolt_hand"]["rms_force_error_n"]["z"],
-                                rel=1e-6)
+    assert len(fz) == step["cycles"]
+    events = [e for e in rec.events() if e.practice == last and e.label == "regrasp"]
+    opened = [e.time for e in events if "opens" in e.message]
+    closed = [e.time for e in events if "re-grasped" in e.message]
+    assert len(opened) == len(closed) == step["regrasps"] >= 1
+    regrasping = np.zeros(len(fz), dtype=bool)
+    for t0, t1 in zip(opened, closed, strict=True):
+        regrasping |= (fz.sim_time >= t0) & (fz.sim_time < t1)
+    assert regrasping.sum() == step["regrasp_cycles"]
+    rms = float(np.sqrt(np.mean(np.square(fz.values[~regrasping]))))
+    assert rms == pytest.approx(step["per_arm"]["bolt_hand"]["rms_force_error_n"]["z"], rel=1e-6)
+    # with open fingers the push is missing (error ~ +4 N): counted, it would swamp the RMS
+    assert float(np.sqrt(np.mean(np.square(fz.values[regrasping])))) > 2.0 * rms
 
 
 def test_vertices_of_completed_steps_are_saved(screw_run) -> None:
@@ -219,11 +230,10 @@ def test_curriculum_lowers_the_cross_force_of_a_first_practice_step(off_centre,
     assert after < before
 
 
-@pytest.mark.xfail(strict=False, reason="measured 18% lower after the curriculum (0.34 N -> "
-                   "0.28 N RMS on offset_2mm), short of 70%: the curriculum helps before the "
-                   "first regrasp (0.79 -> 0.44 N), after it both runs show the same re-grasp "
-                   "transients (0.28, 0.27 N); against untrained controllers it is 81% lower "
-                   "(docs/running.md)")
+@pytest.mark.xfail(strict=False, reason="measured 19% lower after the curriculum (0.40 N -> "
+                   "0.32 N RMS on offset_2mm, re-grasps left out), short of 70%: every re-grasp "
+                   "closes on the bolt at a new relative tilt, and both runs re-learn after it; "
+                   "against untrained controllers it is 82% lower (docs/running.md)")
 def test_curriculum_cuts_the_cross_force_of_a_first_practice_step_by_70_percent(
         off_centre, first_steps) -> None:
     after = screw_in_cross_rms(off_centre[1]["skill"]["practice"][-1])

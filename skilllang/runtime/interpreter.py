@@ -507,10 +507,15 @@ class PracticeStep:
                 cell.command(arm, tr_n + corr_t[arm], rot_n + corr_r[arm], frame="tool")
             elif corr_t[arm].any() or corr_r[arm].any():
                 cell.command(arm, corr_t[arm], corr_r[arm], frame="tool")
-        # statistics of the force error (the summary's RMS and peaks)
+        # statistics of the force error (the summary's RMS and peaks), over the force-controlled
+        # cycles: while a screwing hand re-grasps, its fingers are open and no desired force
+        # can apply, so those cycles would only count the missing push (the recording has them)
         head = self.result.arms
         pstats = self.result.phases.setdefault(phase.name, ForceStats())
         for arm, r in readings.items():
+            if arm in regrasp and regrasp[arm].mode != "turn":
+                self.result.regrasp_cycles += 1
+                continue
             e = r.error
             self.result.force[arm].add(e)
             if arm in head:

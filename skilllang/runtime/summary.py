@@ -64,6 +64,7 @@ class PracticeResult:
     interrupted: bool = False  # stopped by the user (Ctrl-C), not by the task or the cell
     phase: str = ""  # the phase it ended in
     regrasps: int = 0
+    regrasp_cycles: int = 0  # cycles of an arm re-grasping: left out of the force statistics
     sim_time_s: float = 0.0
     cycles: int = 0
     arms: tuple[str, ...] = ()  # the arms whose errors make the headline figures
@@ -93,6 +94,7 @@ class PracticeResult:
             "regrasps": self.regrasps,
             "sim_time_s": round(self.sim_time_s, 6),
             "cycles": self.cycles,
+            "regrasp_cycles": self.regrasp_cycles,
             "rms_force_error_n": pooled.rms(),
             "peak_force_error_n": pooled.peaks(),
             "mse_force_n2": pooled.mse(),
@@ -173,6 +175,10 @@ def summary_table(result: RunResult) -> str:
             f"{p.index:>4} {p.stage[:18]:<18} {'yes' if p.success else 'NO':<3} "
             f"{p.sim_time_s:7.2f} {p.regrasps:>4}  {_fmt3(pooled.rms())}  {_fmt3(pooled.peaks())}"
         )
+    left_out = sum(p.regrasp_cycles for p in result.practice)
+    if left_out:
+        lines.append(f"force errors over the force-controlled cycles: {left_out} cycles of "
+                     "re-grasping (fingers open) left out")
     for p in result.practice:
         if p.cause:
             lines.append(f"step {p.index} {'stopped' if p.interrupted else 'failed'}: {p.cause}")
