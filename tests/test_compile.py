@@ -253,6 +253,32 @@ def test_all_errors_in_one_pass_sorted_by_position() -> None:
                if not line.startswith(" "))
 
 
+def test_a_variable_with_errors_does_not_hide_the_errors_of_the_rules_that_use_it() -> None:
+    # the output's singleton has a wrong unit and the input an empty universe: both variables
+    # fail, yet the rules naming a term and a singleton that do not exist are still reported
+    text = (BASE.replace("Up = 0.2 mm", "Up = 0.2 N")
+            .replace("in [300 mm, 500 mm]", "in [500 mm, 300 mm]")
+            .replace("IF FzErr IS Pos THEN MoveZ Up", "IF FzErr IS Plus THEN MoveZ Upp")
+            .replace("Dist IS Far THEN", "Dist IS Farr THEN"))
+    found = errors(text)
+    for pattern in (r"singleton Up: N is a force", r"input Dist: empty universe",
+                    r"'Plus' is not a term of input FzErr", r"'Upp' is not a singleton of output "
+                    r"MoveZ", r"'Farr' is not a term of input Dist"):
+        assert any(re.search(pattern, e) for e in found), (pattern, found)
+    # the correct rule of the same controller (line 14) gives no error
+    assert BASE.splitlines()[13].strip().startswith("IF FzErr IS Neg AND Dist IS Near")
+    assert not any(e.startswith("14:") for e in found), found
+
+
+def test_an_output_with_errors_still_gives_its_learning_rate_the_right_unit() -> None:
+    # Turn rotates: its rate in deg/(N*m) stays right although a singleton of Turn is wrong
+    found = errors(BASE.replace("Left = -0.5 deg", "Left = -0.5 mm"))
+    assert len(found) == 1 and "singleton Left: mm is a length" in found[0], found
+    found = errors(BASE.replace("Left = -0.5 deg", "Left = -0.5 mm")
+                   .replace("rate 0.5 deg/(N*m)", "rate 0.5 mm/N"))
+    assert any("learning rate: mm/N" in e for e in found), found
+
+
 def test_huge_partitions_are_refused_not_allocated() -> None:
     text = mutate("granularity 3", "granularity 60").replace(
         "terms Near, Mid, Far", "terms " + ", ".join(f"T{i}" for i in range(60)))

@@ -113,6 +113,7 @@ class Compiler:
     file: ast.SkillFile
     diags: list[Diagnostic] = field(default_factory=list)
     output_of: dict[str, P.OutputVar] = field(default_factory=dict)  # controller -> its output
+    motion_of: dict[str, str] = field(default_factory=dict)  # output -> translate or rotate
 
     # ---- helpers -------------------------------------------------------------------------
     def error(self, span: ast.Span, message: str, note: str = "") -> None:
@@ -338,8 +339,10 @@ class Compiler:
 
     # ---- controllers ---------------------------------------------------------------------
     def controller(self, decl: ast.ControllerDecl, inputs: dict[str, _Input | None],
-                   outputs: dict[str, P.OutputVar | None],
-                   input_names: set[str]) -> P.ControllerSpec | None:
+                   outputs: dict[str, P.OutputVar | None], input_names: set[str],
+                   declared: dict[str, tuple[str, ...]] | None = None) -> P.ControllerSpec | None:
+        """`declared`: the term or singleton names each variable declares, so that the rules
+        are still checked when a variable they use has errors of its own."""
         what = f"controller {decl.name.text}"
         ok = True
         out_name = decl.output.text
@@ -357,13 +360,21 @@ class Compiler:
         if len(decl.inputs) > 6:
             self.error(decl.inputs[6].span, f"{what}: at most 6 inputs")
             return None
-        learning = self.learning(decl.learn, outputs.get(out_name)) if decl.learn else None
+        out_var = outputs.get(out_name)
+        motion = out_var.motion if out_var is not None else self.motion_of.get(out_name)
+        learning = self.learning(decl.learn, motion) if decl.learn else None
         if not ok:
             return None
         ins = [inputs[n.text] for n in decl.inputs]
         out = outputs[out_name]
         if out is None or any(i is None for i in ins):
-            return None  # their own errors are already reported
+            # their own errors are already reported; the rules' names can still be checked
+            names = declared or {}
+            terms = [names.get(n.text) for n in decl.inputs]
+            position = {n.text: j for j, n in enumerate(decl.inputs)}
+            for rule in decl.rules:
+                self.rule_combos(rule, decl, terms, out_name, names.get(out_name), position)
+            return None
         ins_ok = [i for i in ins if i is not None]
         parts = [i.partition for i in ins_ok]
         n_vertices = math.prod(p.n_basis for p in parts)
@@ -375,7 +386,8 @@ class Compiler:
         written: dict[tuple[int, ...], tuple[str, ast.Rule]] = {}
         position = {n.text: j for j, n in enumerate(decl.inputs)}
         for rule in decl.rules:
-            combos = self.rule_combos(rule, decl, ins_ok, out, position)
+            combos = self.rule_combos(rule, decl, [i.var.terms for i in ins_ok], out.name,
+                                      tuple(out.singletons), position)
             if combos is None:
                 continue
             singleton = rule.singleton.text
@@ -395,20 +407,23 @@ class Compiler:
         return P.ControllerSpec(decl.name.text, tuple(i.var for i in ins_ok), out, controller,
                                 frozenset(named), learning, self.source_span(decl.span), named)
 
-    def rule_combos(self, rule: ast.Rule, decl: ast.ControllerDecl, ins: list[_Input],
-                    out: P.OutputVar, position: dict[str, int]) -> list[tuple[int, ...]] | None:
-        """Core index tuples a rule covers; an input it does not mention means any term."""
+    def rule_combos(self, rule: ast.Rule, decl: ast.ControllerDecl,
+                    terms_of: Sequence[Sequence[str] | None], out_name: str,
+                    singletons: Sequence[str] | None,
+                    position: dict[str, int]) -> list[tuple[int, ...]] | None:
+        """Core index tuples a rule covers; an input it does not mention means any term.
+        `terms_of[j]`: the term names of input j; None (names unknown) skips their check."""
         what = f"controller {decl.name.text}"
         ok = True
-        if rule.output.text != out.name:
-            self.error(rule.output.span, f"{what} drives {out.name}, not {rule.output.text}")
+        if rule.output.text != out_name:
+            self.error(rule.output.span, f"{what} drives {out_name}, not {rule.output.text}")
             ok = False
-        elif rule.singleton.text not in out.singletons:
+        elif singletons is not None and rule.singleton.text not in singletons:
             self.error(rule.singleton.span, f"{rule.singleton.text!r} is not a singleton of "
-                       f"output {out.name}{did_you_mean(rule.singleton.text, out.singletons)}",
-                       "its singletons: " + ", ".join(out.singletons))
+                       f"output {out_name}{did_you_mean(rule.singleton.text, singletons)}",
+                       "its singletons: " + ", ".join(singletons))
             ok = False
-        choice: list[list[int]] = [list(range(len(i.var.terms))) for i in ins]
+        choice: list[list[int]] = [list(range(len(t or ()))) for t in terms_of]
         seen: set[str] = set()
         for cond in rule.conditions:
             name = cond.input.text
@@ -423,7 +438,10 @@ class Compiler:
                 ok = False
                 continue
             seen.add(name)
-            terms = ins[position[name]].var.terms
+            terms = terms_of[position[name]]
+            if terms is None:
+                ok = False
+                continue
             if cond.term.text not in terms:
                 self.error(cond.term.span, f"{cond.term.text!r} is not a term of input {name}"
                            f"{did_you_mean(cond.term.text, terms)}",
@@ -433,7 +451,9 @@ class Compiler:
             choice[position[name]] = [terms.index(cond.term.text)]
         return list(itertools.product(*choice)) if ok else None
 
-    def learning(self, clause: ast.LearnClause, out: P.OutputVar | None) -> LearningRule | None:
+    def learning(self, clause: ast.LearnClause, motion: str | None) -> LearningRule | None:
+        """`motion`: 'translate' or 'rotate', what the controller's output drives; None when
+        that is not known (the output has errors), so either kind's units are accepted."""
         kind = clause.kind.text
         ok = True
         if kind not in ("a", "b", "c"):
@@ -452,13 +472,16 @@ class Compiler:
                 ok = False
         # A translation learns from the force error along its axis, a rotation from the torque
         # error about approach (runtime.interpreter.output_error): the rate's unit follows.
-        rotate = out is not None and out.motion == "rotate"
-        out_dim, error_dim = (ANGLE, TORQUE) if rotate else (LENGTH, FORCE)
-        rate_dim: Dim = tuple(o - e for o, e in zip(out_dim, error_dim, strict=True))  # type: ignore[assignment]
+        rotate = motion == "rotate"
+        kinds = [(ANGLE, TORQUE) if rotate else (LENGTH, FORCE)]
+        if motion is None:
+            kinds = [(LENGTH, FORCE), (ANGLE, TORQUE)]
+        rate_dims: list[Dim] = [tuple(o - e for o, e in zip(out_dim, error_dim, strict=True))  # type: ignore[misc]
+                                for out_dim, error_dim in kinds]
         values: dict[str, float] = {}
         for key in ("rate", "min", "oscillation"):
             if key in opts:
-                v = self.si(opts[key].value, [rate_dim], f"learning {key}")  # type: ignore[arg-type]
+                v = self.si(opts[key].value, rate_dims, f"learning {key}")  # type: ignore[arg-type]
                 if v is None or v < 0:
                     if v is not None:
                         self.error(opts[key].span, f"learning {key} must not be negative")
@@ -470,8 +493,9 @@ class Compiler:
                        "e.g. 'rate 0.01 mm/N'" if not rotate else "e.g. 'rate 0.01 deg/(N*m)'")
             ok = False
         if "gamma" in opts:
-            gamma_dim = tuple(e - 3 * ln for e, ln in zip(error_dim, LENGTH, strict=True))
-            v = self.si(opts["gamma"].value, [gamma_dim], "anti-drift gamma")  # type: ignore[arg-type, list-item]
+            gamma_dims = [tuple(e - 3 * ln for e, ln in zip(error_dim, LENGTH, strict=True))
+                          for _, error_dim in kinds]
+            v = self.si(opts["gamma"].value, gamma_dims, "anti-drift gamma")  # type: ignore[arg-type]
             if v is None or v < 0:
                 ok = False
             else:
@@ -783,11 +807,20 @@ class Compiler:
         for d in out_decls:
             if d.name.text not in inputs:
                 outputs.setdefault(d.name.text, self.output(d))
+        declared: dict[str, tuple[str, ...]] = {}  # names as written, first declaration wins
+        for d in in_decls:
+            named = [o for o in d.options if isinstance(o, ast.Terms)]
+            if len(named) == 1:
+                declared.setdefault(d.name.text, tuple(t.text for t in named[0].names))
+        for d in out_decls:
+            declared.setdefault(d.name.text, tuple(s.name.text for s in d.singletons))
+            if d.motion.kind.text in ("translate", "rotate"):
+                self.motion_of.setdefault(d.name.text, d.motion.kind.text)
         ctl_by_name = {d.name.text: d for d in reversed(ctl_decls)}
         specs: dict[str, P.ControllerSpec | None] = {}
         for d in ctl_decls:
             if d.name.text not in specs:
-                specs[d.name.text] = self.controller(d, inputs, outputs, set(inputs))
+                specs[d.name.text] = self.controller(d, inputs, outputs, set(inputs), declared)
         self.output_of = {n: s.output for n, s in specs.items() if s is not None}
         tasks: dict[str, P.Task | None] = {}
         for d in task_decls:
