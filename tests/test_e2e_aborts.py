@@ -1,0 +1,173 @@
+"""A run that goes wrong on the real cell: a wrench over the safety limits, a lost part and a
+non-finite reading each stop the arms, name the phase and the cause, exit 1, and still leave a
+complete recording (and the vertices of the practice steps that completed)."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from skilllang.cli import main, run_commands
+from skilllang.cli.run_commands import new_cell
+from skilllang.compile import compile_file
+from skilllang.fuzzy import load_vertices
+from skilllang.record import load_recording
+
+# No force control: the bolt-hand reaches the block face, then is driven 40 mm further into it.
+PUSH = """skill push
+task t
+    approach bolt_hand speed 5 mm/s
+        until force(bolt_hand, z) < -2 N as contact
+        fail after 10 s as no_contact
+    move bolt_hand by z 40 mm speed 20 mm/s
+main t
+"""
+
+# A short force-controlled hold that learns: two practice steps of it take a few seconds.
+HOLD = """skill hold
+input FzErr: force_error(bolt_hand, z) in [-10 N, 10 N] granularity 3
+    terms Neg, Zero, Pos
+output MoveZ: translate(bolt_hand, z) in mm
+    singletons Down = -0.1 mm, Stay = 0 mm, Up = 0.1 mm
+controller ZCtl: MoveZ from FzErr
+    IF FzErr IS Neg THEN MoveZ Down
+    IF FzErr IS Zero THEN MoveZ Stay
+    IF FzErr IS Pos THEN MoveZ Up
+    learn rule a rate 0.01 mm/N
+task t
+    hold bolt_hand for 0.4 s force z = -1 N using ZCtl
+main t
+"""
+
+
+def scenario(tmp_path: Path, name: str, **params: float) -> Path:
+    path = tmp_path / f"{name}.toml"
+    lines = [f'name = "{name}"', 'task = "screw"', "", "[params]"]
+    lines += [f"{k} = {float(v)!r}" for k, v in params.items()]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def stopping_cell(stops: list[float]):
+    """The real cell, noting the simulated time of every `stop()` the interpreter calls."""
+
+    def make(gui: bool = False):
+        cell = new_cell(gui)
+
+        def stop() -> None:
+            stops.append(cell.time())
+            type(cell).stop(cell)
+
+        cell.stop = stop
+        return cell
+
+    return make
+
+
+def run_json(argv: list[str], capsys) -> tuple[int, dict, str]:
+    code = main([*argv, "--json"])
+    out, err = capsys.readouterr()
+    return code, json.loads(out), err
+
+
+def assert_complete_recording(rrd: Path, doc: dict) -> None:
+    """The aborted step is in the file as it happened: its cycles, the abort event, its
+    summary, and the run's summary."""
+    rec = load_recording(rrd)
+    last = doc["practice"][-1]
+    fz = rec.scalars("arms/bolt_hand/force/z").in_practice(last["index"])
+    assert len(fz) == last["cycles"] > 0
+    aborts = [e for e in rec.events() if e.label == "abort"]
+    assert [e.practice for e in aborts] == [last["index"]]
+    assert rec.practice_summaries()[last["index"]]["cause"] == last["cause"]
+    summary = rec.summary
+    assert summary is not None and summary["success"] is False
+
+
+def test_pushing_into_the_block_stops_at_a_safety_limit(tmp_path, capsys, monkeypatch) -> None:
+    # a grip that does not slip first, so the wrench climbs to the cell's limit
+    stops: list[float] = []
+    monkeypatch.setattr(run_commands, "new_cell", stopping_cell(stops))
+    skill, rrd = tmp_path / "push.skill", tmp_path / "push.rrd"
+    skill.write_text(PUSH)
+    firm = scenario(tmp_path, "firm", grip_force_n=400.0)
+    code, doc, err = run_json(["run", str(skill), "--scenario", str(firm), "--record", str(rrd)],
+                              capsys)
+    assert code == 1
+    assert "Traceback" not in err
+    cause = doc["practice"][0]["cause"]
+    assert re.search(r"phase 'move' \(move\): (force|torque) limit: (bolt|nut)_hand ", cause), cause
+    assert cause in err
+    assert len(stops) == 1 and stops[0] == pytest.approx(doc["practice"][0]["sim_time_s"])
+    assert_complete_recording(rrd, doc)
+
+
+def test_a_slipping_grasp_stops_as_a_lost_part(tmp_path, capsys, monkeypatch) -> None:
+    stops: list[float] = []
+    monkeypatch.setattr(run_commands, "new_cell", stopping_cell(stops))
+    skill, rrd = tmp_path / "push.skill", tmp_path / "slip.rrd"
+    skill.write_text(PUSH)
+    slip = scenario(tmp_path, "slip", grip_force_n=2.0)
+    code, doc, err = run_json(["run", str(skill), "--scenario", str(slip), "--record", str(rrd)],
+                              capsys)
+    assert code == 1
+    cause = doc["practice"][0]["cause"]
+    assert cause == "phase 'move' (move): lost part: bolt_hand no longer holds its part"
+    assert len(stops) == 1
+    assert_complete_recording(rrd, doc)
+
+
+def test_a_non_finite_reading_stops_the_step_and_keeps_the_completed_ones(
+        tmp_path, capsys, monkeypatch) -> None:
+    """NaN in the bolt-hand's wrench from the 5th cycle of the second practice step on (the
+    real cell stepping; only the reading is spoiled): exit 1, the phase and the signal named,
+    the first step's learned vertices saved."""
+
+    def spoiled_cell(gui: bool = False):
+        cell = new_cell(gui)
+        resets, reads = [], {"n": 0}
+
+        def reset(*args, **kwargs):
+            resets.append(1)
+            reads["n"] = 0
+            return type(cell).reset(cell, *args, **kwargs)
+
+        def state(arm: str):
+            st = type(cell).state(cell, arm)
+            if arm == "bolt_hand" and len(resets) == 2:
+                reads["n"] += 1
+                if reads["n"] >= 5:
+                    wrench = np.array(st.wrench, dtype=float)
+                    wrench[2] = np.nan
+                    return dataclasses.replace(st, wrench=wrench)
+            return st
+
+        def stop() -> None:
+            stops.append(cell.time())
+            type(cell).stop(cell)
+
+        cell.reset, cell.state, cell.stop = reset, state, stop
+        return cell
+
+    stops: list[float] = []
+    monkeypatch.setattr(run_commands, "new_cell", spoiled_cell)
+    skill, rrd, vertices = tmp_path / "hold.skill", tmp_path / "nan.rrd", tmp_path / "v.json"
+    skill.write_text(HOLD)
+    code, doc, err = run_json(["run", str(skill), "--practice", "2", "--record", str(rrd),
+                               "--save", str(vertices)], capsys)
+    assert code == 1
+    assert "Traceback" not in err
+    assert [p["success"] for p in doc["practice"]] == [True, False]
+    assert doc["practice"][1]["cause"] == ("phase 'hold' (hold): non-finite value in the "
+                                           "bolt_hand wrench")
+    assert len(stops) == 1
+    program = compile_file(skill)
+    saved = load_vertices(vertices, program.source_hash)
+    assert not np.array_equal(saved["ZCtl"], program.controllers["ZCtl"].controller.vertices)
+    assert np.all(np.isfinite(saved["ZCtl"]))
+    assert_complete_recording(rrd, doc)
