@@ -160,8 +160,13 @@ def test_recording_holds_each_controllers_curve_after_each_step(screw_run) -> No
 
 
 def screw_in_cross_rms(step: dict) -> float:
-    rms = step["phases"]["screw_in"]["rms_force_error_n"]
-    return float(np.hypot(rms["x"], rms["y"]))
+    """RMS cross force (x, y) over the screw-in phases (threading in, then seating)."""
+    phases = [p for name, p in step["phases"].items() if name.startswith("screw_in")]
+    assert len(phases) == 2, list(step["phases"])
+    cycles = sum(p["cycles"] for p in phases)
+    mse = sum(p["cycles"] * (p["rms_force_error_n"]["x"] ** 2 + p["rms_force_error_n"]["y"] ** 2)
+              for p in phases) / cycles
+    return float(np.sqrt(mse))
 
 
 def cell_scenario(name: str):
@@ -238,6 +243,29 @@ def test_curriculum_cuts_the_cross_force_of_a_first_practice_step_by_70_percent(
         off_centre, first_steps) -> None:
     after = screw_in_cross_rms(off_centre[1]["skill"]["practice"][-1])
     assert after <= 0.3 * screw_in_cross_rms(first_steps["learning"])
+
+
+def test_a_bolt_that_jams_early_is_a_failure_not_a_seating() -> None:
+    """Grasped 5 deg obliquely, the bolt jams about one turn into the thread; the torque
+    impulse of the jam is not taken for the seating (the thread-in phase's fail guard wins
+    over the task's terminate), and the cell's ground truth agrees."""
+    program = compile_file(SCREW)
+    main_only = dataclasses.replace(program, curriculum=())
+    base = cell_scenario("default")
+    oblique = dataclasses.replace(base, name="oblique_5deg",
+                                  params={**base.params, "grasp_tilt_deg": 5.0})
+    cell = new_cell()
+    try:
+        res = run_program(main_only, cell, oblique, RunOptions(practice=1), fuzzy_laws(main_only))
+        truth = cell.diagnostics()
+    finally:
+        cell.close()
+    step = res.practice[0]
+    assert not step.success
+    assert step.cause is not None and "phase 'screw_in' (screw_in): fail guard 'jammed'" in \
+        step.cause and "impulse torque.bolt_hand.z" in step.cause, step.cause
+    assert truth["thread.state_code"] == STATE_CODE["jammed"]
+    assert truth["thread.engaged_turns"] < 2.0  # far from the 5.5 turns of a seated bolt
 
 
 def test_abort_names_the_phase_keeps_the_recording_and_saves_nothing(tmp_path, capsys) -> None:

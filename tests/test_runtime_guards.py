@@ -70,7 +70,16 @@ def test_monitor_threshold_and_timeout_order() -> None:
     mon = GuardMonitor((contact, timeout), 0.02)
     assert mon.check(lambda ref: -1.0, 0.5) is None
     assert mon.check(lambda ref: -1.0, 1.0) is timeout
-    assert mon.check(lambda ref: -3.0, 1.0) is contact  # the first listed guard wins
+    assert mon.check(lambda ref: -3.0, 0.5) is contact
+    # both fire in one cycle: the failure wins, though listed after the success
+    assert mon.check(lambda ref: -3.0, 1.0) is timeout
+    # of two guards with the same outcome, the first listed wins
+    deep = Guard("threshold", FZ, "<", -2.5, label="deep")
+    mon = GuardMonitor((contact, deep, timeout), 0.02)
+    assert mon.check(lambda ref: -3.0, 0.5) is contact
+    too_deep = Guard("threshold", FZ, "<", -2.5, outcome="fail", label="too_deep")
+    mon = GuardMonitor((contact, timeout, too_deep), 0.02)
+    assert mon.check(lambda ref: -3.0, 1.0) is timeout
 
 
 def test_stall_detector() -> None:

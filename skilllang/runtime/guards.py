@@ -69,7 +69,9 @@ class GuardMonitor:
         ]
 
     def check(self, read: Callable[[SignalRef], float], phase_time: float) -> Guard | None:
-        """Feed this cycle's signals; return the first guard that fires, if any."""
+        """Feed this cycle's signals; return the guard that fires, if any: the first fail
+        guard that fires, else the first other one (a failure seen in the same cycle as a
+        success wins)."""
         fired: Guard | None = None
         for guard, hist in zip(self.guards, self._history, strict=True):
             if guard.kind == "timeout":
@@ -82,6 +84,6 @@ class GuardMonitor:
                 else:
                     hist.append(value)
                     hit = impulse_fires(hist, hist.maxlen - 1, guard.op, guard.value)
-            if hit and fired is None:
+            if hit and (fired is None or (guard.outcome == "fail" and fired.outcome != "fail")):
                 fired = guard
         return fired

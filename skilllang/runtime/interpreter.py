@@ -320,10 +320,14 @@ class PracticeStep:
                 terminate.reset()
             was_busy = busy
             if not busy:
-                fired = terminate.check(read, t)
-                if fired is not None:
-                    return self._guard_fired(phase, fired, terminal=True)
+                # a fail guard of the phase wins over the task's terminate (e.g. a torque
+                # impulse that, this early in the thread, is a jam and not the seating)
                 fired = monitor.check(read, t)
+                if fired is not None and fired.outcome == "fail":
+                    return self._guard_fired(phase, fired, terminal=False)
+                done = terminate.check(read, t)
+                if done is not None:
+                    return self._guard_fired(phase, done, terminal=True)
                 if fired is not None:
                     return self._guard_fired(phase, fired, terminal=False)
             if not has_timeout and t >= opts.max_phase_time:
