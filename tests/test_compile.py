@@ -226,6 +226,17 @@ def test_rule_b_gamma_in_si() -> None:
         ("controller ZCtl: MoveZ", "controller ZCtl: FzErr", r"undefined output 'FzErr'"),
         ("learn ZCtl repeat 2", "learn ZCtl repeat 0",
          r"repeat must be between 1"),
+        ("learn rule a rate 0.5 deg/(N*m)", "learn rule b rate 0.5 deg/(N*m) gamma -0.2 N*m/mm^3",
+         r"anti-drift gamma must not be negative"),
+        ("min 0.001 mm/N", "min 0.05 mm/N", r"learning min must not exceed the rate"),
+        ("fail after 10 s", "fail after 0 s", r"a time-out must be longer than 0 s"),
+        ("fail after 10 s", "fail after -10 s", r"a time-out must be longer than 0 s"),
+        ("regrasp margin 5 deg", "regrasp margin -5 deg", r"regrasp margin must be positive"),
+        ("back 170 deg", "back -170 deg", r"regrasp back turn must be positive"),
+        ("force(bolt_hand, z) < -2 N", "force(bolt_hand, z) < -2 mm",
+         r"guard on force\(bolt_hand, z\): mm is a length"),
+        ("from FzErr, Dist", "from FzErr, MoveZ", r"undefined input 'MoveZ' \(it is an output\)"),
+        ("in [300 mm, 500 mm]", "in [500 mm, 300 mm]", r"empty universe \[500 mm, 300 mm\]"),
     ],
 )
 def test_semantic_errors(old: str, new: str, pattern: str) -> None:
@@ -277,6 +288,42 @@ def test_an_output_with_errors_still_gives_its_learning_rate_the_right_unit() ->
     found = errors(BASE.replace("Left = -0.5 deg", "Left = -0.5 mm")
                    .replace("rate 0.5 deg/(N*m)", "rate 0.5 mm/N"))
     assert any("learning rate: mm/N" in e for e in found), found
+
+
+def test_every_error_of_one_input_is_reported() -> None:
+    # an empty universe and two knots out of order: all three, not only the first
+    text = BASE.replace("in [-10 N, 10 N] order 3\n    knots -10 N, -2 N, -0.5 N, 0.5 N, 2 N, 10 N",
+                        "in [10 N, -10 N] order 3\n    knots -10 N, -2 N, -3 N, 0.5 N, 0.2 N, 10 N")
+    found = errors(text)
+    for pattern in (r"empty universe \[10 N, -10 N\]", r"knots must increase, -3 N does not",
+                    r"knots must increase, 0.2 N does not"):
+        assert any(re.search(pattern, e) for e in found), (pattern, found)
+    # five knot intervals give the five core terms named: no count error on top
+    assert not any("terms in its partition" in e for e in found), found
+    # a granularity fixes the term count whatever the (bad) order
+    found = errors(BASE.replace("granularity 3\n    terms Near, Mid, Far",
+                                "order 1 granularity 3\n    terms Near, Far"))
+    assert any("order must be between 2" in e for e in found), found
+    assert any("Dist has 3 terms in its partition, but 2 names are given" in e for e in found)
+
+
+def test_the_errors_inside_a_duplicate_or_an_unresolved_controller_are_reported() -> None:
+    dup = BASE.replace("controller RCtl: Turn from TzErr\n    IF TzErr IS Neg THEN Turn Left",
+                       "controller RCtl: Turn from TzErr\n    IF TzErr IS Neg THEN Turn Left\n"
+                       "controller ZCtl: Turn from TzErr\n    IF TzErr IS Nge THEN Turn Left")
+    found = errors(dup)
+    assert any("duplicate controller 'ZCtl'" in e for e in found), found
+    assert any("'Nge' is not a term of input TzErr" in e for e in found), found
+    # an undefined output: the rules' input terms are still checked, their output is not
+    found = errors(BASE.replace("controller RCtl: Turn", "controller RCtl: Trun")
+                   .replace("IF TzErr IS Neg THEN Turn Left", "IF TzErr IS Ngo THEN Turn Left"))
+    assert any("undefined output 'Trun'" in e for e in found), found
+    assert any("'Ngo' is not a term of input TzErr" in e for e in found), found
+    assert not any("drives" in e for e in found), found
+    # a name repeated and undefined is one error where it repeats, not two
+    found = errors(BASE.replace("using ZCtl, RCtl", "using QCtl, QCtl"))
+    at = [e.split(": ", 1)[0] for e in found]
+    assert len(at) == len(set(at)), found
 
 
 def test_huge_partitions_are_refused_not_allocated() -> None:

@@ -67,9 +67,17 @@ def check_files(paths: list[str], out: TextIO, err: TextIO, quiet: bool = False)
             continue
         if not quiet:
             n_rules = sum(len(c.core_rules) for c in program.controllers.values())
-            print(f"{path}: ok ({len(program.controllers)} controllers, {n_rules} rules, "
-                  f"{len(program.tasks)} tasks, {len(program.curriculum)} stages)", file=out)
+            counts = [count(len(program.controllers), "controller"),
+                      count(n_rules, "vertex", "vertices") + " set by rules",
+                      count(len(program.tasks), "task"),
+                      count(len(program.curriculum), "curriculum stage")]
+            print(f"{path}: ok ({', '.join(counts)})", file=out)
     return status
+
+
+def count(n: int, one: str, many: str | None = None) -> str:
+    """`1 task`, `3 tasks`."""
+    return f"{n} {one if n == 1 else (many or one + 's')}"
 
 
 def expand_dirs(paths: list[str]) -> list[str] | None:

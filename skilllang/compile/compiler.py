@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import difflib
 import hashlib
 import itertools
@@ -72,6 +73,11 @@ PHASE_SETTINGS: dict[str, tuple[frozenset[str], frozenset[str]]] = {
 ANGULAR_PHASES = frozenset({"notch_find", "screw_in", "rotate"})
 
 
+def quantity_text(q: ast.Quantity) -> str:
+    """A quantity as written, with its unit: `-10 N`."""
+    return f"{q.text} {q.unit}" if q.unit else q.text
+
+
 def did_you_mean(name: str, candidates: Iterable[str]) -> str:
     """` (did you mean 'X'?)` for a near miss among `candidates`, else ''."""
     close = difflib.get_close_matches(name, list(candidates), n=1, cutoff=0.7)
@@ -104,6 +110,14 @@ class _Input:
     var: P.InputVar
     partition: Partition
     decl: ast.InputDecl
+
+
+@dataclass
+class Declared:
+    """Term names per input and singleton names per output, as written in the file."""
+
+    terms: dict[str, tuple[str, ...]] = field(default_factory=dict)
+    singletons: dict[str, tuple[str, ...]] = field(default_factory=dict)
 
 
 @dataclass
@@ -209,8 +223,8 @@ class Compiler:
         lo = self.si(decl.lo, [dim], f"{what} universe") if dim else None
         hi = self.si(decl.hi, [dim], f"{what} universe") if dim else None
         if lo is not None and hi is not None and not lo < hi:
-            self.error(decl.lo.span, f"{what}: empty universe [{decl.lo.text}, {decl.hi.text}]",
-                       "the lower end must be below the upper end")
+            self.error(decl.lo.span, f"{what}: empty universe [{quantity_text(decl.lo)}, "
+                       f"{quantity_text(decl.hi)}]", "the lower end must be below the upper end")
             lo = None
         by_kind: dict[type, list[ast.InputOption]] = {}
         for opt in decl.options:
@@ -235,53 +249,70 @@ class Compiler:
         if not terms:
             self.error(decl.span, f"{what} names no terms", "add 'terms Name1, Name2, ...'")
         partition: Partition | None = None
-        if lo is not None and hi is not None and order and grans and not knots:
+        n_core: int | None = None  # core terms the partition has, known even with a bad universe
+        universe = lo is not None and hi is not None
+        if grans and not knots:
             n = self.count(grans[0].value, f"{what}: the granularity", 2, MAX_TERMS)  # type: ignore[union-attr]
             if n is not None:
-                try:
-                    partition = Partition.uniform(lo, hi, n, order)
-                except ValueError as err:
-                    self.error(grans[0].span, f"{what}: {err}")
-        elif lo is not None and hi is not None and order and knots and not grans:
-            partition = self.knot_partition(knots[0], lo, hi, order, dim, what)  # type: ignore[arg-type]
+                n_core = n  # a granularity is the number of core terms, whatever the order
+                if universe and order:
+                    try:
+                        partition = Partition.uniform(lo, hi, n, order)  # type: ignore[arg-type]
+                    except ValueError as err:
+                        self.error(grans[0].span, f"{what}: {err}")
+                        n_core = None
+        elif knots and not grans and dim is not None:
+            kn: ast.Knots = knots[0]  # type: ignore[assignment]
+            partition = self.knot_partition(kn, lo if universe else None,
+                                            hi if universe else None, order, dim, what)
+            if order and 2 <= len(kn.values) <= MAX_TERMS + 1:
+                with contextlib.suppress(ValueError):  # its own error is reported
+                    n_core = Partition.from_knots(range(len(kn.values)), order).n_core
         term_names: tuple[ast.Ident, ...] = terms[0].names if terms else ()  # type: ignore[union-attr]
         self.unique(term_names, f"term of {decl.name.text}")
-        if partition is None or got is None or not terms:
-            return None
-        if len(term_names) != partition.n_core:
-            self.error(terms[0].span, f"{what} has {partition.n_core} terms in its partition, "
-                       f"but {len(term_names)} names are given",
+        if terms and n_core is not None and len(term_names) != n_core:
+            names = "1 name is" if len(term_names) == 1 else f"{len(term_names)} names are"
+            self.error(terms[0].span, f"{what} has {n_core} terms in its partition, "
+                       f"but {names} given",
                        "name the core terms only; the virtual end terms are generated")
+            return None
+        if partition is None or got is None or not terms or not universe:
             return None
         unit = decl.lo.unit or ""
         var = P.InputVar(decl.name.text, got[0], tuple(t.text for t in term_names), unit)
         return _Input(var, partition, decl)
 
-    def knot_partition(self, knots: ast.Knots, lo: float, hi: float, order: int, dim: Dim,
-                       what: str) -> Partition | None:
+    def knot_partition(self, knots: ast.Knots, lo: float | None, hi: float | None, order: int,
+                       dim: Dim, what: str) -> Partition | None:
+        """The partition on these knots; every problem with them is reported. lo, hi None (a
+        bad universe): the knots are checked on their own and no partition is made."""
         if len(knots.values) > MAX_TERMS + 1:
             self.error(knots.span, f"{what}: at most {MAX_TERMS + 1} knots")
             return None
         values = [self.si(q, [dim], f"{what} knot") for q in knots.values]
-        if any(v is None for v in values):
-            return None
-        out = [float(v) for v in values if v is not None]
-        for q, a, b in zip(knots.values[1:], out, out[1:], strict=False):
+        known = [(q, float(v)) for q, v in zip(knots.values, values, strict=True) if v is not None]
+        ok = len(known) == len(values)
+        for (_, a), (q, b) in zip(known, known[1:], strict=False):
             if not b > a:
-                self.error(q.span, f"{what}: knots must increase, {q.text} does not")
-                return None
-        if len(out) < 2:
+                self.error(q.span, f"{what}: knots must increase, {quantity_text(q)} does not")
+                ok = False
+        if len(values) < 2:
             self.error(knots.span, f"{what}: at least two knots (the universe's ends)")
             return None
+        if lo is None or hi is None:
+            return None
         tol = 1e-9 * max(abs(lo), abs(hi), 1e-12)
-        if abs(out[0] - lo) > tol:
+        if values[0] is not None and abs(values[0] - lo) > tol:
             self.error(knots.values[0].span, f"{what}: the first knot must be the universe's "
                        "lower end")
-            return None
-        if abs(out[-1] - hi) > tol:
+            ok = False
+        if values[-1] is not None and abs(values[-1] - hi) > tol:
             self.error(knots.values[-1].span, f"{what}: the last knot must be the universe's "
                        "upper end")
+            ok = False
+        if not ok or not order:
             return None
+        out = [v for _, v in known]
         out[0], out[-1] = lo, hi
         try:
             return Partition.from_knots(out, order)
@@ -340,9 +371,9 @@ class Compiler:
     # ---- controllers ---------------------------------------------------------------------
     def controller(self, decl: ast.ControllerDecl, inputs: dict[str, _Input | None],
                    outputs: dict[str, P.OutputVar | None], input_names: set[str],
-                   declared: dict[str, tuple[str, ...]] | None = None) -> P.ControllerSpec | None:
-        """`declared`: the term or singleton names each variable declares, so that the rules
-        are still checked when a variable they use has errors of its own."""
+                   declared: Declared | None = None) -> P.ControllerSpec | None:
+        """`declared`: the term and singleton names as written, so that the rules are still
+        checked when a variable they use has errors of its own."""
         what = f"controller {decl.name.text}"
         ok = True
         out_name = decl.output.text
@@ -351,43 +382,30 @@ class Compiler:
             hint = hint or did_you_mean(out_name, outputs)
             self.error(decl.output.span, f"{what}: undefined output {out_name!r}{hint}")
             ok = False
-        self.unique(decl.inputs, f"input of {decl.name.text}")
-        for name in decl.inputs:
+        # a repeated name is one error (the duplicate), not a second one for the same word
+        for name in self.unique(decl.inputs, f"input of {decl.name.text}").values():
             if name.text not in inputs:
+                hint = " (it is an output)" if name.text in outputs else ""
                 self.error(name.span, f"{what}: undefined input {name.text!r}"
-                           f"{did_you_mean(name.text, inputs)}")
+                           f"{hint or did_you_mean(name.text, inputs)}")
                 ok = False
         if len(decl.inputs) > 6:
             self.error(decl.inputs[6].span, f"{what}: at most 6 inputs")
-            return None
+            ok = False
         out_var = outputs.get(out_name)
         motion = out_var.motion if out_var is not None else self.motion_of.get(out_name)
         learning = self.learning(decl.learn, motion) if decl.learn else None
-        if not ok:
-            return None
-        ins = [inputs[n.text] for n in decl.inputs]
-        out = outputs[out_name]
-        if out is None or any(i is None for i in ins):
-            # their own errors are already reported; the rules' names can still be checked
-            names = declared or {}
-            terms = [names.get(n.text) for n in decl.inputs]
-            position = {n.text: j for j, n in enumerate(decl.inputs)}
-            for rule in decl.rules:
-                self.rule_combos(rule, decl, terms, out_name, names.get(out_name), position)
-            return None
-        ins_ok = [i for i in ins if i is not None]
-        parts = [i.partition for i in ins_ok]
-        n_vertices = math.prod(p.n_basis for p in parts)
-        if n_vertices > MAX_VERTICES:
-            self.error(decl.span, f"{what} would have {n_vertices} vertices (at most "
-                       f"{MAX_VERTICES}); use fewer terms or inputs")
-            return None
-        core = np.zeros(tuple(p.n_core for p in parts))
-        written: dict[tuple[int, ...], tuple[str, ast.Rule]] = {}
+        # The rules are checked by name even when a variable they use has errors (its own
+        # are reported where it is declared); names the compiler does not know are skipped.
+        names = declared or Declared()
+        terms_of = [names.terms.get(n.text) if n.text in inputs else None for n in decl.inputs]
+        known_out = out_name in outputs
         position = {n.text: j for j, n in enumerate(decl.inputs)}
+        written: dict[tuple[int, ...], tuple[str, ast.Rule]] = {}
         for rule in decl.rules:
-            combos = self.rule_combos(rule, decl, [i.var.terms for i in ins_ok], out.name,
-                                      tuple(out.singletons), position)
+            combos = self.rule_combos(rule, decl, terms_of, out_name if known_out else None,
+                                      names.singletons.get(out_name) if known_out else None,
+                                      position)
             if combos is None:
                 continue
             singleton = rule.singleton.text
@@ -398,7 +416,22 @@ class Compiler:
                                f"at line {prev[1].span.line} gives {prev[0]}")
                     break
                 written[combo] = (singleton, rule)
-                core[combo] = out.singletons.get(singleton) or 0.0
+        if not ok:
+            return None
+        ins = [inputs[n.text] for n in decl.inputs]
+        out = outputs[out_name]
+        if out is None or any(i is None for i in ins):
+            return None  # their own errors are already reported
+        ins_ok = [i for i in ins if i is not None]
+        parts = [i.partition for i in ins_ok]
+        n_vertices = math.prod(p.n_basis for p in parts)
+        if n_vertices > MAX_VERTICES:
+            self.error(decl.span, f"{what} would have {n_vertices} vertices (at most "
+                       f"{MAX_VERTICES}); use fewer terms or inputs")
+            return None
+        core = np.zeros(tuple(p.n_core for p in parts))
+        for combo, (singleton, _rule) in written.items():
+            core[combo] = out.singletons.get(singleton) or 0.0
         vertices = expand_marginal(core, parts)
         offsets = [p.n_virtual for p in parts]
         named = {tuple(c + o for c, o in zip(combo, offsets, strict=True)): single
@@ -408,14 +441,17 @@ class Compiler:
                                 frozenset(named), learning, self.source_span(decl.span), named)
 
     def rule_combos(self, rule: ast.Rule, decl: ast.ControllerDecl,
-                    terms_of: Sequence[Sequence[str] | None], out_name: str,
+                    terms_of: Sequence[Sequence[str] | None], out_name: str | None,
                     singletons: Sequence[str] | None,
                     position: dict[str, int]) -> list[tuple[int, ...]] | None:
         """Core index tuples a rule covers; an input it does not mention means any term.
-        `terms_of[j]`: the term names of input j; None (names unknown) skips their check."""
+        `terms_of[j]`: the term names of input j; None (names unknown) skips their check, as
+        out_name None (an undefined output) skips the check of the rule's output."""
         what = f"controller {decl.name.text}"
         ok = True
-        if rule.output.text != out_name:
+        if out_name is None:
+            pass
+        elif rule.output.text != out_name:
             self.error(rule.output.span, f"{what} drives {out_name}, not {rule.output.text}")
             ok = False
         elif singletons is not None and rule.singleton.text not in singletons:
@@ -497,6 +533,8 @@ class Compiler:
                           for _, error_dim in kinds]
             v = self.si(opts["gamma"].value, gamma_dims, "anti-drift gamma")  # type: ignore[arg-type]
             if v is None or v < 0:
+                if v is not None:
+                    self.error(opts["gamma"].span, "anti-drift gamma must not be negative")
                 ok = False
             else:
                 values["gamma"] = v
@@ -509,6 +547,10 @@ class Compiler:
                 else:
                     ints[key] = n
         sign = -1.0 if "sign" in opts and opts["sign"].value == "-" else 1.0
+        if "rate" in values and values.get("min", 0.0) > values["rate"]:
+            self.error(opts["min"].span, "learning min must not exceed the rate",
+                       "the schedule halves the rate down to the minimum")
+            ok = False
         if not ok:
             return None
         try:
@@ -530,13 +572,16 @@ class Compiler:
             v = self.si(cond.duration, [TIME], "time-out")
             if v is None:
                 return None
+            if not v > 0.0:
+                self.error(cond.duration.span, "a time-out must be longer than 0 s")
+                return None
             return P.Guard("timeout", None, ">=", v, 0.0, outcome,  # type: ignore[arg-type]
                            label.text if label else "timeout", where)
         got = self.signal(cond.signal)
         if got is None:
             return None
         ref, dim = got
-        value = self.si(cond.value, [dim], f"guard on {ref.label()}")
+        value = self.si(cond.value, [dim], f"guard on {ref.written()}")
         op = cond.op
         if cond.absolute:
             op = "abs>" if ">" in op else "abs<"
@@ -634,8 +679,7 @@ class Compiler:
                     for arm in arms:
                         target[(arm, opt.axis.text)] = v
                 case ast.Using():
-                    self.unique(opt.controllers, f"controller in '{kind}'")
-                    for c in opt.controllers:
+                    for c in self.unique(opt.controllers, f"controller in '{kind}'").values():
                         if c.text not in controllers:
                             self.error(c.span, f"undefined controller {c.text!r}"
                                        f"{did_you_mean(c.text, controllers)}")
@@ -645,9 +689,17 @@ class Compiler:
                     ok &= self.offsets(opt, kind, params)
                 case ast.Regrasp():
                     m = self.si(opt.margin, [ANGLE], "regrasp margin")
+                    if m is not None and not m > 0.0:
+                        self.error(opt.margin.span, "the regrasp margin must be positive",
+                                   "the wrist opens this far before its limit")
+                        m = None
                     ok &= self._put(params, "regrasp_margin", m)
                     if opt.back is not None:
                         b = self.si(opt.back, [ANGLE], "regrasp back")
+                        if b is not None and not b > 0.0:
+                            self.error(opt.back.span, "the regrasp back turn must be positive",
+                                       "the open hand turns back by this angle")
+                            b = None
                         ok &= self._put(params, "regrasp_back", b)
                 case ast.Frame():
                     if opt.name.text not in ("tool", "world"):
@@ -756,8 +808,7 @@ class Compiler:
             self.error(decl.task.span, f"stage {decl.name.text}: undefined task "
                        f"{decl.task.text!r}{did_you_mean(decl.task.text, tasks)}")
             ok = False
-        self.unique(decl.learn, f"controller in stage {decl.name.text}")
-        for c in decl.learn:
+        for c in self.unique(decl.learn, f"controller in stage {decl.name.text}").values():
             if c.text not in specs:
                 self.error(c.span, f"stage {decl.name.text}: undefined controller {c.text!r}"
                            f"{did_you_mean(c.text, specs)}")
@@ -803,29 +854,28 @@ class Compiler:
         inputs: dict[str, _Input | None] = {}
         for d in in_decls:
             inputs.setdefault(d.name.text, self.input(d))
+        # every declaration is compiled, a duplicate too, for its own errors; the first counts
         outputs: dict[str, P.OutputVar | None] = {}
         for d in out_decls:
-            if d.name.text not in inputs:
-                outputs.setdefault(d.name.text, self.output(d))
-        declared: dict[str, tuple[str, ...]] = {}  # names as written, first declaration wins
+            outputs.setdefault(d.name.text, self.output(d))
+        declared = Declared()  # names as written, the first declaration wins
         for d in in_decls:
             named = [o for o in d.options if isinstance(o, ast.Terms)]
-            if len(named) == 1:
-                declared.setdefault(d.name.text, tuple(t.text for t in named[0].names))
+            if named:  # a second 'terms' is an error of its own; the first one counts
+                declared.terms.setdefault(d.name.text, tuple(t.text for t in named[0].names))
         for d in out_decls:
-            declared.setdefault(d.name.text, tuple(s.name.text for s in d.singletons))
+            declared.singletons.setdefault(d.name.text, tuple(s.name.text for s in d.singletons))
             if d.motion.kind.text in ("translate", "rotate"):
                 self.motion_of.setdefault(d.name.text, d.motion.kind.text)
         ctl_by_name = {d.name.text: d for d in reversed(ctl_decls)}
         specs: dict[str, P.ControllerSpec | None] = {}
         for d in ctl_decls:
-            if d.name.text not in specs:
-                specs[d.name.text] = self.controller(d, inputs, outputs, set(inputs), declared)
+            spec = self.controller(d, inputs, outputs, set(inputs), declared)
+            specs.setdefault(d.name.text, spec)
         self.output_of = {n: s.output for n, s in specs.items() if s is not None}
         tasks: dict[str, P.Task | None] = {}
         for d in task_decls:
-            if d.name.text not in tasks:
-                tasks[d.name.text] = self.task(d, set(ctl_by_name))
+            tasks.setdefault(d.name.text, self.task(d, set(ctl_by_name)))
         curriculum = []
         for s in stages:
             compiled = self.stage(s, set(tasks), ctl_by_name)

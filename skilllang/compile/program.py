@@ -55,6 +55,11 @@ class SignalRef:
         """A stable name used in progress output and recordings, e.g. `force_error.bolt_hand.z`."""
         return ".".join(p for p in (self.kind, self.arm, self.axis) if p)
 
+    def written(self) -> str:
+        """The signal as the language writes it, e.g. `force_error(bolt_hand, z)`."""
+        args = ", ".join(p for p in (self.arm, self.axis) if p)
+        return f"{self.kind}({args})" if args else self.kind
+
 
 @dataclass(frozen=True)
 class InputVar:

@@ -6,7 +6,7 @@ import itertools
 
 from skilllang.compile.program import ControllerSpec, InputVar, Program
 from skilllang.compile.units import parse_unit
-from skilllang.fuzzy import Partition
+from skilllang.fuzzy import LearningRule, Partition
 
 
 def num(v: float) -> str:
@@ -43,23 +43,36 @@ def marginal_source(parts: tuple[Partition, ...], index: tuple[int, ...]) -> tup
                  for i, p in zip(index, parts, strict=True))
 
 
+def describe_learning(r: LearningRule, unit: str, rotate: bool) -> str:
+    """The learning clause in the units of the skill, with the options of its rule only."""
+    oscale = scale_of(unit)
+    per = f"{unit}/(N*m)" if rotate else f"{unit}/N"
+    parts = [f"rule {r.kind}", f"rate {num(r.rate / oscale)} {per}"]
+    if r.rate_min:
+        parts.append(f"min {num(r.rate_min / oscale)} {per}")
+    if r.halve_every:
+        parts.append(f"halve every {r.halve_every} steps")
+    if r.kind == "b":
+        # gamma is stored in SI (error per m^3 of drift); the language writes it per mm^3
+        parts.append(f"gamma {num(r.gamma * 1e-9)} {'N*m' if rotate else 'N'}/mm^3")
+    if r.kind == "c":
+        parts.append(f"oscillation rate {num((r.rate_osc or r.rate) / oscale)} {per}")
+        parts.append(f"window {r.window}")
+    parts.append(f"sign {'+' if r.sign > 0 else '-'}")
+    return ", ".join(parts)
+
+
 def show_controller(spec: ControllerSpec) -> list[str]:
     out_var = spec.output
     oscale = scale_of(out_var.unit)
     parts = spec.controller.partitions
     axis = f" {out_var.axis}" if out_var.motion == "translate" else " about z"
     lines = [f"controller {spec.name}: {out_var.name} = {out_var.motion} {out_var.arm}{axis} "
-             f"({out_var.unit} per cycle), {len(spec.core_rules)} rules written, "
-             f"{spec.controller.vertices.size} vertices"]
+             f"({out_var.unit} per cycle), {spec.controller.vertices.size} vertices, "
+             f"{len(spec.core_rules)} of them set by the rules written"]
     if spec.learning:
-        r = spec.learning
-        per = f"{out_var.unit}/(N*m)" if out_var.motion == "rotate" else f"{out_var.unit}/N"
-        lines.append(f"  learning: rule {r.kind}, rate {num(r.rate / oscale)} {per}, "
-                     f"min {num(r.rate_min / oscale)}, "
-                     f"halve every {r.halve_every or '-'} steps, gamma {num(r.gamma)} SI, "
-                     f"oscillation rate {num((r.rate_osc or r.rate) / oscale)}, "
-                     f"window {r.window}, "
-                     f"sign {'+' if r.sign > 0 else '-'}")
+        lines.append("  learning: " + describe_learning(spec.learning, out_var.unit,
+                                                       out_var.motion == "rotate"))
     for var, part in zip(spec.inputs, parts, strict=True):
         iscale = scale_of(var.unit)
         lines.append(f"  input {var.name}: {var.signal.label()} in [{num(part.lo / iscale)}, "
