@@ -93,3 +93,69 @@ def test_fmt_command_rewrites_and_check_mode(tmp_path: Path,
     assert main(["fmt", str(broken)]) == 1
     assert broken.read_text() == "skill\n"
     assert "broken.skill:1:6:" in capsys.readouterr().err
+
+
+def fmt(text: str) -> str:
+    once = format_skill(parse(text, "c.skill"))
+    assert format_skill(parse(once, "c.skill")) == once
+    return once
+
+
+def test_own_line_comment_in_a_wrapped_list_stays_with_its_declaration() -> None:
+    text = ("output M: translate(bolt_hand, z) in mm\n"
+            "    singletons Back = -0.1 mm,\n"
+            "        # Stay must remain exactly zero\n"
+            "        Stay = 0 mm\n"
+            "controller C: M from E\n"
+            "    IF E IS Neg THEN M Back\n")
+    assert fmt(text) == ("output M: translate(bolt_hand, z) in mm\n"
+                         "    singletons Back = -0.1 mm, Stay = 0 mm\n"
+                         "    # Stay must remain exactly zero\n"
+                         "\n"
+                         "controller C: M from E\n"
+                         "    IF E IS Neg THEN M Back\n")
+
+
+def test_comment_after_the_last_guard_stays_at_the_end_of_its_task() -> None:
+    text = ("task t\n"
+            "    hold bolt_hand for 1 s\n"
+            "        until time > 1 s  # g1\n"
+            "        # TODO tighten this\n"
+            "task u\n"
+            "    wait for 1 s\n"
+            "# end of u\n"
+            "\n"
+            "# heads v\n"
+            "task v\n"
+            "    wait for 1 s\n")
+    assert fmt(text) == ("task t\n"
+                         "    hold bolt_hand for 1 s\n"
+                         "        until time > 1 s  # g1\n"
+                         "        # TODO tighten this\n"
+                         "\n"
+                         "task u\n"
+                         "    wait for 1 s\n"
+                         "# end of u\n"
+                         "\n"
+                         "# heads v\n"
+                         "task v\n"
+                         "    wait for 1 s\n")
+
+
+def test_comments_travel_with_the_input_option_lines_that_fmt_reorders() -> None:
+    text = ("input E: force_error(bolt_hand, z) in [-1 N, 1 N]\n"
+            "    terms Neg, Zero, Pos  # three terms\n"
+            "    # finer near zero\n"
+            "    knots -1 N, -0.2 N,  # k1\n"
+            "        0.2 N, 1 N  # k2\n"
+            "    granularity 3  # g\n")
+    assert fmt(text) == ("input E: force_error(bolt_hand, z) in [-1 N, 1 N] granularity 3  # g\n"
+                         "    # finer near zero\n"
+                         "    knots -1 N, -0.2 N, 0.2 N, 1 N  # k1  # k2\n"
+                         "    terms Neg, Zero, Pos  # three terms\n")
+
+
+@pytest.mark.parametrize("brk", ["\f", "\v", "\x1c", "\x85", "\u2028", "\u2029"])
+def test_line_breaks_other_than_newline_inside_a_comment_do_not_move_comments(brk: str) -> None:
+    text = f"task t  # a{brk}bcdef\n    # own line comment\n    wait for 1 s\n"
+    assert fmt(text) == text

@@ -96,109 +96,204 @@ def learn_option(o: ast.LearnOption) -> str:
     }[o.key]
 
 
+@dataclass(frozen=True)
+class Piece:
+    """A stretch of source one printed segment was made from: `(line, column)` to `end_line`."""
+
+    line: int
+    column: int
+    end_line: int
+    segment: int  # index into the item's segments
+    first: bool  # the piece the segment's text starts with (its head, not an inline option)
+
+
 @dataclass
-class Printer:
-    """Emits chunks of lines, each anchored at a source line, and the comments between them."""
+class Segment:
+    """Printed lines plus the comments that go before them, at their end, and after them."""
 
-    source_lines: list[str]
-    comments: list[ast.Comment]
-    lines: list[str] = field(default_factory=list)
-    last_chunk_end: int | None = None  # index in `lines` of the last line of the last chunk
+    lines: list[str]
+    before: list[ast.Comment] = field(default_factory=list)
+    trailing: list[ast.Comment] = field(default_factory=list)
+    after: list[ast.Comment] = field(default_factory=list)
 
-    def is_trailing(self, c: ast.Comment) -> bool:
-        text = self.source_lines[c.line - 1] if c.line <= len(self.source_lines) else ""
-        return bool(text[: c.column - 1].strip())
-
-    def flush(self, before_line: int | None, indent: int) -> None:
-        while self.comments and (before_line is None or self.comments[0].line < before_line):
-            c = self.comments.pop(0)
-            if self.is_trailing(c) and self.last_chunk_end is not None:
-                self.lines[self.last_chunk_end] += "  " + c.text
-            else:
-                self.lines.append(" " * indent + c.text)
-
-    def chunk(self, anchor: ast.Span, lines: list[str]) -> None:
-        indent = len(lines[0]) - len(lines[0].lstrip())
-        self.flush(anchor.line, indent)
-        self.lines.extend(lines)
-        self.last_chunk_end = len(self.lines) - 1
-
-    def blank(self) -> None:
-        self.lines.append("")
+    @property
+    def indent(self) -> int:
+        return len(self.lines[0]) - len(self.lines[0].lstrip())
 
 
-def _item(p: Printer, item: ast.Item) -> None:
+@dataclass
+class Block:
+    """One item in canonical layout: its segments in print order and the source they came from."""
+
+    segments: list[Segment] = field(default_factory=list)
+    pieces: list[Piece] = field(default_factory=list)
+    tail: list[tuple[ast.Comment, int]] = field(default_factory=list)  # (comment, indent)
+
+    def add(self, lines: list[str], *spans: tuple[int, int, int]) -> None:
+        """A segment printed from the source stretches `spans` (line, column, end line)."""
+        for k, (line, column, end_line) in enumerate(spans):
+            self.pieces.append(Piece(line, column, end_line, len(self.segments), k == 0))
+        self.segments.append(Segment(lines))
+
+
+def _at(span: ast.Span, end_line: int | None = None) -> tuple[int, int, int]:
+    return (span.line, span.column, span.end_line if end_line is None else end_line)
+
+
+def _block(item: ast.Item) -> Block:
+    b = Block()
     match item:
         case ast.NameDecl():
-            p.chunk(item.span, [f"{item.keyword} {item.name.text}"])
+            b.add([f"{item.keyword} {item.name.text}"], _at(item.span))
         case ast.InputDecl():
             head = (f"input {item.name.text}: {signal(item.signal)} in "
                     f"[{quantity(item.lo)}, {quantity(item.hi)}]")
-            inline = [f"order {o.value.text}" for o in item.options if isinstance(o, ast.Order)]
-            inline += [f"granularity {o.value.text}" for o in item.options
-                       if isinstance(o, ast.Granularity)]
-            p.chunk(item.span, wrap(head, inline, 0, 2 * INDENT))
+            inline = [o for o in item.options if isinstance(o, ast.Order)]
+            inline += [o for o in item.options if isinstance(o, ast.Granularity)]
+            b.add(wrap(head, [f"{'order' if isinstance(o, ast.Order) else 'granularity'} "
+                              f"{o.value.text}" for o in inline], 0, 2 * INDENT),
+                  _at(item.span, item.hi.span.end_line), *(_at(o.span) for o in inline))
             for o in item.options:
                 if isinstance(o, ast.Knots):
-                    p.chunk(o.span, wrap("knots", comma_pieces([quantity(q) for q in o.values]),
-                                         INDENT, 2 * INDENT))
+                    b.add(wrap("knots", comma_pieces([quantity(q) for q in o.values]),
+                               INDENT, 2 * INDENT), _at(o.span))
             for o in item.options:
                 if isinstance(o, ast.Terms):
-                    p.chunk(o.span, wrap("terms", comma_pieces([t.text for t in o.names]),
-                                         INDENT, 2 * INDENT))
+                    b.add(wrap("terms", comma_pieces([t.text for t in o.names]),
+                               INDENT, 2 * INDENT), _at(o.span))
         case ast.OutputDecl():
             m = item.motion
-            p.chunk(item.span, [f"output {item.name.text}: {m.kind.text}("
-                                f"{', '.join(a.text for a in m.args)}) in {item.unit.text}"])
+            b.add([f"output {item.name.text}: {m.kind.text}("
+                   f"{', '.join(a.text for a in m.args)}) in {item.unit.text}"],
+                  _at(item.span, item.unit.span.end_line))
             if item.singletons:
                 pieces = [f"{s.name.text} = {quantity(s.value) if s.value else '?'}"
                           for s in item.singletons]
-                p.chunk(item.singletons[0].span,
-                        wrap("singletons", comma_pieces(pieces), INDENT, 2 * INDENT))
+                b.add(wrap("singletons", comma_pieces(pieces), INDENT, 2 * INDENT),
+                      _at(item.singletons[0].span, item.singletons[-1].span.end_line))
         case ast.ControllerDecl():
             head = (f"controller {item.name.text}: {item.output.text} from "
                     + ", ".join(i.text for i in item.inputs))
-            p.chunk(item.span, [head])
+            b.add([head], _at(item.span, max(i.span.end_line for i in item.inputs)))
             for r in item.rules:
                 conds = " AND ".join(f"{c.input.text} IS {c.term.text}" for c in r.conditions)
                 text = f"IF {conds} THEN {r.output.text} {r.singleton.text}"
-                p.chunk(r.span, wrap(text, [], INDENT, 2 * INDENT))
+                b.add(wrap(text, [], INDENT, 2 * INDENT), _at(r.span))
             if item.learn:
                 lc = item.learn
-                p.chunk(lc.span, wrap(f"learn rule {lc.kind.text}",
-                                      [learn_option(o) for o in lc.options], INDENT, 2 * INDENT))
+                b.add(wrap(f"learn rule {lc.kind.text}",
+                           [learn_option(o) for o in lc.options], INDENT, 2 * INDENT),
+                      _at(lc.span))
         case ast.TaskDecl():
-            p.chunk(item.span, [f"task {item.name.text}"])
+            b.add([f"task {item.name.text}"], _at(item.span, item.name.span.end_line))
             for step in item.steps:
                 if isinstance(step, ast.Terminate):
-                    p.chunk(step.span, [" " * INDENT + f"terminate on {cond(step.cond)}"
-                                        f"{label(step.label)}"])
+                    b.add([" " * INDENT + f"terminate on {cond(step.cond)}{label(step.label)}"],
+                          _at(step.span))
                     continue
                 head = step.kind.text + (f" {step.arm.text}" if step.arm else "")
-                p.chunk(step.span, wrap(head, [phase_option(o) for o in step.options],
-                                        INDENT, 2 * INDENT))
+                end = max(x.span.end_line for x in (step.kind, step.arm, *step.options) if x)
+                b.add(wrap(head, [phase_option(o) for o in step.options], INDENT, 2 * INDENT),
+                      _at(step.span, end))
                 for g in step.guards:
-                    p.chunk(g.span, [" " * 2 * INDENT + guard(g)])
+                    b.add([" " * 2 * INDENT + guard(g)], _at(g.span))
         case ast.CurriculumDecl():
-            p.chunk(item.span, ["curriculum"])
+            b.add(["curriculum"], _at(item.span, item.span.line))
             for s in item.stages:
                 text = f"stage {s.name.text}: task {s.task.text}"
                 if s.learn:
                     text += " learn " + ", ".join(c.text for c in s.learn)
                 if s.repeat is not None:
                     text += f" repeat {s.repeat.text}"
-                p.chunk(s.span, [" " * INDENT + text])
+                b.add([" " * INDENT + text], _at(s.span))
+    b.pieces.sort(key=lambda p: (p.line, p.column))
+    return b
+
+
+def _attach(source: str, blocks: list[Block], comments: list[ast.Comment]) -> None:
+    """Give every comment to a segment of a block, or to the end of a block (`tail`).
+
+    Lines are counted at newlines only, as the parser counts them. A comment at the end of a line
+    goes to the end of the construct it follows; one on its own line inside a construct (a
+    wrapped list) goes after that construct, and one between two constructs of an item goes
+    before the second. Between two items, an own-line comment stays with the item above when
+    it is indented with no blank line before it, or when a blank line follows it before the next
+    item; otherwise it heads the next item.
+    """
+    source_lines = source.split("\n")
+
+    def text_of(line: int) -> str:
+        return source_lines[line - 1] if 0 < line <= len(source_lines) else ""
+
+    def blank_between(lo: int, hi: int) -> bool:  # a blank line strictly between lines lo, hi
+        return any(not text_of(n).strip() for n in range(lo + 1, hi))
+
+    pieces = [(p, k) for k, b in enumerate(blocks) for p in b.pieces]
+    pieces.sort(key=lambda pk: (pk[0].line, pk[0].column))
+    gaps: dict[tuple[int | None, int | None], list[ast.Comment]] = {}
+    for c in comments:
+        if text_of(c.line)[: c.column - 1].strip():  # at the end of a line
+            before = [pk for pk in pieces if (pk[0].line, pk[0].column) < (c.line, c.column)]
+            if before:
+                p, k = before[-1]
+                blocks[k].segments[p.segment].trailing.append(c)
+                continue
+        inside = [pk for pk in pieces if pk[0].line < c.line < pk[0].end_line]
+        if inside:
+            p, k = inside[-1]
+            blocks[k].segments[p.segment].after.append(c)
+            continue
+        nxt = next((pk for pk in pieces if pk[0].line > c.line), None)
+        prv = next((pk for pk in reversed(pieces) if pk[0].end_line < c.line), None)
+        if nxt and prv and nxt[1] == prv[1]:
+            p, k = nxt
+            seg = blocks[k].segments[p.segment]
+            (seg.before if p.first else seg.after).append(c)
+            continue
+        gaps.setdefault((prv[1] if prv else None, nxt[1] if nxt else None), []).append(c)
+    for (above, below), group in gaps.items():
+        if above is None:
+            if below is not None:
+                blocks[below].segments[0].before.extend(group)
+            continue
+        end = max(p.end_line for p in blocks[above].pieces)
+        start = min(p.line for p in blocks[below].pieces) if below is not None else None
+        keep = 0  # how many of the group stay with the block above
+        for n, c in enumerate(group, start=1):
+            indented = c.column > 1 and not blank_between(end, c.line)
+            if indented or start is None or blank_between(c.line, start):
+                keep = n
+        last = blocks[above].segments[-1].indent or INDENT
+        blocks[above].tail.extend((c, last if c.column > 1 else 0) for c in group[:keep])
+        if below is not None:
+            blocks[below].segments[0].before.extend(group[keep:])
+
+
+def _emit(block: Block, out: list[str]) -> None:
+    segments = block.segments
+    for n, seg in enumerate(segments):
+        out.extend(" " * seg.indent + c.text for c in seg.before)
+        out.extend(seg.lines[:-1])
+        out.append("  ".join([seg.lines[-1], *(c.text for c in seg.trailing)]))
+        # after the last segment is the end of the item: where an indented comment below it goes
+        indent = segments[n + 1].indent if n + 1 < len(segments) else seg.indent or INDENT
+        out.extend(" " * indent + c.text for c in seg.after)
+    out.extend(" " * indent + c.text for c, indent in block.tail)
 
 
 def format_skill(file: ast.SkillFile) -> str:
     """The file in canonical layout; parsing the result gives the same AST up to positions."""
-    p = Printer(file.source.splitlines(), sorted(file.comments, key=lambda c: (c.line, c.column)))
+    comments = sorted(file.comments, key=lambda c: (c.line, c.column))
+    if not file.items:
+        return "\n".join(c.text for c in comments).strip("\n") + "\n"
+    blocks = [_block(item) for item in file.items]
+    _attach(file.source, blocks, comments)
+    lines: list[str] = []
     previous: ast.Item | None = None
-    for item in file.items:
+    for item, block in zip(file.items, blocks, strict=True):
         if previous is not None and not (isinstance(previous, ast.NameDecl)
                                          and isinstance(item, ast.NameDecl)):
-            p.blank()
-        _item(p, item)
+            lines.append("")
+        _emit(block, lines)
         previous = item
-    p.flush(None, 0)
-    return "\n".join(line.rstrip() for line in p.lines).strip("\n") + "\n"
+    return "\n".join(line.rstrip() for line in lines).strip("\n") + "\n"
