@@ -72,6 +72,20 @@ def test_usage_errors_exit_2(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["check", "--no-such-flag", SKILLS[0]]) == 2
     assert main(["export", SKILLS[0]]) == 2  # --vertices is required
     assert "usage:" in capsys.readouterr().err
+    # an unknown flag is reported with the usage of the command it was given to
+    assert main(["check", "--bogus", SKILLS[0]]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("usage: skilllang check") and "unrecognized arguments: --bogus" in err
+
+
+def test_show_gives_the_learning_clause_in_the_skill_units(
+        capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["show", str(REPO / "skills" / "transport.skill")]) == 0
+    out = capsys.readouterr().out
+    # rule b: gamma as written (N/mm^3), no options of rule c
+    line = next(ln for ln in out.splitlines() if ln.strip().startswith("learning: rule b"))
+    assert "gamma 0.2 N/mm^3" in line and "min 0.005 mm/N" in line
+    assert "oscillation" not in line and "window" not in line
 
 
 SHOWN = """\

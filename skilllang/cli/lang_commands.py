@@ -21,27 +21,39 @@ EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add this module's subcommands; each sets `func(args) -> exit code`."""
-    p = sub.add_parser("check", help="report every error in skill files (exit 1 if any)")
+    p = sub.add_parser("check", help="report every error in skill files (exit 1 if any)",
+                       description="Report every error in skill files as file:line:col with "
+                       "the source line and a caret. Exit 0 when all are fine, 1 when any has "
+                       "errors, 2 for usage errors.")
     p.add_argument("files", nargs="+", metavar="FILE",
                    help="a .skill file, or a directory: every .skill file below it")
     p.add_argument("-q", "--quiet", action="store_true", help="print errors only")
     p.set_defaults(func=cmd_check)
 
-    p = sub.add_parser("show", help="print a skill's controllers: terms, rule table, vertices")
+    p = sub.add_parser("show", help="print a skill's controllers: terms, rule table, vertices",
+                       description="Print each controller of a skill: its inputs with their "
+                       "terms and knot intervals, its output's singletons and the full rule "
+                       "table (written, core and generated marginal rules) with the initial "
+                       "vertices.")
     p.add_argument("file", metavar="FILE")
     p.add_argument("-c", "--controller", action="append", default=[], metavar="NAME",
                    help="show only this controller (repeatable)")
     p.set_defaults(func=cmd_show)
 
-    p = sub.add_parser("fmt", help="rewrite skill files in the canonical layout")
+    p = sub.add_parser("fmt", help="rewrite skill files in the canonical layout",
+                       description="Rewrite skill files in the one canonical layout, keeping "
+                       "every comment; formatting never changes the compiled skill.")
     p.add_argument("files", nargs="+", metavar="FILE",
                    help="a .skill file, or a directory: every .skill file below it")
     p.add_argument("--check", action="store_true",
                    help="change nothing; exit 1 if any file is not in canonical layout")
     p.set_defaults(func=cmd_fmt)
 
-    p = sub.add_parser("export", help="write a .skill whose rules carry learned vertices")
-    p.add_argument("file", metavar="SKILL")
+    p = sub.add_parser("export", help="write a .skill whose rules carry learned vertices",
+                       description="Write the skill with the vertices a practice run learned "
+                       "as its rules: each vertex named by its nearest singleton, or by a new "
+                       "singleton where none is close.")
+    p.add_argument("file", metavar="SKILL", help="the .skill file the vertices were learned for")
     p.add_argument("--vertices", required=True, metavar="FILE",
                    help="vertex file saved by a practice run of this skill")
     p.add_argument("-o", "--output", metavar="OUT", help="where to write (default: stdout)")
