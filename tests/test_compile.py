@@ -237,10 +237,22 @@ def test_rule_b_gamma_in_si() -> None:
          r"guard on force\(bolt_hand, z\): mm is a length"),
         ("from FzErr, Dist", "from FzErr, MoveZ", r"undefined input 'MoveZ' \(it is an output\)"),
         ("in [300 mm, 500 mm]", "in [500 mm, 300 mm]", r"empty universe \[500 mm, 300 mm\]"),
+        ("< -2 N as contact", "< -2 N for 0 s as contact", r"'for' duration must be longer"),
+        ("< -2 N as contact", "< -2 N for 2 mm as contact", r"guard duration: mm is a length"),
     ],
 )
 def test_semantic_errors(old: str, new: str, pattern: str) -> None:
     one_error(mutate(old, new), pattern)
+
+
+def test_a_threshold_held_for_a_duration() -> None:
+    program = compile_source(BASE.replace("< -2 N as contact", "< -2 N for 0.1 s as contact"),
+                             "t.skill")
+    guard = program.tasks["screw"].phases[0].guards[0]
+    assert (guard.kind, guard.label, guard.value) == ("threshold", "contact", pytest.approx(-2.0))
+    assert guard.window == pytest.approx(0.1)
+    plain = compile_source(BASE, "t.skill").tasks["screw"].phases[0].guards[0]
+    assert plain.window == 0.0
 
 
 def test_a_controller_without_learning_cannot_learn_in_a_stage() -> None:

@@ -159,3 +159,11 @@ def test_comments_travel_with_the_input_option_lines_that_fmt_reorders() -> None
 def test_line_breaks_other_than_newline_inside_a_comment_do_not_move_comments(brk: str) -> None:
     text = f"task t  # a{brk}bcdef\n    # own line comment\n    wait for 1 s\n"
     assert fmt(text) == text
+
+
+def test_a_held_threshold_is_printed_with_its_duration() -> None:
+    src = ("task t\n    hold bolt_hand for 1 s\n"
+           "        until |force(bolt_hand,x)|>2 N   for 0.1 s as hole\n")
+    once = format_skill(parse(src, "h.skill"))
+    assert "        until |force(bolt_hand, x)| > 2 N for 0.1 s as hole\n" in once
+    assert format_skill(parse(once, "h.skill")) == once

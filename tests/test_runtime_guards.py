@@ -53,6 +53,19 @@ def test_monitor_impulse_fires_on_a_jump_not_on_a_slow_ramp() -> None:
     assert fired[0] is g
 
 
+def test_a_sustained_threshold_ignores_a_spike_shorter_than_its_duration() -> None:
+    g = Guard("threshold", FZ, "abs>", 2.0, window=0.1, label="in_hole")  # 0.1 s = 6 samples
+    mon = GuardMonitor((g,), 0.02)
+    spike = [0.0, 0.0, 3.0, 3.0, 3.0, 3.0, 3.0, 0.0]  # above 2 N for 5 samples: too short
+    assert all(mon.check(lambda ref, v=v: v, 0.0) is None for v in spike)
+    fired = [mon.check(lambda ref: -3.0, 0.0) for _ in range(6)]  # |F| > 2 for 6 samples
+    assert fired == [None] * 5 + [g]
+    # the same guard without a duration fires on the spike's first sample
+    once = GuardMonitor((Guard("threshold", FZ, "abs>", 2.0),), 0.02)
+    assert [once.check(lambda ref, v=v: v, 0.0) is not None for v in spike[:3]] == [
+        False, False, True]
+
+
 def test_monitor_reset_clears_the_window() -> None:
     g = Guard("impulse", FZ, ">", 1.0, window=0.04)
     mon = GuardMonitor((g,), 0.02)

@@ -594,9 +594,18 @@ class Compiler:
                 return None
             return P.Guard("impulse", ref, op, value, window, outcome,  # type: ignore[arg-type]
                            label.text if label else "impulse", where)
+        held = 0.0
+        if cond.held is not None:
+            h = self.si(cond.held, [TIME], "guard duration")
+            if h is None:
+                return None
+            if not h > 0.0:
+                self.error(cond.held.span, "a guard's 'for' duration must be longer than 0 s")
+                return None
+            held = h
         if value is None:
             return None
-        return P.Guard("threshold", ref, op, value, 0.0, outcome,  # type: ignore[arg-type]
+        return P.Guard("threshold", ref, op, value, held, outcome,  # type: ignore[arg-type]
                        label.text if label else ref.kind, where)
 
     # ---- phases and tasks ----------------------------------------------------------------

@@ -102,15 +102,17 @@ Comparison = Literal["<", "<=", ">", ">=", "abs>", "abs<"]
 class Guard:
     """A condition that ends a phase (outcome "done") or the run (outcome "fail").
 
-    threshold: signal `op` value.  impulse: |signal(t) - signal(t - window)| > value (or the
-    signed jump with op ">" / "<").  timeout: phase time >= value (signal is None).
+    threshold: signal `op` value, in every cycle of the last `window` s if window > 0 (a
+    sustained condition: a spike shorter than that does not fire it).  impulse: |signal(t) -
+    signal(t - window)| > value (or the signed jump with op ">" / "<").  timeout: phase time
+    >= value (signal is None).
     """
 
     kind: GuardKind
     signal: SignalRef | None
     op: Comparison
     value: float
-    window: float = 0.0  # s, impulse only
+    window: float = 0.0  # s: the impulse's window, or how long a threshold must hold
     outcome: Literal["done", "fail"] = "done"
     label: str = ""  # event name shown in the recording: "contact", "hole_found", "notch", ...
     span: SourceSpan | None = None

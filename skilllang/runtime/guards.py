@@ -81,6 +81,9 @@ class GuardMonitor:
                 value = read(guard.signal)
                 if guard.kind == "threshold":
                     hit = compare(value, guard.op, guard.value)
+                    if guard.window > 0.0:  # sustained: every cycle of the last window
+                        hist.append(1.0 if hit else 0.0)
+                        hit = len(hist) == hist.maxlen and all(hist)
                 else:
                     hist.append(value)
                     hit = impulse_fires(hist, hist.maxlen - 1, guard.op, guard.value)

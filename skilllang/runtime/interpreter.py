@@ -570,7 +570,8 @@ def describe_guard(g: Guard) -> str:
     sig = g.signal.label() if g.signal is not None else "?"
     if g.kind == "impulse":
         return f"impulse {sig} {g.op} {g.value:g} within {g.window:g} s"
-    return f"{sig} {g.op} {g.value:g}"
+    held = f" for {g.window:g} s" if g.window > 0.0 else ""
+    return f"{sig} {g.op} {g.value:g}{held}"
 
 
 def run_program(

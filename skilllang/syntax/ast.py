@@ -170,6 +170,7 @@ class Threshold:
     value: Quantity
     absolute: bool  # written |signal|
     span: Span
+    held: Quantity | None = None  # `for 0.1 s`: the condition must hold this long
 
 
 @dataclass(frozen=True)

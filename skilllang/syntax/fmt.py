@@ -27,7 +27,8 @@ def cond(c: ast.Cond) -> str:
             return f"after {quantity(c.duration)}"
         case ast.Threshold():
             sig = f"|{signal(c.signal)}|" if c.absolute else signal(c.signal)
-            return f"{sig} {c.op} {quantity(c.value)}"
+            held = f" for {quantity(c.held)}" if c.held is not None else ""
+            return f"{sig} {c.op} {quantity(c.value)}{held}"
         case ast.Impulse():
             sig = f"|{signal(c.signal)}|" if c.absolute else signal(c.signal)
             return f"impulse {sig} {c.op} {quantity(c.value)} within {quantity(c.window)}"

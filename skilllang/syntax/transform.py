@@ -141,11 +141,14 @@ class ToAst(Transformer):
         return ast.ControllerDecl(ident(name), ident(output), inputs, rules, learn, span_of(meta))
 
     # ---- guards --------------------------------------------------------------------------
-    def threshold(self, meta, signal, op, value):
-        return ast.Threshold(signal, str(op), value, False, span_of(meta))
+    def threshold(self, meta, signal, op, value, held=None):
+        return ast.Threshold(signal, str(op), value, False, span_of(meta), held)
 
-    def abs_threshold(self, meta, signal, op, value):
-        return ast.Threshold(signal, str(op), value, True, span_of(meta))
+    def abs_threshold(self, meta, signal, op, value, held=None):
+        return ast.Threshold(signal, str(op), value, True, span_of(meta), held)
+
+    def held(self, meta, duration):
+        return duration
 
     def impulse(self, meta, signal, op, value, window):
         return ast.Impulse(signal, str(op), value, window, False, span_of(meta))
