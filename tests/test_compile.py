@@ -238,6 +238,10 @@ def test_rule_b_gamma_in_si() -> None:
         ("from FzErr, Dist", "from FzErr, MoveZ", r"undefined input 'MoveZ' \(it is an output\)"),
         ("in [300 mm, 500 mm]", "in [500 mm, 300 mm]", r"empty universe \[500 mm, 300 mm\]"),
         ("< -2 N as contact", "< -2 N for 0 s as contact", r"'for' duration must be longer"),
+        ("screw_in bolt_hand speed 60 deg/s", "screw_in bolt_hand speed 60 deg/s pitch -3 mm",
+         r"thread pitch must be positive"),
+        ("screw_in bolt_hand speed 60 deg/s", "screw_in bolt_hand speed 60 deg/s pitch 3 N",
+         r"thread pitch: N is a force"),
         ("< -2 N as contact", "< -2 N for 2 mm as contact", r"guard duration: mm is a length"),
     ],
 )

@@ -45,6 +45,22 @@ main t
 """
 
 
+# The bolt lands on the block face 8 mm beside the hole and is screwed there: it cannot advance.
+FACE = HOLD.replace("""    learn rule a rate 0.01 mm/N
+task t
+    hold bolt_hand for 0.4 s force z = -1 N using ZCtl
+""", """task t
+    move bolt_hand by x 8 mm speed 10 mm/s
+    approach bolt_hand speed 5 mm/s
+        until force(bolt_hand, z) < -2 N as contact
+        fail after 10 s as no_contact
+    rotate bolt_hand by -150 deg speed 60 deg/s force z = -3 N using ZCtl
+    screw_in bolt_hand speed 60 deg/s pitch 3 mm force z = -3 N using ZCtl
+        regrasp margin 5 deg back 280 deg
+        fail after 20 s as too_slow
+""")
+
+
 def scenario(tmp_path: Path, name: str, **params: float) -> Path:
     path = tmp_path / f"{name}.toml"
     lines = [f'name = "{name}"', 'task = "screw"', "", "[params]"]
@@ -170,4 +186,25 @@ def test_a_non_finite_reading_stops_the_step_and_keeps_the_completed_ones(
     saved = load_vertices(vertices, program.source_hash)
     assert not np.array_equal(saved["ZCtl"], program.controllers["ZCtl"].controller.vertices)
     assert np.all(np.isfinite(saved["ZCtl"]))
+    assert_complete_recording(rrd, doc)
+
+
+def test_a_bolt_turned_on_the_block_face_stops_as_not_advancing(tmp_path, capsys,
+                                                               monkeypatch) -> None:
+    """With its thread pitch given, screw_in checks every half turn that the held bolt
+    advanced at least half a pitch per turn; on the face it does not (the cell's ground
+    truth: the thread never engaged), and the run stops before the hand lets go of it."""
+    assert "screw_in" in FACE
+    stops: list[float] = []
+    monkeypatch.setattr(run_commands, "new_cell", stopping_cell(stops))
+    skill, rrd = tmp_path / "face.skill", tmp_path / "face.rrd"
+    skill.write_text(FACE)
+    code, doc, err = run_json(["run", str(skill), "--record", str(rrd)], capsys)
+    assert code == 1
+    step = doc["practice"][0]
+    assert step["cause"].startswith("phase 'screw_in' (screw_in): not advancing, bolt_hand "
+                                    "turned 180 deg"), step["cause"]
+    assert step["regrasps"] == 0
+    assert step["diagnostics"]["thread.state_code"] == 0.0  # free: never in the thread
+    assert len(stops) == 1
     assert_complete_recording(rrd, doc)

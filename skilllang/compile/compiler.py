@@ -59,7 +59,7 @@ PHASE_SETTINGS: dict[str, tuple[frozenset[str], frozenset[str]]] = {
     ),
     "notch_find": (frozenset({"speed", "force", "torque", "using"}), frozenset({"speed"})),
     "screw_in": (
-        frozenset({"speed", "force", "torque", "using", "regrasp"}),
+        frozenset({"speed", "force", "torque", "using", "regrasp", "pitch"}),
         frozenset({"speed", "regrasp"}),
     ),
     "move": (frozenset({"speed", "by", "force", "torque", "using", "in"}),
@@ -667,9 +667,10 @@ class Compiler:
                         v = None
                     ok &= self._put(params, key, v)
                 case ast.Setting(key="radius" | "pitch"):
-                    v = self.si(opt.value, [LENGTH], f"spiral {opt.key}")
+                    what = "thread" if kind == "screw_in" else "spiral"
+                    v = self.si(opt.value, [LENGTH], f"{what} {opt.key}")
                     if v is not None and v <= 0:
-                        self.error(opt.value.span, f"spiral {opt.key} must be positive")
+                        self.error(opt.value.span, f"{what} {opt.key} must be positive")
                         v = None
                     ok &= self._put(params, opt.key, v)
                 case ast.Setting(key="for"):
