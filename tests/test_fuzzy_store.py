@@ -138,3 +138,12 @@ def test_save_replaces_an_existing_file(tmp_path):
     save_vertices(path, HASH, sample())
     save_vertices(path, HASH, {"only": np.arange(3.0)})
     assert list(load_vertices(path, HASH)) == ["only"]
+
+
+def test_a_saved_file_has_the_permissions_of_any_new_file(tmp_path):
+    """The temp file of the atomic write is private (0600); the saved file must not be."""
+    plain = tmp_path / "plain.txt"
+    plain.write_text("x")
+    path = tmp_path / "v.json"
+    save_vertices(path, HASH, sample())
+    assert (path.stat().st_mode & 0o777) == (plain.stat().st_mode & 0o777)

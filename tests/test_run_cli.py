@@ -38,6 +38,9 @@ def test_missing_skill_file_exits_1(tmp_path, capsys) -> None:
 
 @pytest.mark.parametrize("argv", [["run"], ["run", "x.skill", "--practice", "0"],
                                   ["run", "x.skill", "--practice", "two"],
+                                  ["run", "x.skill", "--practice", "99999999999999999999"],
+                                  ["run", "x.skill", "--seed", "-1"],
+                                  ["compare", "x.skill", "--seed", "-1"],
                                   ["compare", "x.skill", "--baseline", "lqr"]])
 def test_usage_errors_exit_2(argv, capsys) -> None:
     assert main(argv) == 2

@@ -26,14 +26,26 @@ class CommandError(Exception):
         self.prefixed = prefixed  # compiler diagnostics start with `file:line:col:` themselves
 
 
-def positive_int(text: str) -> int:
+MAX_PRACTICE = 10_000  # practice steps: far more than any curriculum, and the plan is a list
+MAX_SEED = 2**63 - 1  # numpy's seeding takes any non-negative integer; keep it printable
+
+
+def whole_number(text: str, lo: int, hi: int) -> int:
     try:
         value = int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
+    if not lo <= value <= hi:
+        raise argparse.ArgumentTypeError(f"must be between {lo} and {hi}, got {value}")
     return value
+
+
+def positive_int(text: str) -> int:
+    return whole_number(text, 1, MAX_PRACTICE)
+
+
+def seed_int(text: str) -> int:
+    return whole_number(text, 0, MAX_SEED)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -48,7 +60,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     run.add_argument("skill", type=Path, help="the .skill file")
     run.add_argument("--practice", type=positive_int, metavar="N",
                      help="practice steps (default: the curriculum, then the main task once)")
-    run.add_argument("--seed", type=int, default=0, help="seed of the scenario's draws (default 0)")
+    run.add_argument("--seed", type=seed_int, default=0,
+                     help="seed of the scenario's draws, 0 or more (default 0)")
     run.add_argument("--scenario", metavar="NAME|FILE", help="scenario name or TOML file")
     run.add_argument("--record", type=Path, metavar="PATH.rrd", help="recording path")
     run.add_argument("--load", type=Path, metavar="VERTICES", help="start from saved vertices")
@@ -68,7 +81,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     cmp.add_argument("skill", type=Path)
     cmp.add_argument("--baseline", choices=("pid", "none"), default="pid")
     cmp.add_argument("--practice", type=positive_int, metavar="N")
-    cmp.add_argument("--seed", type=int, default=0)
+    cmp.add_argument("--seed", type=seed_int, default=0)
     cmp.add_argument("--scenario", metavar="NAME|FILE")
     cmp.add_argument("--trials", type=positive_int, default=8,
                      help="trial budget of the PID gain search (default 8)")
