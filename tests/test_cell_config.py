@@ -68,8 +68,15 @@ def test_scenario_files_and_their_errors(tmp_path: Path) -> None:
     f.write_text('task = "paint"\n')
     with pytest.raises(CellConfigError, match="unknown task 'paint'"):
         load_scenario(f)
-    f.write_text('task = "screw"\n[params]\ngrasp_offset_mm = "two"\n')
-    with pytest.raises(CellConfigError, match="must be numbers"):
+    for value in ('"two"', '"1.5"', "true"):  # TOML has numbers: nothing is coerced
+        f.write_text(f'task = "screw"\n[params]\ngrasp_offset_mm = {value}\n')
+        with pytest.raises(CellConfigError, match="grasp_offset_mm must be a number"):
+            load_scenario(f)
+    f.write_text('task = "screw"\n[param]\ngrasp_offset_mm = 2.0\n')  # a misspelt table
+    with pytest.raises(CellConfigError, match="unknown key 'param'"):
+        load_scenario(f)
+    f.write_bytes(b"\xff\xfe task")
+    with pytest.raises(CellConfigError, match="not a text file"):
         load_scenario(f)
     with pytest.raises(CellConfigError, match="unknown scenario 'nope'.*default"):
         load_scenario("nope")

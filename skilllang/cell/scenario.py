@@ -163,18 +163,25 @@ def scenario_names() -> list[str]:
 
 def _from_toml(path: Path) -> Scenario:
     try:
-        raw = tomllib.loads(path.read_text())
+        raw = tomllib.loads(path.read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as exc:
         raise CellConfigError(f"{path}: not valid TOML: {exc}") from exc
+    except UnicodeDecodeError as exc:
+        raise CellConfigError(f"{path}: not a text file (not UTF-8 at byte {exc.start})") from exc
+    unknown = sorted(set(raw) - {"name", "task", "params"})
+    if unknown:  # e.g. a misspelt [param] table would otherwise be ignored silently
+        raise CellConfigError(f"{path}: unknown key {unknown[0]!r}; a scenario has name, task "
+                              "and a [params] table")
     if "task" not in raw:
         raise CellConfigError(f"{path}: missing key 'task' (one of {', '.join(TASKS)})")
     params = raw.get("params", {})
     if not isinstance(params, dict):
         raise CellConfigError(f"{path}: [params] must be a table of numbers")
-    try:
-        values = {str(k): float(v) for k, v in params.items()}
-    except (TypeError, ValueError) as exc:
-        raise CellConfigError(f"{path}: [params] values must be numbers: {exc}") from exc
+    for k, v in params.items():
+        # TOML has real numbers: a string or a boolean is a mistake, not a value to coerce
+        if isinstance(v, bool) or not isinstance(v, int | float):
+            raise CellConfigError(f"{path}: [params] {k} must be a number, got {v!r}")
+    values = {str(k): float(v) for k, v in params.items()}
     sc = Scenario(name=str(raw.get("name", path.stem)), task=str(raw["task"]), params=values)
     scenario_params(sc)  # validate now, not at reset
     return sc

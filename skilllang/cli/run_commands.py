@@ -120,8 +120,10 @@ def load_scene(name: str | None, program: Any) -> Any:
     try:
         return load_scenario(chosen)
     except (KeyError, ValueError, OSError) as exc:
-        msg = exc.args[0] if exc.args else str(exc)
-        raise CommandError(f"scenario {chosen!r}: {msg}", EXIT_USAGE) from None
+        msg = str(exc.args[0] if exc.args else exc)
+        # a message about the file names it already
+        where = "" if msg.startswith(f"{chosen}:") else f"scenario {chosen!r}: "
+        raise CommandError(f"{where}{msg}", EXIT_USAGE) from None
 
 
 @contextlib.contextmanager
