@@ -103,6 +103,22 @@ def test_save_to_a_directory_is_refused_before_the_run(tmp_path, capsys) -> None
     assert not rrd.exists()  # refused before anything ran
 
 
+@pytest.mark.parametrize("command", ["run", "compare"])
+def test_a_recording_path_that_cannot_be_written_is_refused_before_the_run(
+        command, tmp_path, capsys) -> None:
+    skill = tmp_path / "tiny.skill"
+    skill.write_text(TINY)
+    code = main([command, str(skill), "--record", str(tmp_path)])
+    assert code == 2
+    assert f"skilllang {command}: --record {tmp_path} is a directory" in capsys.readouterr().err
+    blocked = tmp_path / "file"
+    blocked.write_text("x")  # a file where the recording's directory should be
+    code = main([command, str(skill), "--record", str(blocked / "t.rrd")])
+    assert code == 2
+    err = capsys.readouterr().err
+    assert f"--record {blocked / 't.rrd'}: cannot write there" in err and "Traceback" not in err
+
+
 def test_a_save_that_fails_after_the_run_still_prints_the_summary(tmp_path, capsys,
                                                                  monkeypatch) -> None:
     from skilllang import fuzzy

@@ -113,6 +113,23 @@ def load_program(path: Path) -> Any:
         raise CommandError(f"{path}: cannot read: {exc}") from None
 
 
+def writable_file(path: Path, flag: str, example: str) -> None:
+    """Check before a run that `path` can be written (a usage error otherwise, exit 2): not a
+    directory, its directory made if missing, and a file can really be created there."""
+    import tempfile
+
+    if path.is_dir():
+        raise CommandError(f"{flag} {path} is a directory; give a file, e.g. "
+                           f"{path / example}", EXIT_USAGE)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=path.parent or Path(".")):
+            pass  # creating a file is the only check that holds for root and odd file systems
+    except OSError as exc:
+        raise CommandError(f"{flag} {path}: cannot write there: {exc.strerror or exc}",
+                           EXIT_USAGE) from None
+
+
 def load_scene(name: str | None, program: Any) -> Any:
     from skilllang.cell import load_scenario
 
@@ -205,7 +222,10 @@ def execute(program: Any, scenario: Any, *, practice: int | None, seed: int, gui
             try:
                 recorder = Recorder(record, run_params, arms=tuple(cell.arms))
             except (OSError, ValueError) as exc:
-                raise CommandError(f"cannot write the recording {record}: {exc}") from None
+                msg = str(exc)
+                if not msg.startswith("cannot write the recording"):
+                    msg = f"cannot write the recording {record}: {msg}"
+                raise CommandError(msg) from None
         from skilllang.runtime import RunInterrupted
 
         try:
@@ -266,14 +286,9 @@ def _run(args: argparse.Namespace) -> int:
             raise CommandError(str(exc)) from None
     if args.save is not None:
         # checked before the run, so that a long practice run does not end in a lost save
-        if args.save.is_dir():
-            raise CommandError(f"--save {args.save} is a directory; give a file, e.g. "
-                               f"{args.save / 'vertices.json'}", EXIT_USAGE)
-        try:
-            args.save.parent.mkdir(parents=True, exist_ok=True)
-        except OSError as exc:
-            raise CommandError(f"--save {args.save}: {exc}", EXIT_USAGE) from None
+        writable_file(args.save, "--save", "vertices.json")
     record = args.record or default_recording(args.skill)
+    writable_file(record, "--record", "run.rrd")
     params = {
         "skill": str(args.skill), "source_hash": program.source_hash,
         "scenario": scenario.name, "seed": args.seed, "practice": args.practice,
@@ -327,6 +342,8 @@ def cmd_compare(args: argparse.Namespace) -> int:
 def _compare(args: argparse.Namespace) -> int:
     program = load_program(args.skill)
     scenario = load_scene(args.scenario, program)
+    if args.record is not None:
+        writable_file(args.record, "--record", "run.rrd")
 
     from skilllang.runtime import fuzzy_laws, pid_laws, summary_table
     from skilllang.runtime.baseline import tune_pid
