@@ -208,3 +208,18 @@ def test_a_bolt_turned_on_the_block_face_stops_as_not_advancing(tmp_path, capsys
     assert step["diagnostics"]["thread.state_code"] == 0.0  # free: never in the thread
     assert len(stops) == 1
     assert_complete_recording(rrd, doc)
+
+
+def test_a_turn_past_the_wrist_limit_stops_there_not_at_the_time_out(tmp_path, capsys) -> None:
+    """The wrist turns about 300 deg: a 400 deg rotate stalls at the limit, and the phase
+    ends there with the cause, not 60 s later with a time-out."""
+    skill, rrd = tmp_path / "turn.skill", tmp_path / "turn.rrd"
+    skill.write_text("skill turn\ntask t\n    rotate bolt_hand by 400 deg speed 90 deg/s\nmain t\n")
+    code, doc, err = run_json(["run", str(skill), "--record", str(rrd)], capsys)
+    assert code == 1
+    step = doc["practice"][0]
+    assert re.fullmatch(r"phase 'rotate' \(rotate\): bolt_hand reached its wrist limit at "
+                        r"-?\d+ deg after turning \d+ deg without its guard firing",
+                        step["cause"]), step["cause"]
+    assert step["sim_time_s"] < 5.0  # 400 deg at 90 deg/s would take 4.4 s; a time-out 60 s
+    assert_complete_recording(rrd, doc)

@@ -70,6 +70,9 @@ class Unit:
     dim: Dim
 
 
+MAX_POWER = 6  # of a unit atom: N/mm^3 needs 3; nothing physical here needs more
+
+
 class UnitError(ValueError):
     """A unit expression that cannot be read."""
 
@@ -89,7 +92,12 @@ def _tokens(text: str) -> list[str]:
 
 
 def _mul(a: tuple[float, Dim], b: tuple[float, Dim], power: int) -> tuple[float, Dim]:
-    scale = a[0] * b[0] ** power
+    try:
+        scale = a[0] * b[0] ** power
+    except (ZeroDivisionError, OverflowError):
+        scale = 0.0
+    if not (math.isfinite(scale) and scale > 0.0):  # nested powers beyond any float
+        raise UnitError("the unit's scale is out of range")
     dim = tuple(x + power * y for x, y in zip(a[1], b[1], strict=True))
     return scale, dim  # type: ignore[return-value]
 
@@ -116,7 +124,11 @@ def parse_unit(text: str) -> Unit:
             known = ", ".join(ATOMS)
             raise UnitError(f"unknown unit {tok!r} (known units: {known})")
         if pos < len(toks) and toks[pos].startswith("^"):
-            value = _mul((1.0, NONE), value, int(toks[pos][1:]))
+            power = int(toks[pos][1:])
+            if abs(power) > MAX_POWER:  # mm^99 would under- or overflow the scale to 0 or inf
+                raise UnitError(f"unit {text!r}: the power {power} is out of range "
+                                f"(at most {MAX_POWER})")
+            value = _mul((1.0, NONE), value, power)
             pos += 1
         return value
 

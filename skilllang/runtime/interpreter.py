@@ -306,9 +306,13 @@ class PracticeStep:
             if duration is None:
                 duration = opts.gripper_time
         cycle = 0
+        # turning phases without re-grasps stop at the wrist's limit, not at their time-out
+        wrist = {arm: (cell.state(arm).wrist_angle, 0.0) for arm in phase.arms}  # angle, dir
         while True:
             t = cycle * dt
             states = {arm: cell.state(arm) for arm in cell.arms}
+            if kind in ("notch_find", "rotate"):
+                self._wrist_limit(phase, states, wrist)
             readings = self._readings(phase, states)
             cause = self._safety(phase, states, readings)
             if cause is not None:
@@ -387,6 +391,24 @@ class PracticeStep:
             cell.step()
             cycle += 1
             self.result.cycles += 1
+
+    def _wrist_limit(self, phase: Phase, states: dict[str, ArmState],
+                     wrist: dict[str, tuple[float, float]]) -> None:
+        """Abort a turning phase whose arm has run into the wrist limit it turns towards (it
+        would only stall there until its time-out)."""
+        for arm, (last, direction) in wrist.items():
+            st = states[arm]
+            step = st.wrist_angle - last
+            if abs(step) > 1e-4:  # rad per cycle: turning, not stalled
+                direction = math.copysign(1.0, step)
+            wrist[arm] = (st.wrist_angle, direction)
+            if near_wrist_limit(st.wrist_angle, direction, st.wrist_limits, math.radians(1.0)):
+                self._event("abort", f"{phase.name}: wrist limit", arm)
+                raise RunAborted(
+                    f"phase {phase.name!r} ({phase.kind}): {arm} reached its wrist limit at "
+                    f"{math.degrees(st.wrist_angle):.0f} deg after turning "
+                    f"{math.degrees(abs(self.track[arm].rotation)):.0f} deg without its guard "
+                    "firing")
 
     def _screw(self, phase: Phase, arm: str, st: ArmState, rg: _Regrasp,
                jam: tuple[deque[float], deque[float]]) -> tuple[np.ndarray, np.ndarray]:
