@@ -83,12 +83,16 @@ def test_missing_and_corrupt_files(tmp_path):
 def test_expected_shapes(tmp_path):
     path = tmp_path / "v.json"
     save_vertices(path, HASH, sample())
-    ok = load_vertices(path, HASH, expected_shapes={"approach_z": (7, 7)})
+    shapes = {name: v.shape for name, v in sample().items()}
+    ok = load_vertices(path, HASH, expected_shapes=shapes)
     assert ok["approach_z"].shape == (7, 7)
     with pytest.raises(VertexFileError, match=r"shape \(7, 7\), the skill needs \(9, 9\)"):
-        load_vertices(path, HASH, expected_shapes={"approach_z": (9, 9)})
+        load_vertices(path, HASH, expected_shapes={**shapes, "approach_z": (9, 9)})
     with pytest.raises(VertexFileError, match="no vertices for controller 'nut_x'"):
-        load_vertices(path, HASH, expected_shapes={"nut_x": (7,)})
+        load_vertices(path, HASH, expected_shapes={**shapes, "nut_x": (7,)})
+    del shapes["screw_rot"]  # a controller the skill does not have is not ignored
+    with pytest.raises(VertexFileError, match="controller 'screw_rot', which the skill does not"):
+        load_vertices(path, HASH, expected_shapes=shapes)
 
 
 def test_non_finite_vertices_are_refused_before_writing(tmp_path):

@@ -109,7 +109,7 @@ def load_vertices(path: str | os.PathLike[str], expected_hash: str,
     """Read vertices saved for the skill with content hash `expected_hash`.
 
     Raises VertexFileError (one line) on a missing or corrupt file, a hash mismatch, or, when
-    `expected_shapes` is given, a missing controller or one of another shape.
+    `expected_shapes` is given, a missing or an extra controller or one of another shape.
     """
     target = Path(path)
     doc = read_vertex_file(target)
@@ -132,6 +132,11 @@ def load_vertices(path: str | os.PathLike[str], expected_hash: str,
             raise VertexFileError(f"{target}: corrupt vertices for controller {name!r} "
                                   f"({bad} not finite)")
         out[name] = values
+    if expected_shapes is not None:
+        extra = sorted(set(out) - set(expected_shapes))
+        if extra:  # the hash matched, so the file was edited by hand: refuse, do not guess
+            raise VertexFileError(f"{target}: vertices for controller {extra[0]!r}, which the "
+                                  "skill does not have")
     for name, shape in (expected_shapes or {}).items():
         if name not in out:
             raise VertexFileError(f"{target}: no vertices for controller {name!r}")
