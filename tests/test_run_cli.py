@@ -138,3 +138,18 @@ def test_a_save_that_fails_after_the_run_still_prints_the_summary(tmp_path, caps
     assert "   0 main               yes" in out  # the summary table
     assert "note: cannot save the vertices" in out
     assert "skilllang run: cannot save the vertices" in err and "No space left" in err
+
+
+def test_a_scenario_of_another_scene_than_the_skills_own_is_noted(tmp_path, capsys) -> None:
+    skill = tmp_path / "tiny.skill"
+    skill.write_text(TINY.replace("skill tiny\n", "skill tiny\nscenario default\n"))
+    code = main(["run", str(skill), "--practice", "1", "--scenario", "transport",
+                 "--record", str(tmp_path / "t.rrd")])
+    err = capsys.readouterr().err
+    assert code == 0
+    assert ("note: scenario 'transport' builds the transport scene; the skill's own scenario "
+            "'default' builds the screw scene") in err
+    # a variant of the skill's own scene is not worth a note
+    code = main(["run", str(skill), "--practice", "1", "--scenario", "offset_2mm",
+                 "--record", str(tmp_path / "t.rrd")])
+    assert code == 0 and "note:" not in capsys.readouterr().err

@@ -135,12 +135,21 @@ def load_scene(name: str | None, program: Any) -> Any:
 
     chosen = name or program.scenario or "default"
     try:
-        return load_scenario(chosen)
+        scenario = load_scenario(chosen)
     except (KeyError, ValueError, OSError) as exc:
         msg = str(exc.args[0] if exc.args else exc)
         # a message about the file names it already
         where = "" if msg.startswith(f"{chosen}:") else f"scenario {chosen!r}: "
         raise CommandError(f"{where}{msg}", EXIT_USAGE) from None
+    if name and program.scenario and name != program.scenario:
+        # another scene than the skill's own is allowed (a variant of it), but say so
+        with contextlib.suppress(KeyError, ValueError, OSError):
+            own = load_scenario(program.scenario)
+            if own.task != scenario.task:
+                print(f"note: scenario {name!r} builds the {scenario.task} scene; the skill's "
+                      f"own scenario {program.scenario!r} builds the {own.task} scene",
+                      file=sys.stderr)
+    return scenario
 
 
 @contextlib.contextmanager
