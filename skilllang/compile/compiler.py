@@ -541,7 +541,7 @@ class Compiler:
         ints: dict[str, int] = {}
         for key, lo in (("halve_every", 1), ("window", 0)):
             if key in opts:
-                n = self.count(opts[key].value, f"learning {key.replace('_', ' ')}", lo)  # type: ignore[arg-type]
+                n = self.count(opts[key].value, f"learning '{key.replace('_', ' ')}'", lo)  # type: ignore[arg-type]
                 if n is None:
                     ok = False
                 else:
