@@ -182,3 +182,13 @@ def test_unexpected_character_lists_what_the_parser_accepts_there() -> None:
     message = syntax_error("skill x $")
     assert "a new declaration" in message and "a name" not in message
     assert syntax_error("skill $").splitlines()[-1].strip() == "expected a name"
+
+
+def test_an_axis_read_as_a_unit_is_explained() -> None:
+    """`by x 60 y 20 mm`: the lexer takes `y` as the unit of 60, so the parser trips on 20."""
+    with pytest.raises(SkillErrors) as info:
+        parse("skill m\ntask t\n    move bolt_hand by x 60 y 20 mm speed 5 mm/s\nmain t\n",
+              "m.skill")
+    d = info.value.diagnostics[0]
+    assert (d.line, d.column, d.message) == (3, 30, "unexpected '20'")
+    assert "'y' was read as the unit of 60" in d.note and "'by x 60 mm, y 20 mm'" in d.note

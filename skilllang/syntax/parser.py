@@ -146,6 +146,15 @@ def _word_before(text: str, tok: Token) -> tuple[str, int, int] | None:
     return match.group(1), line, start - (text.rfind("\n", 0, start) + 1) + 1
 
 
+def _axis_read_as_unit(text: str, tok: Token) -> tuple[str, str] | None:
+    """(number, axis) when a number follows `NUMBER x|y|z`: the axis became the first number's
+    unit, because a unit or a comma was left out (`by x 60 y 20 mm`)."""
+    if tok.type != "NUMBER" or tok.start_pos is None:
+        return None
+    match = re.search(r"(?<![\w.])(-?\d[\d.eE+-]*)\s+([xyz])\s*$", text[: tok.start_pos])
+    return (match.group(1), match.group(2)) if match else None
+
+
 def _token_text(tok: Token) -> str:
     if tok.type == "$END":
         return "end of file"
@@ -181,6 +190,12 @@ def _syntax_diagnostic(err: UnexpectedInput, path: str, parser: Lark) -> Diagnos
         if tok.type != "$END":
             message = f"unexpected {_token_text(tok)}{_near_keyword(str(tok), accepts, parser)}"
             note = ABSENT.get(str(tok).lower(), note)
+            axis = _axis_read_as_unit(err.__dict__.get("_source_text", ""), tok)
+            if axis is not None:
+                number, name = axis
+                note = (f"'{name}' was read as the unit of {number}: a unit is missing after "
+                        f"{number}, or a comma before {name} (e.g. 'by x {number} mm, {name} "
+                        f"{tok} mm')")
         return Diagnostic(path, line, column, message, note)
     if isinstance(err, UnexpectedEOF):
         return Diagnostic(path, line, column, "unexpected end of file",
