@@ -388,3 +388,10 @@ def test_two_controllers_on_one_axis_of_one_arm_are_refused() -> None:
                   "    IF TzErr IS Neg THEN MoveZ Down\ncontroller RCtl: Turn from TzErr")
     one_error(text.replace("using ZCtl, RCtl", "using ZCtl, Z2, RCtl"),
               r"ZCtl and Z2 both drive translate bolt_hand z")
+
+
+def test_terms_and_singletons_cannot_be_named_like_rule_keywords() -> None:
+    found = errors(BASE.replace("terms Near, Mid, Far", "terms Near, Is, Far")
+                   .replace("Free = ?", "Then = ?").replace("MoveZ IS Free", "MoveZ Stay"))
+    assert any("'Is' is a keyword of rules and cannot name a term" in e for e in found), found
+    assert any("'Then' is a keyword of rules and cannot name a singleton" in e for e in found)

@@ -192,3 +192,13 @@ def test_an_axis_read_as_a_unit_is_explained() -> None:
     d = info.value.diagnostics[0]
     assert (d.line, d.column, d.message) == (3, 30, "unexpected '20'")
     assert "'y' was read as the unit of 60" in d.note and "'by x 60 mm, y 20 mm'" in d.note
+
+
+def test_a_name_spelt_like_a_rule_keyword_is_explained() -> None:
+    text = ("output M: translate(bolt_hand, z) in mm\n    singletons Back = -0.1 mm, Is = 0 mm\n"
+            "controller C: M from E\n    IF E IS Neg THEN M Is\n    IF E IS Pos THEN M Back\n")
+    with pytest.raises(SkillErrors) as info:
+        parse(text, "k.skill")
+    d = info.value.diagnostics[0]
+    assert (d.line, d.message) == (5, "unexpected 'E'")
+    assert "'IF' was read as a name here" in d.note

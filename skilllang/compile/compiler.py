@@ -73,6 +73,9 @@ PHASE_SETTINGS: dict[str, tuple[frozenset[str], frozenset[str]]] = {
 ANGULAR_PHASES = frozenset({"notch_find", "screw_in", "rotate"})
 
 
+RULE_KEYWORDS = frozenset({"IF", "AND", "THEN", "IS"})
+
+
 def quantity_text(q: ast.Quantity) -> str:
     """A quantity as written, with its unit: `-10 N`."""
     return f"{q.text} {q.unit}" if q.unit else q.text
@@ -180,6 +183,14 @@ class Compiler:
                 seen[n.text] = n
         return seen
 
+    def not_keywords(self, names: Iterable[ast.Ident], what: str) -> None:
+        """IF, AND, THEN and IS (any case) cannot name a term or singleton: a rule naming it
+        would be read wrongly (`THEN M Is` takes `Is` as the optional IS)."""
+        for n in names:
+            if n.text.upper() in RULE_KEYWORDS:
+                self.error(n.span, f"{n.text!r} is a keyword of rules and cannot name {what}",
+                           "choose another name")
+
     def arm(self, name: ast.Ident) -> bool:
         if name.text not in P.ARMS:
             self.error(name.span, f"unknown arm {name.text!r}{did_you_mean(name.text, P.ARMS)}",
@@ -270,6 +281,7 @@ class Compiler:
                     n_core = Partition.from_knots(range(len(kn.values)), order).n_core
         term_names: tuple[ast.Ident, ...] = terms[0].names if terms else ()  # type: ignore[union-attr]
         self.unique(term_names, f"term of {decl.name.text}")
+        self.not_keywords(term_names, "a term")
         if terms and n_core is not None and len(term_names) != n_core:
             names = "1 name is" if len(term_names) == 1 else f"{len(term_names)} names are"
             self.error(terms[0].span, f"{what} has {n_core} terms in its partition, "
@@ -354,6 +366,7 @@ class Compiler:
             self.error(decl.unit.span, f"{what}: {err}")
             ok = False
         self.unique((s.name for s in decl.singletons), f"singleton of {decl.name.text}")
+        self.not_keywords((s.name for s in decl.singletons), "a singleton")
         singletons: dict[str, float | None] = {}
         for s in decl.singletons:
             if s.value is None:

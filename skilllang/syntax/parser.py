@@ -190,6 +190,10 @@ def _syntax_diagnostic(err: UnexpectedInput, path: str, parser: Lark) -> Diagnos
         if tok.type != "$END":
             message = f"unexpected {_token_text(tok)}{_near_keyword(str(tok), accepts, parser)}"
             note = ABSENT.get(str(tok).lower(), note)
+            if before is not None and before[0].upper() in ("IF", "AND", "THEN", "IS"):
+                note = (f"'{before[0]}' was read as a name here: the rule before it lacks "
+                        "its singleton, or ends with a term or singleton named like a keyword "
+                        "(If, And, Then, Is), which must be renamed")
             axis = _axis_read_as_unit(err.__dict__.get("_source_text", ""), tok)
             if axis is not None:
                 number, name = axis
