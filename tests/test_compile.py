@@ -212,6 +212,7 @@ def test_rule_b_gamma_in_si() -> None:
         ("learn ZCtl, RCtl", "learn ZCtl, MissingCtl", r"undefined controller 'MissingCtl'"),
         ("open bolt_hand", "open", r"open: which arm"),
         ("wait for 0.5 s", "wait", r"wait needs 'for'"),
+        ("wait for 0.5 s", "wait bolt_hand for 0.5 s", r"wait takes no arm"),
         ("hold bolt_hand for 2 s", "hold bolt_hand for 2 s radius 3 mm", r"hold takes no 'radius'"),
         ("learn rule a", "learn rule d", r"unknown learning rule 'd'"),
         ("learn rule a rate 0.5 deg/(N*m)", "learn rule a rate 0.5 deg/(N*m) window 3",

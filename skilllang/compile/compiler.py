@@ -633,6 +633,9 @@ class Compiler:
                 self.error(decl.kind.span, f"{what}: which arm?",
                            f"write {kind} bolt_hand, {kind} nut_hand or {kind} both")
                 ok = False
+        elif kind == "wait":  # a wait moves no arm; an arm named there would mean nothing
+            self.error(decl.arm.span, "wait takes no arm", "write 'wait for 1 s'")
+            ok = False
         elif decl.arm.text == "both":
             arms = P.ARMS
         elif decl.arm.text in P.ARMS:
