@@ -98,7 +98,7 @@ class _Regrasp:
     quiet: int = 0  # cycles left in which the guards still ignore the re-grasp's transient
     released_at: np.ndarray | None = None  # tool position where the hand let go of the part
     # the thread check (`pitch`): where the holding hand was last cycle, and how far it has
-    # turned and advanced along its approach axis since the last full turn was checked
+    # turned and advanced along its approach axis since the last check (every half turn)
     last_position: np.ndarray | None = None
     turned: float = 0.0
     advanced: float = 0.0

@@ -64,7 +64,7 @@ class PracticeResult:
     interrupted: bool = False  # stopped by the user (Ctrl-C), not by the task or the cell
     phase: str = ""  # the phase it ended in
     regrasps: int = 0
-    regrasp_cycles: int = 0  # cycles of an arm re-grasping: left out of the force statistics
+    regrasp_cycles: int = 0  # cycles of an arm re-grasping (per arm): not in the force statistics
     sim_time_s: float = 0.0
     cycles: int = 0
     arms: tuple[str, ...] = ()  # the arms whose errors make the headline figures
