@@ -73,3 +73,28 @@ def test_grind_holds_minus_5_newton_after_learning(tmp_path) -> None:
           f"5-95% [{np.percentile(total, 5):.2f}, {np.percentile(total, 95):.2f}] N")
     assert total.mean() == pytest.approx(-5.0, abs=1.0)
     assert np.mean(np.abs(total + 5.0) <= 1.0) >= 0.95
+
+
+def test_compare_against_a_pid_baseline_tuned_within_its_trial_budget(capsys) -> None:
+    """`compare --baseline pid` on the real cell: the skill's run, then the main task with a
+    PID loop per controller slot whose gains the coordinate search tuned in <= 3 trials."""
+    import json
+
+    from skilllang.cli import main
+
+    skill = ROOT / "skills" / "hole_search.skill"
+    code = main(["compare", str(skill), "--baseline", "pid", "--trials", "3", "--practice", "1",
+                 "--json"])
+    doc = json.loads(capsys.readouterr().out)
+    assert code == 0
+    program = compile_file(skill)
+    base = doc["baseline"]
+    assert base["controller"] == "pid" and doc["skill"]["controller"] == "fuzzy"
+    assert [p["task"] for p in base["practice"]] == [program.main_task]
+    assert set(base["practice"][0]["rms_force_error_n"]) == {"x", "y", "z"}
+    tuning = doc["pid_tuning"]
+    assert 1 <= tuning["trials"] <= 3
+    assert np.isfinite(tuning["cost"]) and tuning["cost"] > 0.0
+    assert set(tuning["gains"]) == set(program.controllers)  # one PID per controller slot
+    assert all(g["kp"] > 0.0 and g["ki"] >= 0.0 and g["kd"] >= 0.0
+               for g in tuning["gains"].values())
