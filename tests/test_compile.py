@@ -239,6 +239,8 @@ def test_rule_b_gamma_in_si() -> None:
         ("from FzErr, Dist", "from FzErr, MoveZ", r"undefined input 'MoveZ' \(it is an output\)"),
         ("in [300 mm, 500 mm]", "in [500 mm, 300 mm]", r"empty universe \[500 mm, 300 mm\]"),
         ("< -2 N as contact", "< -2 N for 0 s as contact", r"'for' duration must be longer"),
+        ("< -2 N as contact", "< -2 N for 1e300 s as contact", r"and at most 3600 s"),
+        ("within 0.1 s as notch", "within 1e300 s as notch", r"impulse window .* at most 3600"),
         ("rate 0.01 mm/N", "rate 0.01 mm/N^99999999999999999999", r"power .* is out of range"),
         ("rate 0.01 mm/N", "rate 0.01 " + "*".join(["mm^6"] * 20) + "/N",
          r"scale is out of range"),
@@ -365,6 +367,15 @@ def test_huge_partitions_are_refused_not_allocated() -> None:
         "    hold bolt_hand for 1 s using Big",
     ])
     assert any("vertices (at most" in e for e in errors(big))
+    # six inputs of 64 terms and one rule naming one of them: the rule covers 64^5 core
+    # combinations, which must not be listed before the size check refuses the controller
+    six = [f"input E{j}: force(bolt_hand, x) in [-1 N, 1 N] granularity 64\n    terms "
+           + ", ".join(f"T{i}" for i in range(64)) for j in range(6)]
+    huge = "\n".join([*six, "output M: translate(bolt_hand, z) in mm", "    singletons A = 1 mm",
+                      "controller C: M from " + ", ".join(f"E{j}" for j in range(6)),
+                      "    IF E0 IS T0 THEN M A", "task t", "    hold bolt_hand for 1 s using C"])
+    found = errors(huge)  # before the fix: 1e9 tuples, a MemoryError or many GB
+    assert any("would have 82653950016 vertices" in e for e in found), found
 
 
 def test_missing_main_with_several_tasks() -> None:

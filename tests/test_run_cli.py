@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -117,6 +118,16 @@ def test_a_recording_path_that_cannot_be_written_is_refused_before_the_run(
     assert code == 2
     err = capsys.readouterr().err
     assert f"--record {blocked / 't.rrd'}: cannot write there" in err and "Traceback" not in err
+
+
+def test_an_existing_writable_recording_target_is_accepted(tmp_path) -> None:
+    from skilllang.cli.run_commands import writable_file
+
+    existing = tmp_path / "old.rrd"
+    existing.write_bytes(b"keep")
+    writable_file(existing, "--record", "run.rrd")  # opened for appending: nothing raised
+    assert existing.read_bytes() == b"keep"  # and nothing written or truncated
+    writable_file(Path("/dev/null"), "--record", "run.rrd")
 
 
 def test_a_save_that_fails_after_the_run_still_prints_the_summary(tmp_path, capsys,

@@ -201,4 +201,9 @@ def test_a_name_spelt_like_a_rule_keyword_is_explained() -> None:
         parse(text, "k.skill")
     d = info.value.diagnostics[0]
     assert (d.line, d.message) == (5, "unexpected 'E'")
-    assert "'IF' was read as a name here" in d.note
+    assert "'IF' was read as a name of the line before, which ends with 'Is'" in d.note
+    # a rule that lacks a term is its own mistake, not a name of the line before
+    with pytest.raises(SkillErrors) as info:
+        parse(text.replace("THEN M Is", "THEN M Back").replace("IS Pos THEN", "IS THEN"),
+              "k.skill")
+    assert "line before" not in info.value.diagnostics[0].note

@@ -122,9 +122,13 @@ def writable_file(path: Path, flag: str, example: str) -> None:
         raise CommandError(f"{flag} {path} is a directory; give a file, e.g. "
                            f"{path / example}", EXIT_USAGE)
     try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryFile(dir=path.parent or Path(".")):
-            pass  # creating a file is the only check that holds for root and odd file systems
+        if path.exists():
+            with path.open("ab"):
+                pass  # an existing file (or /dev/null) is written in place: appending opens it
+        else:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            with tempfile.TemporaryFile(dir=path.parent or Path(".")):
+                pass  # creating a file is the only check that holds for root and odd systems
     except OSError as exc:
         raise CommandError(f"{flag} {path}: cannot write there: {exc.strerror or exc}",
                            EXIT_USAGE) from None
@@ -139,7 +143,8 @@ def load_scene(name: str | None, program: Any) -> Any:
     except (KeyError, ValueError, OSError) as exc:
         msg = str(exc.args[0] if exc.args else exc)
         # a message about the file names it already
-        where = "" if msg.startswith(f"{chosen}:") else f"scenario {chosen!r}: "
+        named = msg.startswith((f"{chosen}:", f"{Path(chosen)}:"))
+        where = "" if named else f"scenario {chosen!r}: "
         raise CommandError(f"{where}{msg}", EXIT_USAGE) from None
     if name and program.scenario and name != program.scenario:
         # another scene than the skill's own is allowed (a variant of it), but say so

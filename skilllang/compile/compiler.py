@@ -74,6 +74,7 @@ ANGULAR_PHASES = frozenset({"notch_find", "screw_in", "rotate"})
 
 
 RULE_KEYWORDS = frozenset({"IF", "AND", "THEN", "IS"})
+MAX_WINDOW = 3600.0  # s: a guard's window is kept cycle by cycle; an hour is plenty
 
 
 def quantity_text(q: ast.Quantity) -> str:
@@ -415,10 +416,13 @@ class Compiler:
         known_out = out_name in outputs
         position = {n.text: j for j, n in enumerate(decl.inputs)}
         written: dict[tuple[int, ...], tuple[str, ast.Rule]] = {}
+        # a rule covers every term of an input it does not name: expand only a table of a
+        # size the controller may have (its own size error comes below)
+        expand = math.prod(len(t or ()) for t in terms_of) <= MAX_VERTICES
         for rule in decl.rules:
             combos = self.rule_combos(rule, decl, terms_of, out_name if known_out else None,
                                       names.singletons.get(out_name) if known_out else None,
-                                      position)
+                                      position, expand)
             if combos is None:
                 continue
             singleton = rule.singleton.text
@@ -455,8 +459,8 @@ class Compiler:
 
     def rule_combos(self, rule: ast.Rule, decl: ast.ControllerDecl,
                     terms_of: Sequence[Sequence[str] | None], out_name: str | None,
-                    singletons: Sequence[str] | None,
-                    position: dict[str, int]) -> list[tuple[int, ...]] | None:
+                    singletons: Sequence[str] | None, position: dict[str, int],
+                    expand: bool = True) -> list[tuple[int, ...]] | None:
         """Core index tuples a rule covers; an input it does not mention means any term.
         `terms_of[j]`: the term names of input j; None (names unknown) skips their check, as
         out_name None (an undefined output) skips the check of the rule's output."""
@@ -498,7 +502,9 @@ class Compiler:
                 ok = False
                 continue
             choice[position[name]] = [terms.index(cond.term.text)]
-        return list(itertools.product(*choice)) if ok else None
+        if not ok:
+            return None
+        return list(itertools.product(*choice)) if expand else []
 
     def learning(self, clause: ast.LearnClause, motion: str | None) -> LearningRule | None:
         """`motion`: 'translate' or 'rotate', what the controller's output drives; None when
@@ -602,8 +608,9 @@ class Compiler:
             window = self.si(cond.window, [TIME], "impulse window")
             if value is None or window is None:
                 return None
-            if window <= 0:
-                self.error(cond.window.span, "the impulse window must be longer than zero")
+            if not 0.0 < window <= MAX_WINDOW:
+                self.error(cond.window.span, "the impulse window must be longer than zero and "
+                           f"at most {MAX_WINDOW:g} s")
                 return None
             return P.Guard("impulse", ref, op, value, window, outcome,  # type: ignore[arg-type]
                            label.text if label else "impulse", where)
@@ -612,8 +619,9 @@ class Compiler:
             h = self.si(cond.held, [TIME], "guard duration")
             if h is None:
                 return None
-            if not h > 0.0:
-                self.error(cond.held.span, "a guard's 'for' duration must be longer than 0 s")
+            if not 0.0 < h <= MAX_WINDOW:
+                self.error(cond.held.span, "a guard's 'for' duration must be longer than 0 s "
+                           f"and at most {MAX_WINDOW:g} s")
                 return None
             held = h
         if value is None:

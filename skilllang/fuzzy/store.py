@@ -7,6 +7,7 @@ written with Python's shortest round-tripping repr, so a load returns bit-identi
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import tempfile
@@ -61,7 +62,11 @@ def save_vertices(path: str | os.PathLike[str], source_hash: str,
 
 
 def _umask() -> int:
-    mask = os.umask(0)  # the only way to read it is to set it
+    """The process's umask, read without changing it where the system allows (Linux)."""
+    with contextlib.suppress(OSError, ValueError, StopIteration):
+        status = Path("/proc/self/status").read_text().splitlines()
+        return int(next(ln for ln in status if ln.startswith("Umask:")).split()[1], 8)
+    mask = os.umask(0)  # elsewhere the only way to read it is to set it, briefly
     os.umask(mask)
     return mask
 

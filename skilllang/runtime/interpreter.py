@@ -399,7 +399,7 @@ class PracticeStep:
         for arm, (last, direction) in wrist.items():
             st = states[arm]
             step = st.wrist_angle - last
-            if abs(step) > 1e-4:  # rad per cycle: turning, not stalled
+            if abs(step) > 1e-6:  # rad per cycle: turning (even slowly), not stalled
                 direction = math.copysign(1.0, step)
             wrist[arm] = (st.wrist_angle, direction)
             if near_wrist_limit(st.wrist_angle, direction, st.wrist_limits, math.radians(1.0)):

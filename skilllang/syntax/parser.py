@@ -146,6 +146,22 @@ def _word_before(text: str, tok: Token) -> tuple[str, int, int] | None:
     return match.group(1), line, start - (text.rfind("\n", 0, start) + 1) + 1
 
 
+def _keyword_name_before(text: str, before: tuple[str, int, int] | None) -> str | None:
+    """The last word of the previous line when it is a rule keyword and `before`, the word
+    just before the unexpected token, starts its own line: `THEN M Is` then `IF E ...` reads
+    `Is` as the optional IS and the next line's first word as the singleton."""
+    if before is None:
+        return None
+    _word, line, column = before
+    lines = text.split("\n")
+    if line < 2 or line > len(lines) or lines[line - 1][: column - 1].strip():
+        return None  # not the first word of its line
+    code = lines[line - 2].split("#", 1)[0].split()
+    if code and code[-1].upper() in ("IF", "AND", "THEN", "IS"):
+        return code[-1]
+    return None
+
+
 def _axis_read_as_unit(text: str, tok: Token) -> tuple[str, str] | None:
     """(number, axis) when a number follows `NUMBER x|y|z`: the axis became the first number's
     unit, because a unit or a comma was left out (`by x 60 y 20 mm`)."""
@@ -190,10 +206,11 @@ def _syntax_diagnostic(err: UnexpectedInput, path: str, parser: Lark) -> Diagnos
         if tok.type != "$END":
             message = f"unexpected {_token_text(tok)}{_near_keyword(str(tok), accepts, parser)}"
             note = ABSENT.get(str(tok).lower(), note)
-            if before is not None and before[0].upper() in ("IF", "AND", "THEN", "IS"):
-                note = (f"'{before[0]}' was read as a name here: the rule before it lacks "
-                        "its singleton, or ends with a term or singleton named like a keyword "
-                        "(If, And, Then, Is), which must be renamed")
+            swallowed = _keyword_name_before(err.__dict__.get("_source_text", ""), before)
+            if swallowed is not None:
+                note = (f"'{before[0]}' was read as a name of the line before, which ends with "
+                        f"'{swallowed}': a term or singleton named like a rule keyword (If, "
+                        "And, Then, Is) must be renamed")
             axis = _axis_read_as_unit(err.__dict__.get("_source_text", ""), tok)
             if axis is not None:
                 number, name = axis
