@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from test_run_cli import TINY  # the tiny learning skill of the CLI tests
 
 from skilllang.cli import main, run_commands
 from skilllang.cli.run_commands import new_cell
@@ -29,20 +30,8 @@ main t
 """
 
 # A short force-controlled hold that learns: two practice steps of it take a few seconds.
-HOLD = """skill hold
-input FzErr: force_error(bolt_hand, z) in [-10 N, 10 N] granularity 3
-    terms Neg, Zero, Pos
-output MoveZ: translate(bolt_hand, z) in mm
-    singletons Down = -0.1 mm, Stay = 0 mm, Up = 0.1 mm
-controller ZCtl: MoveZ from FzErr
-    IF FzErr IS Neg THEN MoveZ Down
-    IF FzErr IS Zero THEN MoveZ Stay
-    IF FzErr IS Pos THEN MoveZ Up
-    learn rule a rate 0.01 mm/N
-task t
-    hold bolt_hand for 0.4 s force z = -1 N using ZCtl
-main t
-"""
+HOLD = TINY.replace("hold bolt_hand for 0.2 s", "hold bolt_hand for 0.4 s")
+assert HOLD != TINY
 
 
 # The bolt lands on the block face 8 mm beside the hole and is screwed there: it cannot advance.

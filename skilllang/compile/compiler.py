@@ -29,6 +29,7 @@ from skilllang.compile.units import (
 from skilllang.fuzzy import Controller, LearningRule, Partition, expand_marginal
 from skilllang.syntax import ast
 from skilllang.syntax.diagnostics import Diagnostic, SkillErrors
+from skilllang.syntax.fmt import quantity as quantity_text  # as written: `-10 N`
 
 ARM_CHOICES = ("bolt_hand", "nut_hand", "both")
 MAX_ORDER = 6  # order k means k^q active vertices per cycle; beyond 6 nobody gains anything
@@ -73,13 +74,7 @@ PHASE_SETTINGS: dict[str, tuple[frozenset[str], frozenset[str]]] = {
 ANGULAR_PHASES = frozenset({"notch_find", "screw_in", "rotate"})
 
 
-RULE_KEYWORDS = frozenset({"IF", "AND", "THEN", "IS"})
 MAX_WINDOW = 3600.0  # s: a guard's window is kept cycle by cycle; an hour is plenty
-
-
-def quantity_text(q: ast.Quantity) -> str:
-    """A quantity as written, with its unit: `-10 N`."""
-    return f"{q.text} {q.unit}" if q.unit else q.text
 
 
 def did_you_mean(name: str, candidates: Iterable[str]) -> str:
@@ -118,10 +113,11 @@ class _Input:
 
 @dataclass
 class Declared:
-    """Term names per input and singleton names per output, as written in the file."""
+    """Term names per input, singleton names and motion per output, as written in the file."""
 
     terms: dict[str, tuple[str, ...]] = field(default_factory=dict)
     singletons: dict[str, tuple[str, ...]] = field(default_factory=dict)
+    motions: dict[str, str] = field(default_factory=dict)  # output -> translate or rotate
 
 
 @dataclass
@@ -131,7 +127,6 @@ class Compiler:
     file: ast.SkillFile
     diags: list[Diagnostic] = field(default_factory=list)
     output_of: dict[str, P.OutputVar] = field(default_factory=dict)  # controller -> its output
-    motion_of: dict[str, str] = field(default_factory=dict)  # output -> translate or rotate
 
     # ---- helpers -------------------------------------------------------------------------
     def error(self, span: ast.Span, message: str, note: str = "") -> None:
@@ -188,7 +183,7 @@ class Compiler:
         """IF, AND, THEN and IS (any case) cannot name a term or singleton: a rule naming it
         would be read wrongly (`THEN M Is` takes `Is` as the optional IS)."""
         for n in names:
-            if n.text.upper() in RULE_KEYWORDS:
+            if n.text.upper() in ast.RULE_KEYWORDS:
                 self.error(n.span, f"{n.text!r} is a keyword of rules and cannot name {what}",
                            "choose another name")
 
@@ -407,11 +402,11 @@ class Compiler:
             self.error(decl.inputs[6].span, f"{what}: at most 6 inputs")
             ok = False
         out_var = outputs.get(out_name)
-        motion = out_var.motion if out_var is not None else self.motion_of.get(out_name)
+        names = declared or Declared()
+        motion = out_var.motion if out_var is not None else names.motions.get(out_name)
         learning = self.learning(decl.learn, motion) if decl.learn else None
         # The rules are checked by name even when a variable they use has errors (its own
         # are reported where it is declared); names the compiler does not know are skipped.
-        names = declared or Declared()
         terms_of = [names.terms.get(n.text) if n.text in inputs else None for n in decl.inputs]
         known_out = out_name in outputs
         position = {n.text: j for j, n in enumerate(decl.inputs)}
@@ -466,9 +461,7 @@ class Compiler:
         out_name None (an undefined output) skips the check of the rule's output."""
         what = f"controller {decl.name.text}"
         ok = True
-        if out_name is None:
-            pass
-        elif rule.output.text != out_name:
+        if out_name is not None and rule.output.text != out_name:
             self.error(rule.output.span, f"{what} drives {out_name}, not {rule.output.text}")
             ok = False
         elif singletons is not None and rule.singleton.text not in singletons:
@@ -900,7 +893,7 @@ class Compiler:
         for d in out_decls:
             declared.singletons.setdefault(d.name.text, tuple(s.name.text for s in d.singletons))
             if d.motion.kind.text in ("translate", "rotate"):
-                self.motion_of.setdefault(d.name.text, d.motion.kind.text)
+                declared.motions.setdefault(d.name.text, d.motion.kind.text)
         ctl_by_name = {d.name.text: d for d in reversed(ctl_decls)}
         specs: dict[str, P.ControllerSpec | None] = {}
         for d in ctl_decls:

@@ -5,6 +5,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Literal
 
+# The words of a rule (`IF E IS Neg AND D IS Far THEN M Back`), matched in any case: no term or
+# singleton may be named like one, since a rule naming it would be read wrongly.
+RULE_KEYWORDS = frozenset({"IF", "AND", "THEN", "IS"})
+
 
 @dataclass(frozen=True)
 class Span:

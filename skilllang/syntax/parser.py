@@ -157,7 +157,7 @@ def _keyword_name_before(text: str, before: tuple[str, int, int] | None) -> str 
     if line < 2 or line > len(lines) or lines[line - 1][: column - 1].strip():
         return None  # not the first word of its line
     code = lines[line - 2].split("#", 1)[0].split()
-    if code and code[-1].upper() in ("IF", "AND", "THEN", "IS"):
+    if code and code[-1].upper() in ast.RULE_KEYWORDS:
         return code[-1]
     return None
 

@@ -8,7 +8,7 @@ from lark import Token, Transformer, v_args
 
 from skilllang.syntax import ast
 
-_KEYWORD_TOKENS = {"IF", "AND", "THEN", "IS"}  # named keyword terminals kept in the tree
+_KEYWORD_TOKENS = ast.RULE_KEYWORDS  # named keyword terminals kept in the tree
 
 
 def span_of(meta: Any) -> ast.Span:
