@@ -280,6 +280,35 @@ def test_grasp_opens_recloses_and_slips_when_overloaded(cell: PyBulletCell) -> N
     assert not cell.state(B).holding
 
 
+def test_the_block_and_its_fixture_are_one_body_the_nut_hand_holds(cell: PyBulletCell) -> None:
+    """Block and fixture bar are one rigid body (no constraint between them), the hole stays
+    where the scene puts it, the nut-hand feels the whole part's weight and can re-grasp it by
+    the bar; and with no constraints in series PyBullet's solver converges instead of running
+    all its iterations every physics step."""
+    c = cell.client
+    cell.reset(load_scenario("default"), 1)
+    block = cell._scene.parts["block"]
+    assert pb.getNumConstraints(physicsClientId=c) == 2  # the two grasps
+    assert pb.getDynamicsInfo(block, -1, physicsClientId=c)[0] == pytest.approx(0.18)
+    run(cell, 10)
+    d = cell.diagnostics()
+    nominal = [d["scene.hole_x"], d["scene.hole_y"], d["scene.hole_z"]]
+    assert [d["hole.x"], d["hole.y"], d["hole.z"]] == pytest.approx(nominal, abs=2e-4)
+    weight = (gripper_mass(cell, N) + 0.18) * G
+    assert abs(d[f"{N}.raw_fz"]) == pytest.approx(weight, rel=0.05)
+    pb.setPhysicsEngineParameter(reportSolverAnalytics=1, physicsClientId=c)
+    try:
+        used = [island["numIterationsUsed"]
+                for island in pb.stepSimulation(physicsClientId=c)]
+    finally:
+        pb.setPhysicsEngineParameter(reportSolverAnalytics=0, physicsClientId=c)
+    assert max(used) < cell.desc.solver_iterations // 2, used
+    cell.open_gripper(N)
+    assert not cell.state(N).holding
+    cell.close_gripper(N)  # the tool centre point is on the bar, inside the part's bounds
+    assert cell.state(N).holding
+
+
 def test_the_grasp_check_agrees_with_the_drift_around_its_limits(cell: PyBulletCell) -> None:
     """The per-cycle check works in plain floats (squared distance, trace); drift() is the
     reference: the same verdict on both sides of the 3 mm and 5 deg limits, and NaN is lost."""

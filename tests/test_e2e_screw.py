@@ -246,14 +246,14 @@ def test_curriculum_cuts_the_cross_force_of_a_first_practice_step_by_70_percent(
 
 
 def test_a_bolt_that_jams_early_is_a_failure_not_a_seating() -> None:
-    """Grasped 5 deg obliquely, the bolt jams about one turn into the thread; the torque
+    """Grasped 4.5 deg obliquely, the bolt jams about one turn into the thread; the torque
     impulse of the jam is not taken for the seating (the thread-in phase's fail guard wins
     over the task's terminate), and the cell's ground truth agrees."""
     program = compile_file(SCREW)
     main_only = dataclasses.replace(program, curriculum=())
     base = cell_scenario("default")
-    oblique = dataclasses.replace(base, name="oblique_5deg",
-                                  params={**base.params, "grasp_tilt_deg": 5.0})
+    oblique = dataclasses.replace(base, name="oblique_4.5deg",
+                                  params={**base.params, "grasp_tilt_deg": 4.5})
     cell = new_cell()
     try:
         res = run_program(main_only, cell, oblique, RunOptions(practice=1), fuzzy_laws(main_only))

@@ -7,9 +7,11 @@ Frames (see docs/thread.md):
   head_height]. The PyBullet base frame of the body is its centre of mass, at
   (0, 0, bolt.com_height) in the part frame with the same axes; `getBasePositionAndOrientation`
   reports that frame.
-- Block part frame: the centre of the box, which is also its centre of mass and PyBullet base
-  frame. The hole frame has its origin at the hole entrance on the +z face, at
-  (hole_offset[0], hole_offset[1], size[2] / 2), with the block's axes: z points out of the block.
+- Block part frame: the centre of the box. Alone, that is also its centre of mass and PyBullet
+  base frame; screwed to a fixture bar (one rigid body, `create_block(fixture=...)`), the centre
+  of mass moves towards the bar and `block_part_pose` gives the part frame. The hole frame
+  has its origin at the hole entrance on the +z face, at (hole_offset[0], hole_offset[1],
+  size[2] / 2), with the block's axes: z points out of the block.
   The hole goes through the block.
 
 PyBullet collision between bolt and block is disabled by `ThreadCoupling` (a block with a hole
@@ -205,38 +207,87 @@ def create_bolt(
     return body
 
 
+@dataclass(frozen=True)
+class Fixture:
+    """A bar the block is screwed to, made one rigid body with it (SI, in the block frame)."""
+
+    center: tuple[float, float, float]  # m, the bar's centre
+    half_extents: tuple[float, float, float]  # m
+    mass: float  # kg
+
+
+def _box_inertia(mass: float, half: Sequence[float]) -> np.ndarray:
+    hx, hy, hz = (2.0 * h for h in half)
+    return mass / 12.0 * np.array([hy * hy + hz * hz, hx * hx + hz * hz, hx * hx + hy * hy])
+
+
 def create_block(
     client: int,
     geometry: BlockGeometry,
     position: Sequence[float],
     orientation: Sequence[float] = (0.0, 0.0, 0.0, 1.0),
     fixed: bool = False,
+    fixture: Fixture | None = None,
 ) -> int:
     """Create the block with its part frame (box centre) at the given world pose.
 
-    fixed=True makes it a static body (mass 0). Returns the PyBullet body id."""
+    fixed=True makes it a static body (mass 0). With a `fixture`, the bar is part of the same
+    rigid body: the solver then has no block-to-bar constraint to iterate (two fixed constraints
+    in series, hand-bar and bar-block, never converged and cost all 50 solver iterations every
+    physics step). Returns the PyBullet body id."""
     pos = _as_vec(position, 3, "block position")
     orn = _as_vec(orientation, 4, "block orientation")
     half = [s / 2.0 for s in geometry.size]
-    col = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=half, physicsClientId=client)
     verts, tris = block_mesh(geometry)
-    vis = pb.createVisualShape(
-        pb.GEOM_MESH,
-        vertices=verts.tolist(),
-        indices=tris.reshape(-1).tolist(),
-        rgbaColor=[c / 255.0 for c in BLOCK_COLOR] + [1.0],
-        physicsClientId=client,
-    )
+    vis_args = dict(vertices=verts.tolist(), indices=tris.reshape(-1).tolist(),
+                    rgbaColor=[c / 255.0 for c in BLOCK_COLOR] + [1.0], physicsClientId=client)
+    mass = 0.0 if fixed else geometry.mass
+    com = np.zeros(3)
+    if fixture is None:
+        col = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=half, physicsClientId=client)
+    else:
+        col = pb.createCollisionShapeArray(
+            [pb.GEOM_BOX, pb.GEOM_BOX], halfExtents=[half, list(fixture.half_extents)],
+            collisionFramePositions=[[0.0, 0.0, 0.0], list(fixture.center)],
+            physicsClientId=client)
+        if not fixed:
+            bar = np.array(fixture.center)
+            mass = geometry.mass + fixture.mass
+            com = fixture.mass * bar / mass
+    # The visual is placed in the link frame (the box centre), like the collision shapes.
+    vis = pb.createVisualShape(pb.GEOM_MESH, **vis_args)
     body = pb.createMultiBody(
-        baseMass=0.0 if fixed else geometry.mass,
+        baseMass=mass,
         baseCollisionShapeIndex=col,
         baseVisualShapeIndex=vis,
         basePosition=pos,
         baseOrientation=orn,
+        baseInertialFramePosition=com.tolist(),
         physicsClientId=client,
     )
+    if fixture is not None and not fixed:
+        # PyBullet takes a compound's inertia from its bounding box; the two boxes' own, about
+        # the common centre of mass (parallel axes; the small yz product is left out):
+        inertia = np.zeros(3)
+        for m, c, h in ((geometry.mass, np.zeros(3), half),
+                        (fixture.mass, np.array(fixture.center), fixture.half_extents)):
+            d = c - com
+            inertia += _box_inertia(m, h) + m * (d @ d - d * d)
+        pb.changeDynamics(body, -1, localInertiaDiagonal=inertia.tolist(), physicsClientId=client)
     pb.changeDynamics(body, -1, maxJointVelocity=MAX_PART_VELOCITY, physicsClientId=client)
     return body
+
+
+def block_part_pose(
+    client: int, body: int
+) -> tuple[tuple[float, float, float], tuple[float, float, float, float]]:
+    """World pose of the block's part frame (box centre), from PyBullet's centre-of-mass pose."""
+    com, orn = pb.getBasePositionAndOrientation(body, physicsClientId=client)
+    local = pb.getDynamicsInfo(body, -1, physicsClientId=client)[3]
+    m = pb.getMatrixFromQuaternion(orn)
+    centre = tuple(com[i] - (m[3 * i] * local[0] + m[3 * i + 1] * local[1]
+                             + m[3 * i + 2] * local[2]) for i in range(3))
+    return centre, tuple(orn)  # type: ignore[return-value]
 
 
 def bolt_part_pose(
@@ -326,8 +377,10 @@ def bolt_visual_shapes(geometry: BoltGeometry, name: str = "parts/bolt") -> list
     ]
 
 
-def block_visual_shapes(geometry: BlockGeometry, name: str = "parts/block") -> list[VisualShape]:
-    """How to draw the block: a mesh with its hole, in its base frame (the box centre)."""
+def block_visual_shapes(geometry: BlockGeometry, name: str = "parts/block",
+                        offset: Sequence[float] = (0.0, 0.0, 0.0)) -> list[VisualShape]:
+    """How to draw the block: a mesh with its hole, `offset` being the box centre in the body's
+    centre-of-mass frame (zero for a block alone)."""
     verts, tris = block_mesh(geometry)
     return [
         VisualShape(
@@ -337,5 +390,6 @@ def block_visual_shapes(geometry: BlockGeometry, name: str = "parts/block") -> l
             color=BLOCK_COLOR,
             vertices=verts,
             triangles=tris,
+            offset=np.array(offset, dtype=float),
         )
     ]

@@ -15,7 +15,7 @@ from skilllang.cell.arm import FINGER_OPEN, SimArm
 from skilllang.cell.description import load_description
 from skilllang.cell.frames import apply_increment, quat_to_matrix
 from skilllang.cell.grasp import Grasp
-from skilllang.cell.parts import bolt_part_pose
+from skilllang.cell.parts import block_part_pose, bolt_part_pose
 from skilllang.cell.scenario import draw_uncertainties, scenario_params
 from skilllang.cell.scenes import BUILDERS, Scene
 
@@ -208,7 +208,7 @@ class PyBulletCell:
 
     def _update_payloads(self) -> None:
         """Tell each arm's gravity feed-forward what it holds: a part held by one hand at its
-        centre of mass (with the parts fixed to it); a part shared by both hands (closed
+        centre of mass; a part shared by both hands (closed
         chain) half at each tool centre point, so the feed-forward adds no internal force."""
         assert self._scene is not None
         c = self.client
@@ -222,19 +222,13 @@ class PyBulletCell:
             a._gravity_age = 0  # the feed-forward is recomputed with the new payload
             if g is None or not g.holding:
                 continue
-            part = next(k for k, v in self._scene.parts.items() if v == g.part)
-            bodies = [g.part] + [self._scene.parts[k] for k in self._scene.attached.get(part, [])]
+            m = pb.getDynamicsInfo(g.part, -1, physicsClientId=c)[0]
             if holders[g.part] > 1:
-                a.payload_mass = sum(pb.getDynamicsInfo(b, -1, physicsClientId=c)[0]
-                                     for b in bodies) / holders[g.part]
+                a.payload_mass = m / holders[g.part]
                 continue
             tcp, rot = a.tool_pose()
-            mass, moment = 0.0, np.zeros(3)
-            for b in bodies:
-                m = pb.getDynamicsInfo(b, -1, physicsClientId=c)[0]
-                com = np.array(pb.getBasePositionAndOrientation(b, physicsClientId=c)[0])
-                mass, moment = mass + m, moment + m * (rot.T @ (com - tcp))
-            a.payload_mass, a.payload_com = mass, moment / max(mass, 1e-12)
+            com = np.array(pb.getBasePositionAndOrientation(g.part, physicsClientId=c)[0])
+            a.payload_mass, a.payload_com = m, rot.T @ (com - tcp)
 
     def _default_grip(self) -> float:
         p = scenario_params(self.scenario) if self.scenario else {}
@@ -299,8 +293,7 @@ class PyBulletCell:
             if self._scene.bolt is not None and self._scene.block is not None:
                 # Ground truth of the screwing geometry: bolt tip and hole entrance, world.
                 tip, _ = bolt_part_pose(self.client, self._scene.parts["bolt"], self._scene.bolt)
-                bp, bq = pb.getBasePositionAndOrientation(self._scene.parts["block"],
-                                                          physicsClientId=self.client)
+                bp, bq = block_part_pose(self.client, self._scene.parts["block"])
                 hole = np.array(bp) + quat_to_matrix(bq) @ np.array(
                     self._scene.block.hole_position)
                 for i, k in enumerate("xyz"):

@@ -15,6 +15,7 @@ from skilllang.cell.frames import matrix_to_quat, rot_x, rot_y, rot_z
 from skilllang.cell.parts import (
     BlockGeometry,
     BoltGeometry,
+    Fixture,
     block_visual_shapes,
     bolt_visual_shapes,
     create_block,
@@ -25,7 +26,7 @@ from skilllang.cell.scenario import Uncertainties
 WORK = np.array([0.22, 0.0, 0.20])  # m: the rendezvous point (hole entrance / ledge below it)
 R_DOWN = rot_x(np.pi)  # tool A down, N along world x
 R_DOWN_ACROSS = rot_x(np.pi) @ rot_z(np.pi / 2)  # tool A down, O along world x
-FIXTURE_MAX_FORCE = 500.0  # N: the block is screwed to its fixture, far stronger than a grasp
+FIXTURE_MASS = 0.08  # kg: the fixture bar, one rigid body with the block screwed to it
 FIXTURE_GRIP = 200.0  # N: the nut-hand clamps the fixture; grip_force_n is for bolt and ledge
 METAL = (150, 155, 165)
 WOOD = (222, 184, 135)
@@ -39,7 +40,6 @@ class Scene:
     parts: dict[str, int] = field(default_factory=dict)  # part name -> body id
     holds: dict[str, str] = field(default_factory=dict)  # arm -> part grasped at reset
     widths: dict[str, float] = field(default_factory=dict)  # part -> half width across the jaws
-    attached: dict[str, list[str]] = field(default_factory=dict)  # part -> parts fixed to it
     grip: dict[str, float] = field(default_factory=dict)  # part -> grasp limit, N (else drawn)
     shapes: list[VisualShape] = field(default_factory=list)
     shape_body: dict[str, int] = field(default_factory=dict)  # shape name -> body id
@@ -126,15 +126,12 @@ def build_screw(client: int, arms: dict[str, SimArm], unc: Uncertainties,
 
     # Block position error: the fixture sits off its nominal place in the nut-hand's jaws.
     shift = np.array([unc.block_offset[0], unc.block_offset[1], 0.0])
-    bar = _box_body(client, bar_half, bar_center + shift, 0.08)
     hole = np.array(block_g.hole_position)
     block_center = WORK + shift - hole
-    block = create_block(client, block_g, block_center.tolist())
-    fix = pb.createConstraint(bar, -1, block, -1, pb.JOINT_FIXED, [0, 0, 0],
-                              (block_center - bar_center - shift).tolist(), [0, 0, 0],
-                              physicsClientId=client)
-    pb.changeConstraint(fix, maxForce=FIXTURE_MAX_FORCE, physicsClientId=client)
-    no_collision(client, bar, [-1], block, [-1])
+    bar_in_block = bar_center + shift - block_center
+    fixture = Fixture(tuple(bar_in_block.tolist()), tuple(bar_half.tolist()), FIXTURE_MASS)
+    block = create_block(client, block_g, block_center.tolist(), fixture=fixture)
+    com = np.array(pb.getDynamicsInfo(block, -1, physicsClientId=client)[3])
 
     # Bolt: part frame at the tip, +z to the head = tool -z; off-centre and oblique per draw,
     # and turned clockwise (about tool +z) by the notch angle past the thread start.
@@ -144,18 +141,17 @@ def build_screw(client: int, arms: dict[str, SimArm], unc: Uncertainties,
     tip_tool = tilt @ np.array([0.0, 0.0, grip_z]) + np.array([*unc.grasp_offset, 0.0])
     bolt = create_bolt(client, bolt_g, (tb_p + tb_r @ tip_tool).tolist(),
                        matrix_to_quat(tb_r @ r_tool_part).tolist())
-    scene.parts.update(bolt=bolt, block=block, fixture=bar)
-    scene.holds.update(bolt_hand="bolt", nut_hand="fixture")
-    scene.attached["fixture"] = ["block"]
-    scene.grip["fixture"] = FIXTURE_GRIP  # a fixture is clamped, not held by friction
-    scene.widths.update(bolt=bolt_g.head_radius, fixture=float(bar_half[0]),
-                        block=block_g.size[0] / 2)
-    for arm_name, part in (("bolt_hand", bolt), ("nut_hand", bar)):
+    # The block and its fixture bar are one part; the nut-hand holds it by the bar.
+    scene.parts.update(bolt=bolt, block=block)
+    scene.holds.update(bolt_hand="bolt", nut_hand="block")
+    scene.grip["block"] = FIXTURE_GRIP  # a fixture is clamped, not held by friction
+    scene.widths.update(bolt=bolt_g.head_radius, block=float(bar_half[0]))
+    for arm_name, part in (("bolt_hand", bolt), ("nut_hand", block)):
         arm = arms[arm_name]
         no_collision(client, arm.body, arm.gripper_links, part, [-1])
     scene.add_shapes(bolt, bolt_visual_shapes(bolt_g))
-    scene.add_shapes(block, block_visual_shapes(block_g))
-    scene.add_shapes(bar, _box_shapes("parts/fixture", [(np.zeros(3), bar_half)], METAL))
+    scene.add_shapes(block, block_visual_shapes(block_g, offset=-com))
+    scene.add_shapes(block, _box_shapes("parts/fixture", [(bar_in_block - com, bar_half)], METAL))
     scene.coupling = _thread_coupling(client, bolt, block, bolt_g, block_g)
     scene.nominal.update(hole_x=WORK[0], hole_y=WORK[1], hole_z=WORK[2], pitch=bolt_g.pitch)
     return scene
