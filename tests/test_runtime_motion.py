@@ -10,6 +10,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from skilllang.runtime.motion import (
+    AdvanceCheck,
     near_wrist_limit,
     spiral_angle,
     spiral_arc_length,
@@ -68,3 +69,50 @@ def test_wrist_limit_only_in_the_direction_of_turning() -> None:
     assert near_wrist_limit(-1.95, -0.01, limits, margin)
     assert not near_wrist_limit(0.0, +0.01, limits, margin)
     assert not near_wrist_limit(1.99, 0.0, limits, margin)
+
+
+def screw_checks(check: AdvanceCheck, advance_per_turn: float, shake: float = 0.0,
+                 turns: float = 3.05) -> list[tuple[float, float, float] | None]:
+    """The check's answers for a hand turning 60 deg/s (1.2 deg per 20 ms cycle) with its
+    approach axis down, advancing `advance_per_turn` and shaking `shake` m at 7.5 Hz along it."""
+    step = math.radians(1.2)
+    approach = np.array([0.0, 0.0, -1.0])
+    out = []
+    for k in range(round(turns * 2.0 * math.pi / step)):
+        z = -advance_per_turn * k * step / (2.0 * math.pi) + shake * math.sin(
+            2.0 * math.pi * 7.5 * 0.02 * k + 0.3)
+        answer = check.update(np.array([0.1, 0.0, z]), approach, step)
+        if k > 0 and check.turned == 0.0:  # a half-turn check happened this cycle
+            out.append(answer)
+    return out
+
+
+def test_the_thread_check_passes_a_bolt_in_its_thread_and_stops_one_that_does_not_advance():
+    pitch = 0.003
+    assert screw_checks(AdvanceCheck(pitch), pitch) == [None] * 6  # every half turn
+    first = screw_checks(AdvanceCheck(pitch), 0.1 * pitch)[0]
+    assert first is not None
+    turned, advanced, wanted = first
+    assert turned == pytest.approx(math.pi, abs=0.03)
+    # the 0.5 s mean lags the hand by 12 cycles of the first check's 150
+    assert advanced == pytest.approx(0.1 * pitch / 2 * 138 / 150, rel=0.01)
+    assert wanted == pytest.approx(0.5 * pitch * turned / (2 * math.pi))
+
+
+def test_the_thread_check_is_not_fooled_by_a_hand_shaking_along_its_axis():
+    """3 mm of shake at 7.5 Hz (0.5 N of sensor noise shook the bolt-hand so): sampled once
+    per check it reads as the bolt stepping back; averaged over 0.5 s it does not."""
+    pitch = 0.003
+    single = screw_checks(AdvanceCheck(pitch, smoothing=1), pitch, shake=0.003)
+    assert any(answer is not None for answer in single)
+    assert screw_checks(AdvanceCheck(pitch), pitch, shake=0.003) == [None] * 6
+
+
+def test_a_release_forgets_where_the_hand_was():
+    check = AdvanceCheck(0.003, smoothing=1)
+    approach = np.array([0.0, 0.0, -1.0])
+    check.update(np.array([0.0, 0.0, 0.0]), approach, 0.1)
+    check.update(np.array([0.0, 0.0, -0.001]), approach, 0.1)
+    check.release()  # the open hand lifts 5 mm and comes back lower: not the part's advance
+    check.update(np.array([0.0, 0.0, 0.004]), approach, 0.1)
+    assert check.advanced == pytest.approx(0.001) and check.turned == pytest.approx(0.1)

@@ -24,6 +24,7 @@ from skilllang.record.frames import ArmFrame, CycleFrame, Surface
 from skilllang.runtime.guards import GuardMonitor, stalled
 from skilllang.runtime.laws import ControlLaw, FuzzyLaw, learned_vertices
 from skilllang.runtime.motion import (
+    AdvanceCheck,
     near_wrist_limit,
     spiral_increment,
     spiral_radius,
@@ -97,11 +98,7 @@ class _Regrasp:
     count: int = 0
     quiet: int = 0  # cycles left in which the guards still ignore the re-grasp's transient
     released_at: np.ndarray | None = None  # tool position where the hand let go of the part
-    # the thread check (`pitch`): where the holding hand was last cycle, and how far it has
-    # turned and advanced along its approach axis since the last check (every half turn)
-    last_position: np.ndarray | None = None
-    turned: float = 0.0
-    advanced: float = 0.0
+    advance: AdvanceCheck | None = None  # the thread check, for a screw_in with a pitch
 
 
 @dataclass
@@ -439,7 +436,8 @@ class PracticeStep:
                 rg.back_left = min(p.get("regrasp_back", math.inf), abs(st.wrist_angle - target))
                 tr.turn_wrist = None
                 rg.released_at = np.array(st.tool_position, dtype=float)
-                rg.last_position = None  # the open hand's moves are not the part's advance
+                if rg.advance is not None:
+                    rg.advance.release()
                 cell.open_gripper(arm)
                 self.track[arm].expect_holding = False
                 self._event("regrasp", f"{arm} opens at wrist {math.degrees(st.wrist_angle):.0f}"
@@ -451,7 +449,7 @@ class PracticeStep:
                 achieved.append(velocity)
             tr.turn_wrist = st.wrist_angle
             if "pitch" in p:
-                self._check_advance(phase, arm, st, rg, abs(velocity), p["pitch"])
+                self._check_advance(phase, arm, st, rg, velocity, p["pitch"])
             return lift, rot
         # Released, the compliant hand springs forward by its push; lifting it off keeps the
         # open fingers clear of the block while they turn back.
@@ -499,27 +497,21 @@ class PracticeStep:
 
     def _check_advance(self, phase: Phase, arm: str, st: ArmState, rg: _Regrasp,
                        turn: float, pitch: float) -> None:
-        """A bolt in its thread advances by the pitch per turn; one that turns on the block
-        face, jams or slips back does not. Checked every half turn of the holding hand: a
+        """Every half turn of the holding hand, its advance against the pitch (AdvanceCheck): a
         re-grasp segment is under one turn, and a bolt that is not in its thread falls when
         the hand lets go of it."""
-        position = np.asarray(st.tool_position, dtype=float)
-        if rg.last_position is not None:
-            approach = np.asarray(st.tool_rotation, dtype=float)[:, 2]  # tool z, into the part
-            rg.advanced += float(np.dot(position - rg.last_position, approach))
-            rg.turned += turn
-        rg.last_position = position
-        if rg.turned < math.pi:
-            return
-        want = self.options.advance_ratio * pitch * rg.turned / (2.0 * math.pi)
-        if rg.advanced < want:
+        if rg.advance is None:
+            rg.advance = AdvanceCheck(pitch, self.options.advance_ratio)
+        approach = np.asarray(st.tool_rotation, dtype=float)[:, 2]  # tool z, into the part
+        short = rg.advance.update(np.asarray(st.tool_position, dtype=float), approach, turn)
+        if short is not None:
+            turned, advanced, want = short
             self._event("abort", f"{phase.name}: not advancing", arm)
             raise RunAborted(
                 f"phase {phase.name!r} (screw_in): not advancing, {arm} turned "
-                f"{math.degrees(rg.turned):.0f} deg and advanced {rg.advanced * 1e3:.2f} mm "
+                f"{math.degrees(turned):.0f} deg and advanced {advanced * 1e3:.2f} mm "
                 f"(a thread of pitch {pitch * 1e3:g} mm needs at least {want * 1e3:.2f} mm): "
                 "the part does not follow its thread (not in it, jammed or slipping)")
-        rg.turned, rg.advanced = 0.0, 0.0
 
     def _act(self, phase: Phase, index: int, readings: dict[str, ArmReading],
              nominal: dict[str, tuple[np.ndarray, np.ndarray, str]],

@@ -1,8 +1,11 @@
-"""Nominal motions of the subtasks as small pure functions: spiral, straight moves, rotations."""
+"""Nominal motions of the subtasks as small pure functions: spiral, straight moves, rotations;
+and the thread check of `screw_in ... pitch`."""
 
 from __future__ import annotations
 
 import math
+from collections import deque
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -69,3 +72,46 @@ def near_wrist_limit(
     if velocity < 0.0:
         return angle <= lo + margin
     return False  # not turning: no limit is being approached
+
+
+@dataclass
+class AdvanceCheck:
+    """Does a screwing hand follow its thread? A bolt in its thread advances one pitch per turn;
+    one that turns on the block face, jams or slips back does not.
+
+    Fed every turning cycle with the hand's position and approach axis and the angle it turned;
+    every half turn, `update` returns the (turned, advanced, wanted) that fell short of
+    `ratio * pitch` per turn, else None. The position is the mean of the last `smoothing`
+    cycles: a hand shaking along its axis (a few mm at 8 Hz with 0.5 N of sensor noise),
+    sampled once, would read as a bolt stepping back. `release` forgets the position: the
+    open hand's moves are not the part's advance (the turn and advance so far are kept).
+    """
+
+    pitch: float  # m per turn
+    ratio: float = 0.5
+    smoothing: int = 25  # cycles: 0.5 s, whole periods of an 8 Hz shake
+    turned: float = 0.0  # rad since the last check
+    advanced: float = 0.0  # m along the approach axis since the last check
+    _recent: deque[np.ndarray] = field(default_factory=deque, repr=False)
+    _last: np.ndarray | None = field(default=None, repr=False)
+
+    def release(self) -> None:
+        self._recent.clear()
+        self._last = None
+
+    def update(self, position: np.ndarray, approach: np.ndarray, turn: float
+               ) -> tuple[float, float, float] | None:
+        self._recent.append(np.asarray(position, dtype=float))
+        while len(self._recent) > self.smoothing:
+            self._recent.popleft()
+        mean = np.mean(self._recent, axis=0)
+        if self._last is not None:
+            self.advanced += float(np.dot(mean - self._last, approach))
+            self.turned += abs(turn)
+        self._last = mean
+        if self.turned < math.pi:
+            return None
+        want = self.ratio * self.pitch * self.turned / (2.0 * math.pi)
+        short = (self.turned, self.advanced, want) if self.advanced < want else None
+        self.turned, self.advanced = 0.0, 0.0
+        return short
