@@ -72,7 +72,7 @@ def test_wrist_limit_only_in_the_direction_of_turning() -> None:
 
 
 def screw_checks(check: AdvanceCheck, advance_per_turn: float, shake: float = 0.0,
-                 turns: float = 3.05) -> list[tuple[float, float, float] | None]:
+                 turns: float = 3.3) -> list[tuple[float, float, float] | None]:
     """The check's answers for a hand turning 60 deg/s (1.2 deg per 20 ms cycle) with its
     approach axis down, advancing `advance_per_turn` and shaking `shake` m at 7.5 Hz along it."""
     step = math.radians(1.2)
@@ -87,19 +87,20 @@ def screw_checks(check: AdvanceCheck, advance_per_turn: float, shake: float = 0.
     return out
 
 
-def test_the_thread_check_passes_a_bolt_in_its_thread_and_stops_one_that_does_not_advance():
+def test_the_thread_check_passes_a_bolt_in_its_thread_and_stops_one_that_does_not_advance(
+) -> None:
     pitch = 0.003
     assert screw_checks(AdvanceCheck(pitch), pitch) == [None] * 6  # every half turn
     first = screw_checks(AdvanceCheck(pitch), 0.1 * pitch)[0]
     assert first is not None
     turned, advanced, wanted = first
     assert turned == pytest.approx(math.pi, abs=0.03)
-    # the 0.5 s mean lags the hand by 12 cycles of the first check's 150
-    assert advanced == pytest.approx(0.1 * pitch / 2 * 138 / 150, rel=0.01)
+    # the 0.5 s means of angle and position lag alike: their ratio is the hand's
+    assert advanced == pytest.approx(0.1 * pitch * turned / (2 * math.pi), rel=1e-9)
     assert wanted == pytest.approx(0.5 * pitch * turned / (2 * math.pi))
 
 
-def test_the_thread_check_is_not_fooled_by_a_hand_shaking_along_its_axis():
+def test_the_thread_check_is_not_fooled_by_a_hand_shaking_along_its_axis() -> None:
     """3 mm of shake at 7.5 Hz (0.5 N of sensor noise shook the bolt-hand so): sampled once
     per check it reads as the bolt stepping back; averaged over 0.5 s it does not."""
     pitch = 0.003
@@ -108,7 +109,29 @@ def test_the_thread_check_is_not_fooled_by_a_hand_shaking_along_its_axis():
     assert screw_checks(AdvanceCheck(pitch), pitch, shake=0.003) == [None] * 6
 
 
-def test_a_release_forgets_where_the_hand_was():
+def test_short_grasp_segments_are_not_under_read() -> None:
+    """Re-grasps every 20 cycles (24 deg), the hand closing up to 1.5 mm off where it let go:
+    a bolt advancing one pitch per turn passes, one advancing a third of it does not."""
+    approach, step = np.array([0.0, 0.0, -1.0]), math.radians(1.2)
+    rng = np.random.default_rng(3)
+    for per_turn, fails in ((0.003, False), (0.001, True)):
+        check, angle, answers = AdvanceCheck(0.003), 0.0, []
+        for _ in range(60):
+            check.release()
+            offset = rng.uniform(-0.0015, 0.0015)
+            for _ in range(20):
+                z = -per_turn * angle / (2 * math.pi) + offset
+                answers.append(check.update(np.array([0.0, 0.0, z]), approach, step))
+                angle += step
+        assert any(a is not None for a in answers) == fails, per_turn
+
+
+def test_the_smoothing_is_at_least_one_cycle() -> None:
+    with pytest.raises(ValueError, match="at least one cycle"):
+        AdvanceCheck(0.003, smoothing=0)
+
+
+def test_a_release_forgets_where_the_hand_was() -> None:
     check = AdvanceCheck(0.003, smoothing=1)
     approach = np.array([0.0, 0.0, -1.0])
     check.update(np.array([0.0, 0.0, 0.0]), approach, 0.1)

@@ -16,6 +16,7 @@ from skilllang.cell.parts import (
     block_visual_shapes,
     bolt_part_pose,
     bolt_visual_shapes,
+    box_mesh,
     check_fit,
     create_block,
     create_bolt,
@@ -87,6 +88,19 @@ def test_block_mesh_is_closed_and_has_the_hole():
     n = len({round(math.atan2(y, x), 9) for x, y in verts[::4, :2]})
     hole = 0.5 * n * g.hole_radius**2 * math.sin(2 * math.pi / n) * g.size[2]
     assert volume == pytest.approx(np.prod(g.size) - hole, rel=0.02)
+
+
+def test_box_mesh_is_closed_outward_and_has_the_box_volume() -> None:
+    """The fixture bar drawn in the PyBullet GUI (a body with a visual shape shows only it)."""
+    verts, tris = box_mesh((0.01, -0.02, 0.03), (0.015, 0.08, 0.006))
+    assert verts.min(axis=0) == pytest.approx([-0.005, -0.1, 0.024])
+    assert verts.max(axis=0) == pytest.approx([0.025, 0.06, 0.036])
+    directed = Counter((int(a), int(b)) for t in tris for a, b in zip(t, np.roll(t, -1),
+                                                                         strict=True))
+    assert set(directed.values()) == {1} and all((b, a) in directed for a, b in directed)
+    v = verts[tris]  # positive signed volume: counter-clockwise seen from outside
+    volume = np.einsum("ij,ij->i", v[:, 0], np.cross(v[:, 1], v[:, 2])).sum() / 6.0
+    assert volume == pytest.approx(0.03 * 0.16 * 0.012)
 
 
 def test_visual_shapes_offsets_are_from_the_centre_of_mass():

@@ -239,6 +239,9 @@ def create_block(
     orn = _as_vec(orientation, 4, "block orientation")
     half = [s / 2.0 for s in geometry.size]
     verts, tris = block_mesh(geometry)
+    if fixture is not None:  # a body with a visual shape is drawn by it alone (--gui)
+        bar_v, bar_t = box_mesh(fixture.center, fixture.half_extents)
+        verts, tris = np.vstack([verts, bar_v]), np.vstack([tris, bar_t + len(verts)])
     vis_args = dict(vertices=verts.tolist(), indices=tris.reshape(-1).tolist(),
                     rgbaColor=[c / 255.0 for c in BLOCK_COLOR] + [1.0], physicsClientId=client)
     mass = 0.0 if fixed else geometry.mass
@@ -267,7 +270,9 @@ def create_block(
     )
     if fixture is not None and not fixed:
         # PyBullet takes a compound's inertia from its bounding box; the two boxes' own, about
-        # the common centre of mass (parallel axes; the small yz product is left out):
+        # the common centre of mass (parallel axes). An approximation: PyBullet's inertia is
+        # diagonal in the part's axes, so the yz product (4.7e-5 kg m^2, the bar sits beside
+        # and below the block) is left out; the principal axes are 9.6 deg off about x.
         inertia = np.zeros(3)
         for m, c, h in ((geometry.mass, np.zeros(3), half),
                         (fixture.mass, np.array(fixture.center), fixture.half_extents)):
@@ -324,6 +329,19 @@ def _ray_to_rect(angle: float, bounds: tuple[float, float, float, float]) -> tup
         ts.append(y0 / dy)
     t = min(ts)
     return dx * t, dy * t
+
+
+def box_mesh(center: Sequence[float], half: Sequence[float]
+             ) -> tuple[np.ndarray, np.ndarray]:
+    """A box as 8 vertices and 12 triangles, counter-clockwise seen from outside."""
+    signs = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float)
+    verts = np.asarray(center, float) + signs * np.asarray(half, float)
+    # vertex index = 4 * (x > 0) + 2 * (y > 0) + (z > 0); two triangles per face
+    tris = np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5],  # -x, +x
+                     [0, 4, 5], [0, 5, 1], [2, 3, 7], [2, 7, 6],  # -y, +y
+                     [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]],  # -z, +z
+                    dtype=np.int32)
+    return verts, tris
 
 
 def block_mesh(geometry: BlockGeometry, segments: int = 32) -> tuple[np.ndarray, np.ndarray]:

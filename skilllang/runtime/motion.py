@@ -81,10 +81,12 @@ class AdvanceCheck:
 
     Fed every turning cycle with the hand's position and approach axis and the angle it turned;
     every half turn, `update` returns the (turned, advanced, wanted) that fell short of
-    `ratio * pitch` per turn, else None. The position is the mean of the last `smoothing`
-    cycles: a hand shaking along its axis (a few mm at 8 Hz with 0.5 N of sensor noise),
-    sampled once, would read as a bolt stepping back. `release` forgets the position: the
-    open hand's moves are not the part's advance (the turn and advance so far are kept).
+    `ratio * pitch` per turn, else None. Position and angle turned are both taken as means over
+    the last `smoothing` cycles: a hand shaking along its axis (a few mm at 8 Hz with 0.5 N of
+    sensor noise), sampled once, would read as a bolt stepping back; and a mean angle lags as
+    much as the mean position, so a short grasp segment is not under-read. `release` ends a
+    grasp segment: the open hand's moves are not the part's advance (the turn and advance so
+    far are kept).
     """
 
     pitch: float  # m per turn
@@ -92,22 +94,31 @@ class AdvanceCheck:
     smoothing: int = 25  # cycles: 0.5 s, whole periods of an 8 Hz shake
     turned: float = 0.0  # rad since the last check
     advanced: float = 0.0  # m along the approach axis since the last check
-    _recent: deque[np.ndarray] = field(default_factory=deque, repr=False)
-    _last: np.ndarray | None = field(default=None, repr=False)
+    _recent: deque[tuple[np.ndarray, float]] = field(default_factory=deque, repr=False)
+    _angle: float = field(default=0.0, repr=False)  # turned within this grasp segment
+    _last: tuple[np.ndarray, float] | None = field(default=None, repr=False)
+
+    def __post_init__(self) -> None:
+        if self.smoothing < 1:
+            raise ValueError(f"smoothing must be at least one cycle, got {self.smoothing}")
 
     def release(self) -> None:
         self._recent.clear()
+        self._angle = 0.0
         self._last = None
 
     def update(self, position: np.ndarray, approach: np.ndarray, turn: float
                ) -> tuple[float, float, float] | None:
-        self._recent.append(np.asarray(position, dtype=float))
+        if self._last is not None:  # the first cycle of a segment only sets the start
+            self._angle += abs(turn)
+        self._recent.append((np.asarray(position, dtype=float), self._angle))
         while len(self._recent) > self.smoothing:
             self._recent.popleft()
-        mean = np.mean(self._recent, axis=0)
+        n = len(self._recent)
+        mean = (sum(p for p, _ in self._recent) / n, sum(a for _, a in self._recent) / n)
         if self._last is not None:
-            self.advanced += float(np.dot(mean - self._last, approach))
-            self.turned += abs(turn)
+            self.advanced += float(np.dot(mean[0] - self._last[0], approach))
+            self.turned += mean[1] - self._last[1]
         self._last = mean
         if self.turned < math.pi:
             return None
