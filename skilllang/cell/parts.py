@@ -242,8 +242,6 @@ def create_block(
     if fixture is not None:  # a body with a visual shape is drawn by it alone (--gui)
         bar_v, bar_t = box_mesh(fixture.center, fixture.half_extents)
         verts, tris = np.vstack([verts, bar_v]), np.vstack([tris, bar_t + len(verts)])
-    vis_args = dict(vertices=verts.tolist(), indices=tris.reshape(-1).tolist(),
-                    rgbaColor=[c / 255.0 for c in BLOCK_COLOR] + [1.0], physicsClientId=client)
     mass = 0.0 if fixed else geometry.mass
     com = np.zeros(3)
     if fixture is None:
@@ -258,7 +256,10 @@ def create_block(
             mass = geometry.mass + fixture.mass
             com = fixture.mass * bar / mass
     # The visual is placed in the link frame (the box centre), like the collision shapes.
-    vis = pb.createVisualShape(pb.GEOM_MESH, **vis_args)
+    vis = pb.createVisualShape(pb.GEOM_MESH, vertices=verts.tolist(),
+                               indices=tris.reshape(-1).tolist(),
+                               rgbaColor=[c / 255.0 for c in BLOCK_COLOR] + [1.0],
+                               physicsClientId=client)
     body = pb.createMultiBody(
         baseMass=mass,
         baseCollisionShapeIndex=col,

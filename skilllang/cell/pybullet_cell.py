@@ -208,8 +208,8 @@ class PyBulletCell:
 
     def _update_payloads(self) -> None:
         """Tell each arm's gravity feed-forward what it holds: a part held by one hand at its
-        centre of mass; a part shared by both hands (closed
-        chain) half at each tool centre point, so the feed-forward adds no internal force."""
+        centre of mass; a part shared by both hands (closed chain) half at each tool centre
+        point, so the feed-forward adds no internal force."""
         assert self._scene is not None
         c = self.client
         holders: dict[int, int] = {}
