@@ -101,6 +101,7 @@ class AdvanceCheck:
     def __post_init__(self) -> None:
         if self.smoothing < 1:
             raise ValueError(f"smoothing must be at least one cycle, got {self.smoothing}")
+        self._recent = deque(maxlen=self.smoothing)
 
     def release(self) -> None:
         self._recent.clear()
@@ -112,8 +113,6 @@ class AdvanceCheck:
         if self._last is not None:  # the first cycle of a segment only sets the start
             self._angle += abs(turn)
         self._recent.append((np.asarray(position, dtype=float), self._angle))
-        while len(self._recent) > self.smoothing:
-            self._recent.popleft()
         n = len(self._recent)
         mean = (sum(p for p, _ in self._recent) / n, sum(a for _, a in self._recent) / n)
         if self._last is not None:
