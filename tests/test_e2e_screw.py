@@ -235,10 +235,12 @@ def test_curriculum_lowers_the_cross_force_of_a_first_practice_step(off_centre,
     assert after < before
 
 
-@pytest.mark.xfail(strict=False, reason="measured 29% lower after the curriculum (0.47 N -> "
-                   "0.33 N RMS on offset_2mm, re-grasps left out), short of 70%: every re-grasp "
-                   "closes on the bolt at a new relative tilt, and both runs re-learn after it; "
-                   "against untrained controllers it is 81% lower (docs/running.md)")
+@pytest.mark.xfail(strict=True, reason="measured 4% lower after the curriculum (0.354 N -> "
+                   "0.339 N RMS on offset_2mm, re-grasps left out), far short of 70%: a first "
+                   "step that learns as it goes (rule (c)) gets close to the floor the re-grasps "
+                   "set (every re-grasp closes on the bolt at a new relative tilt, and both runs "
+                   "re-learn after it); against untrained controllers it is 80% lower "
+                   "(docs/running.md)")
 def test_curriculum_cuts_the_cross_force_of_a_first_practice_step_by_70_percent(
         off_centre, first_steps) -> None:
     after = screw_in_cross_rms(off_centre[1]["skill"]["practice"][-1])

@@ -38,8 +38,10 @@ class PressPlant:
 
 
 def press_practice(plant: PressPlant, rule: LearningRule, steps: int,
-                   learner_delay: int | None = None) -> tuple[list[float], Controller]:
-    """RMS force error per practice step, from zero vertices.
+                   learner_delay: int | None = None,
+                   traces: list[np.ndarray] | None = None) -> tuple[list[float], Controller]:
+    """RMS force error per practice step, from zero vertices (each step's errors appended to
+    `traces` when given).
 
     The RMS is over cycles `delay`.. : the errors before that are measured before any
     correction could show, are the same 5 N in every step and no controller can change them
@@ -62,6 +64,8 @@ def press_practice(plant: PressPlant, rule: LearningRule, steps: int,
             errors.append(e)
             if abs(position) > 100.0:  # the arm would have hit its safety limit
                 return [*rms, float("inf")], c
+        if traces is not None:
+            traces.append(np.array(errors))
         rms.append(float(np.sqrt(np.mean(np.square(errors[plant.delay:])))))
     return rms, c
 
@@ -76,7 +80,7 @@ def test_rate_schedule_halves_and_floors():
     assert LearningRule("a", rate=0.01).rate_at(50) == 0.01
     osc = LearningRule("c", rate=0.01, rate_osc=0.04, halve_every=1)
     assert osc.rate_osc_at(2) == pytest.approx(0.01)
-    assert LearningRule("c", rate=0.02).rate_osc_at(0) == 0.02  # default eps_O = eps
+    assert LearningRule("c", rate=0.02).rate_osc_at(0) == 0.04  # default eps_O = 2 eps
 
 
 @pytest.mark.parametrize(("kwargs", "message"), [
@@ -166,17 +170,47 @@ def test_rule_b_adds_the_cubic_pull_back():
     assert neg.update([0.0, 0.0], 0.0, drift=2.0) == pytest.approx(-0.01 * 0.5 * 8.0)
 
 
-def test_rule_c_sums_the_window_on_a_sign_change():
+def test_rule_c_takes_back_the_last_updates_on_a_sign_change():
+    """e(t) e(t-1) < 0: no update for e(t); the last T updates are taken back at eps_O, each
+    at its own firing; with the same sign, rule (a)."""
     c = Controller.zeros("c", [Partition.uniform(-10.0, 10.0, 5, 3)])
     learner = Learner(c, LearningRule("c", rate=0.01, rate_osc=0.05, window=2))
-    steps = [learner.update([e], e) for e in (1.0, 2.0, 3.0, -1.0, -2.0, 4.0)]
-    assert steps[0] == 0.0  # buffer filling
-    assert steps[1] == pytest.approx(0.01 * 2.0)  # same sign: rule (a)
-    assert steps[2] == pytest.approx(0.01 * 3.0)
-    assert steps[3] == pytest.approx(0.05 * (-1.0 + 3.0 + 2.0))  # e(t) + e(t-1) + e(t-2)
-    assert steps[4] == pytest.approx(0.01 * -2.0)
-    assert steps[5] == pytest.approx(0.05 * (4.0 - 2.0 - 1.0))
+    xs, es = (-7.0, -2.0, 1.0, 4.0, 6.0, 9.0), (1.0, 2.0, 3.0, -1.0, -2.0, 4.0)
+    expected = np.zeros(c.vertices.size)
+
+    def add(x: float, step: float) -> None:
+        f = c.firing([x])
+        expected[f.index] += step * f.weight
+
+    for t, (x, e) in enumerate(zip(xs, es, strict=True)):
+        applied = learner.update([x], e)
+        if t in (1, 2, 4):  # same sign as e(t-1): rule (a) on x(t-1)'s firing
+            add(xs[t - 1], 0.01 * e)
+            assert applied == pytest.approx(0.01 * e)
+        elif t in (3, 5):  # sign change: take back the updates of cycles t-1 and t-2
+            add(xs[t - 2], -0.05 * es[t - 1])
+            add(xs[t - 3], -0.05 * es[t - 2])
+            assert applied == 0.0
+        else:
+            assert applied == 0.0  # t = 0: the buffer is filling
+        np.testing.assert_allclose(c.flat_vertices, expected, atol=1e-15)
     assert learner.oscillations == 2
+
+
+def test_rule_c_takes_back_only_what_the_practice_step_has_seen():
+    c = Controller.zeros("s", [Partition.uniform(-10.0, 10.0, 5, 3)])
+    learner = Learner(c, LearningRule("c", rate=0.01, rate_osc=0.05, window=5))
+    f = c.firing([0.5])
+    fired = np.zeros(c.vertices.size)
+    fired[f.index] = f.weight
+    for e in (1.0, 2.0, -1.0):  # one update (0.01 * 2.0), then a sign change takes it back
+        learner.update([0.5], e)
+    np.testing.assert_allclose(c.flat_vertices, (0.01 * 2.0 - 0.05 * 2.0) * fired, atol=1e-15)
+    learner.begin_practice(1)  # a new practice step: nothing to take back
+    before = c.flat_vertices.copy()
+    for e in (1.0, -1.0):
+        learner.update([0.5], e)
+    np.testing.assert_array_equal(c.flat_vertices, before)
 
 
 # -- the analytic plants --------------------------------------------------------------------
@@ -198,26 +232,41 @@ def test_the_sign_convention_matters():
     assert bad[-1] > 10.0 * good[-1]
 
 
-def test_rule_c_damps_the_oscillation_of_a_too_large_rate():
-    """At eps = 0.2 mm/N plain (a) overshoots and diverges; (c), which learns more gently in
-    the cycles where the error changes sign, converges from the same start."""
+def test_rule_c_learns_like_rule_a_without_extra_delay():
+    """With the one cycle of delay the learner credits, (c) learns as (a) does at the same
+    rate: the take-backs of its sign changes cost at most a few per cent in any step."""
     plant = PressPlant()
-    plain, _ = press_practice(plant, LearningRule("a", rate=0.2), steps=8)
-    damped, _ = press_practice(plant, LearningRule("c", rate=0.2, rate_osc=0.06, window=0), steps=8)
-    assert max(plain) > 5.0, plain
-    assert damped[-1] < 0.05 and damped[-1] < 0.1 * damped[0], damped
+    plain, _ = press_practice(plant, LearningRule("a", rate=0.03), steps=8)
+    taken, _ = press_practice(plant, LearningRule("c", rate=0.03, rate_osc=0.06, window=2),
+                              steps=8)
+    assert taken[-1] < 0.1 * taken[0], taken
+    assert taken == pytest.approx(plain, rel=0.1), (plain, taken)
 
 
-@pytest.mark.xfail(strict=True, reason="with a two-cycle delay, rule (c) as restated in "
-                   "method.md (eps_O > eps, sum over the last T errors) destabilises this "
-                   "plant instead of damping it; see docs/fuzzy.md")
+def sign_changes(errors: np.ndarray) -> int:
+    return int(np.sum(errors[1:] * errors[:-1] < 0.0))
+
+
 def test_rule_c_converges_with_two_cycles_of_delay_where_a_oscillates():
+    """The plant answers two cycles late; the learner credits the previous cycle's firing, as
+    the runtime and the paper's rule do. Plain (a) at the paper's eps = 0.01 mm/N learns for a
+    step, then oscillates with a growing amplitude and diverges; (c), taking back the last two
+    updates at eps_O = 2 eps on every sign change, settles and stays settled."""
     plant = PressPlant(delay=2)
-    plain, _ = press_practice(plant, LearningRule("a", rate=0.06), steps=8)
-    damped, _ = press_practice(plant, LearningRule("c", rate=0.06, rate_osc=0.12, window=3),
-                               steps=8)
-    assert plain[-1] > 0.5  # (a) keeps oscillating (about 0.7 N; 0.02 mm/N settles at 0.3 N) ...
-    assert damped[-1] < 0.5 * plain[-1]  # ... and (c) should settle
+    plain_traces: list[np.ndarray] = []
+    plain, _ = press_practice(plant, LearningRule("a", rate=0.01), 50, learner_delay=1,
+                              traces=plain_traces)
+    # (a): an oscillation about the set-point whose amplitude grows from step to step ...
+    tails = [t[50:] for t in plain_traces]
+    assert all(sign_changes(t) >= 10 for t in tails[2:]), [sign_changes(t) for t in tails]
+    amplitude = [float(np.abs(t).max()) for t in tails]
+    assert amplitude[4] > 10.0 * amplitude[1], amplitude
+    assert plain[-1] == float("inf") and len(plain) < 10, plain  # ... until it diverges
+    damped_traces: list[np.ndarray] = []
+    damped, _ = press_practice(plant, LearningRule("c", rate=0.01, rate_osc=0.02, window=2),
+                               50, learner_delay=1, traces=damped_traces)
+    assert len(damped) == 50 and max(damped[15:]) < 0.4 and damped[-1] < 0.35, damped
+    assert float(np.abs(damped_traces[-1][60:]).max()) < 0.01  # the error dies out in a step
 
 
 def chain_practice(rule: LearningRule, cycles: int, offset: float = 1.0) -> float:

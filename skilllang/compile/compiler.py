@@ -571,7 +571,7 @@ class Compiler:
                                 halve_every=ints.get("halve_every"),
                                 gamma=values.get("gamma", 0.0),
                                 rate_osc=values.get("oscillation"),
-                                window=ints.get("window", 5), sign=sign)
+                                window=ints.get("window", 2), sign=sign)
         except ValueError as err:
             self.error(clause.span, str(err))
             return None

@@ -7,11 +7,13 @@ because the correction made then caused the force measured now:
     (a) dd_i = sign * eps * e(t) * N_i(x(t - delay))
     (b) dd_i = (sign * eps * e(t) - eps * gamma * z(t)^3) * N_i(x(t - delay))
     (c) dd_i = sign * eps * e(t) * N_i(x(t - delay))                  if e(t) * e(t-1) >= 0
-        dd_i = sign * eps_O * sum_{tau=0..T} e(t - tau) * N_i(x(t - delay))   otherwise
+        dd_i = -sign * eps_O * sum_{tau=1..T} e(t - tau) * N_i(x(t - tau - delay))  otherwise
 
-Rule (b)'s cubic drift term always pulls the drift z back towards zero; rule (c) sees a sign
-change of the error as an oscillation and then corrects by the mean trend of the last T + 1
-errors at the larger rate eps_O.
+Rule (b)'s cubic drift term always pulls the drift z back towards zero. Rule (c) reads a sign
+change of the error as an oscillation: the last T updates overshot, so they are taken back, each
+at its own firing, at the larger rate eps_O (> eps), and the current error teaches nothing. This
+is what damps a loop whose delay is longer than the learner credits (docs/fuzzy.md has the
+reading of the paper's formula, whose signs and summation bounds were lost, and the analysis).
 """
 
 from __future__ import annotations
@@ -34,7 +36,8 @@ class LearningRule:
 
     rate (eps) is in output units per input-error unit (m/N or rad/(N*m)). The rate halves
     every `halve_every` practice steps (counted from 0), never below `rate_min`. rate_osc is
-    eps_O of rule (c) (default: eps); it follows the same schedule. window is T of rule (c).
+    eps_O of rule (c) (default: 2 eps, "a bigger learning rate"); it follows the same schedule.
+    window is T of rule (c), the number of past updates a sign change takes back.
     gamma weighs rule (b)'s cubic drift term.
     """
 
@@ -44,7 +47,7 @@ class LearningRule:
     halve_every: int | None = None
     gamma: float = 0.0
     rate_osc: float | None = None
-    window: int = 5
+    window: int = 2
     sign: float = +1.0
 
     def __post_init__(self) -> None:
@@ -79,7 +82,7 @@ class LearningRule:
 
     def rate_osc_at(self, practice_step: int) -> float:
         """eps_O of rule (c) at a practice step (same schedule, never below rate_min)."""
-        base = self.rate if self.rate_osc is None else self.rate_osc
+        base = 2.0 * self.rate if self.rate_osc is None else self.rate_osc
         return max(base * self.schedule_factor(practice_step), self.rate_min)
 
 
@@ -87,8 +90,9 @@ class Learner:
     """Applies a LearningRule to one controller, cycle by cycle, within practice steps.
 
     A ring buffer holds the firings of the last `delay` inputs, so `update` at cycle t moves
-    the vertices fired by x(t - delay). Rule (c) also keeps the last T errors. The
-    controller's vertices are changed in place; the next evaluation uses them.
+    the vertices fired by x(t - delay); rule (c) keeps T more firings and the last T errors, so
+    that a sign change can take back the last T updates. The controller's vertices are changed
+    in place; the next evaluation uses them.
     """
 
     def __init__(self, controller: Controller, rule: LearningRule, delay: int = 1) -> None:
@@ -97,7 +101,8 @@ class Learner:
         self.controller = controller
         self.rule = rule
         self.delay = int(delay)
-        self._firings: deque[Firing | Active] = deque(maxlen=self.delay)
+        history = rule.window if rule.kind == "c" else 0
+        self._firings: deque[Firing | Active] = deque(maxlen=self.delay + history)
         # previous errors e(t-1)..e(t-T); at least one for the sign-change test
         self._errors: deque[float] = deque(maxlen=max(rule.window, 1))
         self.practice_step = 0
@@ -126,46 +131,69 @@ class Learner:
         self.oscillations = 0
 
     def step_size(self, error: float, drift: float = 0.0) -> float:
-        """The scalar c with dd_i = c * N_i(x(t - delay)) for this cycle (before buffering)."""
+        """The scalar c with dd_i = c * N_i(x(t - delay)) for this cycle (before buffering):
+        rule (c) on a sign change gives 0 (its take-back moves the older firings instead)."""
         rule = self.rule
-        if rule.kind == "a":
-            return rule.sign * self.rate * error
         if rule.kind == "b":
             return rule.sign * self.rate * error - self.rate * rule.gamma * drift ** 3
-        previous = self._errors[-1] if self._errors else 0.0
-        if error * previous >= 0.0:
-            return rule.sign * self.rate * error
-        self.oscillations += 1
-        trend = error + (sum(self._errors) if rule.window else 0.0)
-        return rule.sign * self.rate_osc * trend
+        if rule.kind == "c" and self.sign_change(error):
+            return 0.0
+        return rule.sign * self.rate * error
+
+    def sign_change(self, error: float) -> bool:
+        """Rule (c)'s oscillation test e(t) * e(t-1) < 0 (false with no e(t-1) yet)."""
+        return bool(self._errors) and error * self._errors[-1] < 0.0
 
     def update(self, x_now: Sequence[float], error: float, drift: float = 0.0,
                firing: Firing | None = None) -> float:
         """One cycle: move the vertices fired by x(t - delay) by the rule, then buffer x_now.
 
-        Returns the scalar step c applied (dd_i = c * N_i); 0.0 while the buffer is filling.
+        Returns the scalar step c applied to x(t - delay)'s firing (dd_i = c * N_i); 0.0 while
+        the buffer is filling and on a sign change of rule (c), whose take-back it applies.
         `firing` may pass controller.firing(x_now) when the caller already computed it.
         """
         buffered = self._firings
         e = float(error)
         applied = 0.0
-        if len(buffered) == self.delay:
-            # rule (a), the common case, without the call into step_size
-            applied = self._gain * e if self._plain else self.step_size(e, float(drift))
+        if len(buffered) >= self.delay:
+            if self._plain:  # rule (a), the common case, without the calls below
+                applied = self._gain * e
+            elif self.rule.kind == "c" and self.sign_change(e):
+                self.oscillations += 1
+                self._take_back()
+            else:
+                applied = self.step_size(e, float(drift))
             if applied != 0.0:
-                old = buffered[0]
-                if isinstance(old, Firing):
-                    # indices within one firing are distinct, so a fancy-index add is exact
-                    self.controller.flat_vertices[old.index] += applied * old.weight
-                else:  # an Active block: its weights are built only now, scaled on the way
-                    self.controller.add_to_block(old, applied)
+                self._move(buffered[-self.delay], applied)
         self._errors.append(e)
         # the cheap Active (memoised by the evaluation of x_now) stands in for its Firing
         buffered.append(firing if firing is not None else self.controller.active(x_now))
         return applied
 
+    def _take_back(self) -> None:
+        """Rule (c) on a sign change: -sign * eps_O * e(t - tau) * N_i(x(t - tau - delay)) for
+        tau = 1..T, as far as this practice step's buffers reach back."""
+        buffered, errors = self._firings, self._errors
+        gain = -self.rule.sign * self.rate_osc
+        for tau in range(1, min(self.rule.window, len(errors)) + 1):
+            back = self.delay + tau
+            if back > len(buffered):
+                break
+            if errors[-tau] != 0.0:
+                self._move(buffered[-back], gain * errors[-tau])
+
+    def _move(self, fired: Firing | Active, step: float) -> None:
+        """d_i += step * N_i over one buffered firing."""
+        if isinstance(fired, Firing):
+            # indices within one firing are distinct, so a fancy-index add is exact
+            self.controller.flat_vertices[fired.index] += step * fired.weight
+        else:  # an Active block: its weights are built only now, scaled on the way
+            self.controller.add_to_block(fired, step)
+
     def pending(self) -> list[Firing]:
-        """The buffered firings, oldest first (the next update moves the first one's vertices)."""
+        """The firings of the last `delay` inputs, oldest first: the next update moves the
+        first one's vertices (rule (c)'s take-back reaches the T older ones it keeps too)."""
         c = self.controller
+        recent = list(self._firings)[-self.delay:]
         return [f if isinstance(f, Firing) else Firing(c.block_offsets + f.base, c.weights_of(f))
-                for f in self._firings]
+                for f in recent]
