@@ -139,3 +139,29 @@ def test_a_release_forgets_where_the_hand_was() -> None:
     check.release()  # the open hand lifts 5 mm and comes back lower: not the part's advance
     check.update(np.array([0.0, 0.0, 0.004]), approach, 0.1)
     assert check.advanced == pytest.approx(0.001) and check.turned == pytest.approx(0.1)
+
+
+def test_before_release_checks_a_quarter_turn_or_more_and_carries_a_shorter_one() -> None:
+    """A hand about to let go checks the turn since the last check: a bolt turned a quarter
+    turn without advancing is stopped there, before it is let go of; a shorter turn is left to
+    the next check, and a bolt that advanced its pitch passes."""
+    approach, step = np.array([0.0, 0.0, -1.0]), math.radians(1.2)
+
+    def turned_by(per_turn: float, cycles: int) -> AdvanceCheck:
+        check, angle = AdvanceCheck(0.003), 0.0
+        for _ in range(cycles):
+            check.update(np.array([0.0, 0.0, -per_turn * angle / (2 * math.pi)]), approach, step)
+            angle += step
+        return check
+
+    stuck = turned_by(0.0, 100)  # 119 deg: under the half turn of the regular check
+    assert stuck.turned > 0.5 * math.pi
+    short = stuck.before_release()
+    assert short is not None and short[1] == pytest.approx(0.0, abs=1e-12)
+    assert short[2] == pytest.approx(0.5 * 0.003 * short[0] / (2 * math.pi))
+    assert stuck.turned == 0.0  # checked: the next segment starts a new count
+    threaded = turned_by(0.003, 100)
+    assert threaded.before_release() is None and threaded.turned == 0.0
+    brief = turned_by(0.0, 50)  # 59 deg: too short to judge, carried over
+    kept = brief.turned
+    assert brief.before_release() is None and brief.turned == kept > 0.0

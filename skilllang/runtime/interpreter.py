@@ -429,6 +429,8 @@ class PracticeStep:
             tr = self.track[arm]
             velocity = 0.0 if tr.turn_wrist is None else st.wrist_angle - tr.turn_wrist
             if near_wrist_limit(st.wrist_angle, velocity, st.wrist_limits, margin):
+                if rg.advance is not None:  # never let go of a bolt that is not in its thread
+                    self._advance_short(phase, arm, rg.advance.before_release(), p["pitch"])
                 rg.mode, rg.cycles = "open", 0
                 lo, hi = st.wrist_limits
                 # turn back to two margins from the other limit (or by `regrasp_back`)
@@ -497,13 +499,18 @@ class PracticeStep:
 
     def _check_advance(self, phase: Phase, arm: str, st: ArmState, rg: _Regrasp,
                        turn: float, pitch: float) -> None:
-        """Every half turn of the holding hand, its advance against the pitch (AdvanceCheck): a
-        re-grasp segment is under one turn, and a bolt that is not in its thread falls when
-        the hand lets go of it."""
+        """Every half turn of the holding hand, and before it lets go, its advance against the
+        pitch (AdvanceCheck): a re-grasp segment is under one turn, and a bolt that is not in
+        its thread falls when the hand lets go of it."""
         if rg.advance is None:
             rg.advance = AdvanceCheck(pitch, self.options.advance_ratio)
         approach = np.asarray(st.tool_rotation, dtype=float)[:, 2]  # tool z, into the part
         short = rg.advance.update(np.asarray(st.tool_position, dtype=float), approach, turn)
+        self._advance_short(phase, arm, short, pitch)
+
+    def _advance_short(self, phase: Phase, arm: str, short: tuple[float, float, float] | None,
+                       pitch: float) -> None:
+        """Abort on an AdvanceCheck verdict that fell short."""
         if short is not None:
             turned, advanced, want = short
             self._event("abort", f"{phase.name}: not advancing", arm)

@@ -86,7 +86,8 @@ class AdvanceCheck:
     sensor noise), sampled once, would read as a bolt stepping back; and a mean angle lags as
     much as the mean position, so a short grasp segment is not under-read. `release` ends a
     grasp segment: the open hand's moves are not the part's advance (the turn and advance so
-    far are kept).
+    far are kept); `before_release` checks the turn so far when it is at least a quarter turn,
+    so that a hand never lets go of a bolt that is not in its thread.
     """
 
     pitch: float  # m per turn
@@ -108,6 +109,22 @@ class AdvanceCheck:
         self._angle = 0.0
         self._last = None
 
+    def before_release(self, min_turn: float = 0.5 * math.pi
+                       ) -> tuple[float, float, float] | None:
+        """The check of the turn since the last one, due now because the hand is about to let
+        go: a bolt that is not in its thread falls when it is released. Checked (and reset)
+        once the hand has turned `min_turn` since the last check; a shorter turn carries over
+        to the next segment, as it would have without a release."""
+        if self.turned < min_turn:
+            return None
+        return self._verdict()
+
+    def _verdict(self) -> tuple[float, float, float] | None:
+        want = self.ratio * self.pitch * self.turned / (2.0 * math.pi)
+        short = (self.turned, self.advanced, want) if self.advanced < want else None
+        self.turned, self.advanced = 0.0, 0.0
+        return short
+
     def update(self, position: np.ndarray, approach: np.ndarray, turn: float
                ) -> tuple[float, float, float] | None:
         if self._last is not None:  # the first cycle of a segment only sets the start
@@ -121,7 +138,4 @@ class AdvanceCheck:
         self._last = mean
         if self.turned < math.pi:
             return None
-        want = self.ratio * self.pitch * self.turned / (2.0 * math.pi)
-        short = (self.turned, self.advanced, want) if self.advanced < want else None
-        self.turned, self.advanced = 0.0, 0.0
-        return short
+        return self._verdict()
