@@ -164,3 +164,61 @@ def test_a_scenario_of_another_scene_than_the_skills_own_is_noted(tmp_path, caps
     code = main(["run", str(skill), "--practice", "1", "--scenario", "offset_2mm",
                  "--record", str(tmp_path / "t.rrd")])
     assert code == 0 and "note:" not in capsys.readouterr().err
+
+
+def test_default_recordings_of_one_second_get_their_own_files(tmp_path) -> None:
+    from skilllang.cli.run_commands import default_recording
+
+    skill = Path("skills/screw.skill")
+    names = [default_recording(skill, tmp_path) for _ in range(3)]
+    assert len(set(names)) == 3 and all(n.exists() for n in names)  # reserved on the spot
+    assert all(n.name.startswith("screw-") and n.suffix == ".rrd" for n in names)
+
+
+@pytest.mark.parametrize("outputs, message", [
+    (["--record", "{skill}"], "a recording's name must end in .rrd"),
+    (["--record", "{tmp}/run.txt"], "a recording's name must end in .rrd"),
+    (["--save", "{skill}"], "is the skill file itself"),
+    (["--record", "{tmp}/same.rrd", "--save", "{tmp}/same.rrd"], "name the same file"),
+])
+def test_outputs_that_would_overwrite_the_skill_or_each_other_are_refused(
+        outputs, message, tmp_path, capsys) -> None:
+    skill = tmp_path / "tiny.skill"
+    skill.write_text(TINY)
+    argv = [a.format(skill=skill, tmp=tmp_path) for a in outputs]
+    code = main(["run", str(skill), *argv])
+    assert code == 2
+    assert message in capsys.readouterr().err
+    assert skill.read_text() == TINY  # untouched
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["tiny.skill"]  # nothing written
+
+
+def test_sigterm_closes_the_run_like_ctrl_c_and_exits_143(tmp_path) -> None:
+    """A `kill` (or a CI's cancel) during a run on the real cell: the step is closed out, the
+    recording is complete and readable, the exit code is 128 + SIGTERM."""
+    import signal
+    import subprocess
+    import time
+
+    from skilllang.record import load_recording
+
+    skill = tmp_path / "long.skill"
+    skill.write_text(TINY.replace("for 0.2 s", "for 60 s"))
+    rrd = tmp_path / "long.rrd"
+    proc = subprocess.Popen([sys.executable, "-m", "skilllang.cli", "run", str(skill),
+                             "--record", str(rrd)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 60.0
+        while not (rrd.exists() and rrd.stat().st_size > 0) and time.monotonic() < deadline:
+            time.sleep(0.1)  # the recorder is open: the run is under way
+        time.sleep(1.0)
+        proc.send_signal(signal.SIGTERM)
+        out, err = proc.communicate(timeout=60)
+    finally:
+        proc.kill()
+    assert proc.returncode == 143, err
+    assert "interrupted" in err and "Traceback" not in err
+    assert f"recording: {rrd}" in out
+    events = load_recording(rrd).events()  # a truncated file would not load
+    assert "abort" in [e.label for e in events]

@@ -8,6 +8,7 @@ import ctypes
 import datetime as dt
 import json
 import os
+import signal
 import sys
 from dataclasses import replace
 from pathlib import Path
@@ -15,6 +16,7 @@ from typing import Any
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 EXIT_INTERRUPTED = 130  # 128 + SIGINT, what shells report for a Ctrl-C
+EXIT_TERMINATED = 143  # 128 + SIGTERM
 
 
 class CommandError(Exception):
@@ -78,16 +80,22 @@ def register(sub: argparse._SubParsersAction) -> None:
         "same main task with a PID force loop per controller (gains tuned automatically in "
         "--trials short trials) or with no force control, and print both summaries.",
     )
-    cmp.add_argument("skill", type=Path)
-    cmp.add_argument("--baseline", choices=("pid", "none"), default="pid")
-    cmp.add_argument("--practice", type=positive_int, metavar="N")
-    cmp.add_argument("--seed", type=seed_int, default=0)
-    cmp.add_argument("--scenario", metavar="NAME|FILE")
+    cmp.add_argument("skill", type=Path, help="the .skill file")
+    cmp.add_argument("--baseline", choices=("pid", "none"), default="pid",
+                     help="pid: a tuned PID force loop per controller; none: no force control "
+                     "(default pid)")
+    cmp.add_argument("--practice", type=positive_int, metavar="N",
+                     help="practice steps of the skill's run (default: the curriculum, then the "
+                     "main task once); the baseline runs the main task once")
+    cmp.add_argument("--seed", type=seed_int, default=0,
+                     help="seed of the scenario's draws, 0 or more (default 0)")
+    cmp.add_argument("--scenario", metavar="NAME|FILE", help="scenario name or TOML file")
     cmp.add_argument("--trials", type=positive_int, default=8,
                      help="trial budget of the PID gain search (default 8)")
     cmp.add_argument("--record", type=Path, metavar="PATH.rrd",
                      help="record the skill's run here")
-    cmp.add_argument("--json", action="store_true")
+    cmp.add_argument("--json", action="store_true",
+                     help="print both summaries as one JSON object")
     cmp.set_defaults(func=cmd_compare)
 
 
@@ -190,9 +198,46 @@ def new_cell(gui: bool = False) -> Any:
             raise
 
 
-def default_recording(skill: Path) -> Path:
+def default_recording(skill: Path, folder: Path = Path("runs")) -> Path:
+    """runs/<skill>-<time>.rrd, reserved by creating it exclusively: two runs started in the
+    same second get -2, -3, ... instead of writing into one file."""
     stamp = dt.datetime.now().strftime("%Y%m%d-%H%M%S")
-    return Path("runs") / f"{skill.stem}-{stamp}.rrd"
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError:
+        return folder / f"{skill.stem}-{stamp}.rrd"  # writable_file reports why
+    for n in range(1, 1000):
+        path = folder / (f"{skill.stem}-{stamp}.rrd" if n == 1 else f"{skill.stem}-{stamp}-{n}.rrd")
+        try:
+            os.close(os.open(path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644))
+        except FileExistsError:
+            continue
+        except OSError:
+            return path  # writable_file reports why
+        return path
+    raise CommandError(f"{folder}: no free recording name for {skill.stem} at {stamp}",
+                       EXIT_USAGE)
+
+
+def check_outputs(skill: Path, record: Path | None, save: Path | None = None) -> None:
+    """Outputs must not overwrite the skill or each other, and a recording is a .rrd (so that a
+    slip such as `--record my.skill` does not turn a source file into a binary recording)."""
+    def same(a: Path, b: Path) -> bool:
+        return a.resolve() == b.resolve()
+
+    if record is not None:
+        # a directory is writable_file's to report; a device such as /dev/null is a choice
+        special = record.exists() and not record.is_file()
+        if record.suffix != ".rrd" and not special:
+            raise CommandError(f"--record {record}: a recording's name must end in .rrd",
+                               EXIT_USAGE)
+        if same(record, skill):
+            raise CommandError(f"--record {record} is the skill file itself", EXIT_USAGE)
+    if save is not None:
+        if same(save, skill):
+            raise CommandError(f"--save {save} is the skill file itself", EXIT_USAGE)
+        if record is not None and same(save, record):
+            raise CommandError(f"--save and --record name the same file {save}", EXIT_USAGE)
 
 
 class ProgressLine:
@@ -257,8 +302,35 @@ def execute(program: Any, scenario: Any, *, practice: int | None, seed: int, gui
         cell.close()
 
 
+@contextlib.contextmanager
+def terminate_as_interrupt(received: list[int]) -> Any:
+    """SIGTERM (kill, a CI's cancel, `timeout`) stops a run as Ctrl-C does: the practice step
+    is closed out and the recording completed. The signal's number is appended to `received`."""
+    def handler(signum: int, frame: Any) -> None:
+        received.append(signum)
+        raise KeyboardInterrupt
+
+    try:
+        previous = signal.signal(signal.SIGTERM, handler)
+    except (ValueError, OSError):  # not the main thread: leave the default
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
 def _guarded(prog: str, fn: Any, args: argparse.Namespace) -> int:
-    """Run a command body; user errors print one message, never a traceback."""
+    """Run a command body; user errors print one message, never a traceback. A SIGTERM
+    exits 143 (128 + 15) after the same close-out as a Ctrl-C (130)."""
+    received: list[int] = []
+    with terminate_as_interrupt(received):
+        code = _run_guarded(prog, fn, args)
+    return EXIT_TERMINATED if received and code == EXIT_INTERRUPTED else code
+
+
+def _run_guarded(prog: str, fn: Any, args: argparse.Namespace) -> int:
     try:
         return int(fn(args))
     except CommandError as exc:
@@ -298,6 +370,7 @@ def _run(args: argparse.Namespace) -> int:
             vertices = load_vertices(args.load, program.source_hash, shapes)
         except VertexFileError as exc:
             raise CommandError(str(exc)) from None
+    check_outputs(args.skill, args.record, args.save)
     if args.save is not None:
         # checked before the run, so that a long practice run does not end in a lost save
         writable_file(args.save, "--save", "vertices.json")
@@ -356,6 +429,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
 def _compare(args: argparse.Namespace) -> int:
     program = load_program(args.skill)
     scenario = load_scene(args.scenario, program)
+    check_outputs(args.skill, args.record)
     if args.record is not None:
         writable_file(args.record, "--record", "run.rrd")
 
@@ -404,7 +478,8 @@ def _compare(args: argparse.Namespace) -> int:
     else:
         print(side_by_side(summary_table(skill), summary_table(base)))
         if tuning is not None:
-            print(f"PID gains tuned in {tuning.trials} trials (cost {tuning.cost:.3f} N^2): "
+            trials = f"{tuning.trials} trial" + ("s" if tuning.trials != 1 else "")
+            print(f"PID gains tuned in {trials} (cost {tuning.cost:.3f} N^2): "
                   + ", ".join(f"{n} kp={g.kp:.3g} ki={g.ki:.3g} kd={g.kd:.3g}"
                               for n, g in tuning.gains.items()))
         if skill.recording:

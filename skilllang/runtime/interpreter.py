@@ -257,7 +257,8 @@ class PracticeStep:
             # recording and the vertices of the steps completed before it
             cell.stop()
             self.result.interrupted = True
-            self.result.cause = f"phase {self.result.phase!r}: interrupted by the user (Ctrl-C)"
+            self.result.cause = (f"phase {self.result.phase!r}: interrupted (Ctrl-C or a "
+                                 "termination signal)")
             self._event("abort", self.result.cause)
         self.result.sim_time_s = cell.time()
         self.result.diagnostics = {k: float(v) for k, v in cell.diagnostics().items()}
