@@ -72,7 +72,14 @@ def test_export_refuses_vertices_of_another_skill_version(
     program = compile_file(src)
     vfile = tmp_path / "v.json"
     save_vertices(vfile, program.source_hash, learned_like(program, 1))
-    src.write_text(src.read_text() + "# edited after learning\n")
+    # a comment and the canonical layout do not change what the skill is: still its vertices
+    src.write_text(src.read_text().replace("\n", "  # a comment\n", 1) + "# edited\n")
+    assert main(["fmt", str(src)]) == 0
+    assert compile_file(src).source_hash == program.source_hash
+    assert main(["export", str(src), "--vertices", str(vfile)]) == 0
+    capsys.readouterr()
+    # another learning rate is another skill version
+    src.write_text(src.read_text().replace("rate 0.01 mm/N", "rate 0.02 mm/N", 1))
     assert main(["export", str(src), "--vertices", str(vfile)]) == 1
     assert "another version of the skill" in capsys.readouterr().err
     assert main(["export", str(src), "--vertices", str(tmp_path / "none.json")]) == 1
@@ -99,3 +106,21 @@ def test_name_vertex_picks_the_nearest_within_tolerance() -> None:
     assert name_vertex(0.19, singles, 0.02) == "Up"
     assert name_vertex(0.1, singles, 0.02) is None
     assert name_vertex(0.0, {}, 1.0) is None
+
+
+def test_unknown_singletons_never_name_a_learned_vertex(tmp_path: Path,
+                                                        capsys: pytest.CaptureFixture[str]
+                                                        ) -> None:
+    """screw.skill's MoveX has `Back = ?` ... and `Stay = 0 mm`: a vertex learned to 0 is
+    `Stay`, not the unknown `Back` (which reads as "move back"), whatever the tolerance."""
+    src = REPO / "skills" / "screw.skill"
+    program = compile_file(src)
+    learned = {n: s.controller.vertices.copy() for n, s in program.controllers.items()}
+    learned["XCtl"][:] = 0.0
+    vfile = tmp_path / "v.json"
+    save_vertices(vfile, program.source_hash, learned)
+    assert main(["export", str(src), "--vertices", str(vfile), "--tolerance", "1000"]) == 0
+    text = capsys.readouterr().out
+    rules = [line.strip() for line in text.splitlines() if "THEN MoveX" in line]
+    assert len(rules) == 5 and all(r.endswith("THEN MoveX Stay") for r in rules), rules
+    assert "Back = ?" not in text  # unknown singletons no rule uses any more are dropped

@@ -59,12 +59,12 @@ def test_vertices_of_another_skill_are_refused(tmp_path, capsys) -> None:
     from skilllang.fuzzy import save_vertices
 
     other = tmp_path / "other.json"
-    save_vertices(other, "f" * 64, {"ZCtl": [[0.0]]})
+    save_vertices(other, "f" * 64, {"ZCtl": [[0.0]]}, meta={"skill": "skills/grind.skill"})
     code = main(["run", "skills/screw.skill", "--load", str(other),
                  "--record", str(tmp_path / "r.rrd")])
     err = capsys.readouterr().err
     assert code == 1
-    assert "another version of the skill" in err
+    assert "another version of the skill or another skill (saved from skills/grind.skill)" in err
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="the display check is Linux's")

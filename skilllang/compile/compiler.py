@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import difflib
 import hashlib
 import itertools
+import json
 import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
@@ -84,6 +86,16 @@ def did_you_mean(name: str, candidates: Iterable[str]) -> str:
 
 
 def source_hash(text: str) -> str:
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+def content_hash(program: P.Program) -> str:
+    """sha256 of what the skill compiles to (controllers, tasks, curriculum; no positions, no
+    path): saved vertices stay valid through `skilllang fmt` and comments, and any change to
+    what the skill does invalidates them."""
+    from skilllang.compile.digest import digest
+
+    text = json.dumps(digest(program), sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 
@@ -926,16 +938,17 @@ class Compiler:
             return None
         skill = heads["skill"][0].name.text if heads["skill"] else _stem(self.file.path)
         scenario = heads["scenario"][0].name.text if heads["scenario"] else None
-        return P.Program(
+        program = P.Program(
             name=skill,
             source_path=self.file.path,
-            source_hash=source_hash(self.file.source),
+            source_hash="",
             controllers={k: v for k, v in specs.items() if v is not None},
             tasks={k: v for k, v in tasks.items() if v is not None},
             main_task=main_task,
             curriculum=tuple(curriculum),
             scenario=scenario,
         )
+        return dataclasses.replace(program, source_hash=content_hash(program))
 
 
 _EXAMPLES: dict[tuple[str, str], str] = {

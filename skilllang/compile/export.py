@@ -70,7 +70,9 @@ def export_skill(file: ast.SkillFile, program: Program, vertices: dict[str, np.n
         decl = next(it for it in file.items
                     if isinstance(it, ast.ControllerDecl) and it.name.text == name)
         odecl = outputs[out.name]
-        known = {k: (v or 0.0) / oscale for k, v in out.singletons.items()}
+        # an unknown (`?`) singleton has no value to name a vertex by: `Back = ?` must not
+        # read as 0, or a learned 0 would be exported as "move back"
+        known = {k: v / oscale for k, v in out.singletons.items() if v is not None}
         added = new_singletons.setdefault(out.name, [])
         known.update({s.name.text: float(s.value.text) for s in added if s.value})
         taken = set(known)

@@ -177,7 +177,7 @@ class Program:
 
     name: str
     source_path: str
-    source_hash: str  # sha256 of the source text; stored with saved vertices
+    source_hash: str  # content_hash: sha256 of what the skill compiles to; stored with vertices
     controllers: dict[str, ControllerSpec]
     tasks: dict[str, Task]
     main_task: str  # the task run after the curriculum (and by `skilllang run` without one)

@@ -119,9 +119,12 @@ def load_vertices(path: str | os.PathLike[str], expected_hash: str,
     target = Path(path)
     doc = read_vertex_file(target)
     if doc["source_hash"] != expected_hash:
+        meta = doc.get("meta")
+        learned_for = meta.get("skill") if isinstance(meta, dict) else None
+        where = f" (saved from {learned_for})" if isinstance(learned_for, str) else ""
         raise VertexFileError(f"{target}: vertices were learned for another version of the skill "
-                              f"(hash {doc['source_hash'][:12]}..., expected "
-                              f"{expected_hash[:12]}...)")
+                              f"or another skill{where} (hash {doc['source_hash'][:12]}..., "
+                              f"expected {expected_hash[:12]}...)")
     out: dict[str, np.ndarray] = {}
     for name, entry in doc["controllers"].items():
         try:
