@@ -104,6 +104,11 @@ def test_screw_recording_holds_the_run(screw_run) -> None:
         assert entity in entities, sorted(entities)[:60]
     labels = [e.label for e in rec.events()]
     assert labels == [e["label"] for s in doc["practice"] for e in s["events"]]
+    # a controller's output is recorded only where it is active: RCtl turns nothing in the
+    # first curriculum stage (approach and hold along z), ZCtl holds the force there
+    assert len(rec.scalars("controllers/RCtl/output").in_practice(0)) == 0
+    z0 = rec.scalars("controllers/ZCtl/output").in_practice(0)
+    assert 0 < len(z0) < doc["practice"][0]["cycles"]  # not during the approach's free flight
     # Fig. 4a: one mean-squared force error per practice step and axis, the run's own values
     mse = rec.mse_force()
     assert set(mse["bolt_hand.z"]) == set(range(len(doc["practice"])))

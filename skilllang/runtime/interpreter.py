@@ -533,7 +533,6 @@ class PracticeStep:
         for name, law in self.laws.items():
             spec = law.spec
             arm = spec.output.arm
-            u = 0.0
             free = arm not in regrasp or regrasp[arm].mode == "turn"
             if name in active and free and arm in readings:
                 r = readings[arm]
@@ -556,7 +555,7 @@ class PracticeStep:
                     law.learn(x, error, drift)
                     self.input_sums[name] = self.input_sums.get(name, 0.0) + x
                     self.input_counts[name] = self.input_counts.get(name, 0) + 1
-            outputs[arm][name] = u
+                outputs[arm][name] = u  # recorded only where active: 0 would read as "stay"
         for arm in cell.arms:
             if arm in nominal:
                 tr_n, rot_n, frame = nominal[arm]
