@@ -10,6 +10,7 @@ from scipy.interpolate import BSpline
 
 from skilllang.fuzzy import Partition
 from skilllang.fuzzy.bspline import basis_in_span
+from skilllang.fuzzy.partition import MIN_RELATIVE_WIDTH
 
 
 def random_partition(seed: int, order: int, n_inner: int) -> Partition:
@@ -19,7 +20,8 @@ def random_partition(seed: int, order: int, n_inner: int) -> Partition:
 
 
 knot_lists = st.lists(st.floats(-9.5, 9.5, allow_nan=False), min_size=0, max_size=6,
-                      unique=True).map(lambda v: [-10.0, *sorted(v), 10.0])
+                      unique=True).map(lambda v: [-10.0, *sorted(v), 10.0]).filter(
+    lambda k: min(np.diff(k)) >= 20.0 * MIN_RELATIVE_WIDTH)  # narrower ones are refused
 
 
 def well_spaced(knots: list[float]) -> bool:
@@ -73,6 +75,13 @@ def test_uniform_rejects_bad_arguments(args, message):
 def test_from_knots_rejects_bad_knots(knots):
     with pytest.raises(ValueError, match="knots"):
         Partition.from_knots(knots, 3)
+
+
+def test_an_interval_too_narrow_to_divide_by_is_refused():
+    Partition.from_knots([-10.0, 0.0, 1e-10, 10.0], 3)  # fine: 5e-12 of the universe
+    for tiny in (1e-12, 5e-324):  # the latter's reciprocal overflows to inf
+        with pytest.raises(ValueError, match="knot intervals must be at least"):
+            Partition.from_knots([-10.0, 0.0, tiny, 10.0], 3)
 
 
 @pytest.mark.parametrize("order", [2, 3, 4, 5])

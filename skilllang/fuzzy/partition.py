@@ -15,6 +15,8 @@ from skilllang.fuzzy.bspline import (
     span_polynomials,
 )
 
+MIN_RELATIVE_WIDTH = 1e-12  # narrowest knot interval, relative to the universe
+
 
 def virtual_spacings(spacings: Sequence[float], count: int) -> list[float]:
     """Spacings of the `count` virtual knots beyond one end: the inner spacings mirrored.
@@ -63,6 +65,12 @@ class Partition:
             raise ValueError(f"partition knots must be finite, got {inner}")
         if any(b <= a for a, b in zip(inner, inner[1:], strict=False)):
             raise ValueError(f"partition knots must be strictly increasing, got {inner}")
+        # the basis divides by interval widths: one below 1e-12 of the universe is a typo, and
+        # a subnormal one would overflow to inf
+        narrowest = min(b - a for a, b in zip(inner, inner[1:], strict=False))
+        if narrowest < MIN_RELATIVE_WIDTH * (inner[-1] - inner[0]):
+            raise ValueError(f"knot intervals must be at least {MIN_RELATIVE_WIDTH:g} of the "
+                             f"universe's width, got one of {narrowest:g}")
         knots = extend_knots(inner, self.order)
         knots.setflags(write=False)
         object.__setattr__(self, "inner", inner)
