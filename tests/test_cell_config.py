@@ -166,11 +166,16 @@ def test_sensor_noise_is_seeded() -> None:
         s = WristSensor(alpha=1.0, delay=0, noise=0.1, rng=np.random.default_rng(seed))
         s.reset(np.zeros(6))
         out = []
-        for _ in range(10):
+        for _ in range(400):
             s.update(np.zeros(6), 5)
             out.append(s.reading())
         return np.array(out)
 
-    assert np.array_equal(trace(1), trace(1))
-    assert not np.array_equal(trace(1), trace(2))
-    assert 0.02 < trace(1)[:, :3].std() < 0.1  # mean of 5 samples: 0.1 / sqrt(5)
+    one = trace(1)
+    assert np.array_equal(one, trace(1))
+    assert not np.array_equal(one, trace(2))
+    # a cycle's reading is the mean of its 5 samples: std 0.1 / sqrt(5) = 0.045 N, and the
+    # torque axes get 0.02 m times the force's
+    force_std, torque_std = one[:, :3].std(), one[:, 3:].std()
+    assert force_std == pytest.approx(0.1 / np.sqrt(5), rel=0.1)
+    assert torque_std == pytest.approx(0.02 * force_std, rel=0.1)

@@ -253,24 +253,22 @@ def test_an_off_centre_grasp_gives_a_cross_force_turning_with_the_hand(
     assert len(small) > 50 and len(large) > 50
     assert large[-1, 0] - large[0, 0] > np.radians(150.0)
 
-    def fit(rows: np.ndarray, harmonic: float) -> tuple[float, float]:
-        """Least-squares Fx, Fy = c + a cos(h*theta) + b sin(h*theta): (amplitude, R^2)."""
-        th = rows[:, 0] * harmonic
-        basis = np.column_stack([np.ones_like(th), np.cos(th), np.sin(th)])
-        amp2, ss_res, ss_tot = 0.0, 0.0, 0.0
-        for col in (1, 2):
-            y = rows[:, col]
-            coef, *_ = np.linalg.lstsq(basis, y, rcond=None)
-            amp2 += coef[1] ** 2 + coef[2] ** 2
-            ss_res += float(np.sum((y - basis @ coef) ** 2))
-            ss_tot += float(np.sum((y - y.mean()) ** 2))
-        return float(np.sqrt(amp2 / 2)), 1.0 - ss_res / ss_tot
+    def fit(rows: np.ndarray) -> tuple[float, float, float]:
+        """Least squares Fx + i Fy = c + A e^(i theta) + B e^(-i theta): (|A|, |B|, R^2).
+        The tool's approach axis points down, so a force fixed in the tool frame turns the
+        other way in the base frame: B, once per turn of the wrist."""
+        th, z = rows[:, 0], rows[:, 1] + 1j * rows[:, 2]
+        basis = np.column_stack([np.ones_like(th), np.exp(1j * th), np.exp(-1j * th)])
+        coef, *_ = np.linalg.lstsq(basis, z, rcond=None)
+        r2 = 1.0 - np.sum(np.abs(z - basis @ coef) ** 2) / np.sum(np.abs(z - z.mean()) ** 2)
+        return float(abs(coef[1])), float(abs(coef[2])), float(r2)
 
-    amp_large, r2_large = fit(large, 1.0)
-    amp_small, _ = fit(small, 1.0)
-    # In the base frame the cross force of the 2 mm offset swings once per turn of the hand
-    # (it oscillates at the rotation frequency), and more than for 0.5 mm.
+    against_large, amp_large, r2_large = fit(large)
+    against_small, amp_small, _ = fit(small)
+    # In the base frame the cross force of the 2 mm offset turns once per turn of the hand,
+    # with it (a drift, or a force turning the other way, would not fit B alone), and it is
+    # larger than for 0.5 mm.
     assert r2_large > 0.8
-    assert r2_large > fit(large, 2.0)[1]
+    assert amp_large > 5.0 * against_large and amp_small > 3.0 * against_small
     assert amp_large > 2.0 * amp_small
     assert 0.3 < amp_large < 10.0  # N: a cross force of the papers' order

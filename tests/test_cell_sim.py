@@ -11,7 +11,9 @@ import pytest
 from skilllang.cell import PyBulletCell, load_scenario
 from skilllang.cell.api import Scenario
 from skilllang.cell.kinematics import forward
+from skilllang.cell.parts import BlockGeometry
 from skilllang.cell.scenario import PARAMS
+from skilllang.cell.scenes import FIXTURE_MASS
 
 B, N = "bolt_hand", "nut_hand"
 G = 9.81
@@ -93,27 +95,30 @@ def test_commands_move_the_tool_in_its_frame_and_stop_freezes(cell: PyBulletCell
     assert np.linalg.norm(cell.state(B).tool_position - held) < 5e-4
 
 
-def transport(cell: PyBulletCell, params: dict[str, float]) -> np.ndarray:
-    """Carry the ledge 3 cm along x and back with both hands; the internal force per cycle."""
+def transport(cell: PyBulletCell, params: dict[str, float]) -> tuple[np.ndarray, np.ndarray]:
+    """Carry the ledge 3 cm along x and back with both hands; per cycle the internal force
+    (ground truth) and the norm of the force the bolt-hand's sensor reads."""
     cell.reset(Scenario("t", "transport", params), 4)
-    out = []
+    internal, sensed = [], []
     for k in range(150):
         v = 0.02 if k < 75 else -0.02
         for arm in (B, N):
             cell.command(arm, np.array([v * 0.02, 0.0, 0.0]), np.zeros(3), frame="world")
         cell.step()
-        out.append(cell.diagnostics()["internal_force"])
-    return np.array(out)
+        internal.append(cell.diagnostics()["internal_force"])
+        sensed.append(float(np.linalg.norm(cell.state(B).wrench[:3])))
+    return np.array(internal), np.array(sensed)
 
 
 def test_a_closed_chain_with_tracking_error_builds_internal_force(cell: PyBulletCell) -> None:
-    with_error = transport(cell, {"tracking_error_deg": 0.1})
-    exact = transport(cell, {"tracking_error_deg": 0.1, "exact_tracking": 1.0})
+    with_error, sensed_with_error = transport(cell, {"tracking_error_deg": 0.1})
+    exact, sensed_exact = transport(cell, {"tracking_error_deg": 0.1, "exact_tracking": 1.0})
     assert with_error.mean() > 1.0  # seed 000 Fig. 3: newtons of internal force
     assert exact.max() < 0.5  # both arms exactly on their targets: (almost) none
     assert with_error.mean() > 10 * exact.mean()
     # The sensors see it too: the two hands are pulled (or pushed) against each other.
-    assert np.abs(cell.state(B).wrench[:3]).max() < 0.5
+    assert sensed_with_error.mean() == pytest.approx(with_error.mean(), rel=0.15)
+    assert sensed_exact.mean() < 0.5
 
 
 def trace(cell: PyBulletCell, name: str, seed: int, cycles: int = 20) -> np.ndarray:
@@ -289,12 +294,13 @@ def test_the_block_and_its_fixture_are_one_body_the_nut_hand_holds(cell: PyBulle
     cell.reset(load_scenario("default"), 1)
     block = cell._scene.parts["block"]
     assert pb.getNumConstraints(physicsClientId=c) == 2  # the two grasps
-    assert pb.getDynamicsInfo(block, -1, physicsClientId=c)[0] == pytest.approx(0.18)
+    mass = BlockGeometry().mass + FIXTURE_MASS  # block and bar
+    assert pb.getDynamicsInfo(block, -1, physicsClientId=c)[0] == pytest.approx(mass)
     run(cell, 10)
     d = cell.diagnostics()
     nominal = [d["scene.hole_x"], d["scene.hole_y"], d["scene.hole_z"]]
     assert [d["hole.x"], d["hole.y"], d["hole.z"]] == pytest.approx(nominal, abs=2e-4)
-    weight = (gripper_mass(cell, N) + 0.18) * G
+    weight = (gripper_mass(cell, N) + mass) * G
     assert abs(d[f"{N}.raw_fz"]) == pytest.approx(weight, rel=0.05)
     pb.setPhysicsEngineParameter(reportSolverAnalytics=1, physicsClientId=c)
     try:

@@ -276,7 +276,11 @@ def test_all_errors_in_one_pass_sorted_by_position() -> None:
             .replace("main screw", "main nope")
             .replace("IF TzErr IS Neg THEN Turn Left", "IF TzErr IS Neg THEN Turn Down"))
     found = errors(text)
-    assert len(found) >= 4
+    for expected in ("input Dist has 3 terms in its partition, but 2 names are given",
+                     "'Down' is not a singleton of output Turn",
+                     "approach speed: N is a force (N), expected a speed (mm/s)",
+                     "main: undefined task 'nope'"):
+        assert sum(expected in e for e in found) == 1, (expected, found)
     positions = [tuple(int(n) for n in e.split(":")[:2]) for e in found]
     assert positions == sorted(positions)
     with pytest.raises(SkillErrors) as info:
@@ -349,11 +353,16 @@ def test_the_errors_inside_a_duplicate_or_an_unresolved_controller_are_reported(
 
 
 def test_huge_partitions_are_refused_not_allocated() -> None:
+    # 60 terms of order 6 on one input of a two-input controller are big but allowed ...
     text = mutate("granularity 3", "granularity 60").replace(
-        "terms Near, Mid, Far", "terms " + ", ".join(f"T{i}" for i in range(60)))
-    text = text.replace("order 3\n", "order 6\n")
+        "terms Near, Mid, Far", "terms Near, Mid, Far, " + ", ".join(f"T{i}" for i in range(57)))
+    text = text.replace("Dist: distance(bolt_hand) in [300 mm, 500 mm] granularity 60",
+                        "Dist: distance(bolt_hand) in [300 mm, 500 mm] order 6 granularity 60")
+    big_but_fine = compile_source(text, "t.skill")
+    assert big_but_fine.controllers["ZCtl"].controller.partitions[1].order == 6
+    # ... and an undefined input beside it is that error alone, not a size error
     found = errors(text.replace("from FzErr, Dist", "from FzErr, Dist, Dist2"))
-    assert found  # an undefined input is reported; the big one compiles on its own
+    assert len(found) == 1 and "undefined input 'Dist2'" in found[0], found
     big = "\n".join([
         "input A: force(bolt_hand, x) in [-1 N, 1 N] granularity 60",
         "    terms " + ", ".join(f"T{i}" for i in range(60)),

@@ -19,6 +19,8 @@ from skilllang.compile import compile_file
 from skilllang.fuzzy import load_vertices
 from skilllang.record import load_recording
 
+pytestmark = pytest.mark.slow  # end-to-end runs on the real cell: -m 'not slow' skips them
+
 # No force control: the bolt-hand reaches the block face, then is driven 40 mm further into it.
 PUSH = """skill push
 task t
@@ -200,8 +202,9 @@ def test_a_bolt_turned_on_the_block_face_stops_as_not_advancing(tmp_path, capsys
 
 
 def test_a_turn_past_the_wrist_limit_stops_there_not_at_the_time_out(tmp_path, capsys) -> None:
-    """The wrist turns about 300 deg: a 400 deg rotate stalls at the limit, and the phase
-    ends there with the cause, not 60 s later with a time-out."""
+    """A 400 deg rotate runs into the wrist's limit (its range is about 300 deg, and the turn
+    starts inside it) and the phase ends there with the cause, not 60 s later with a
+    time-out."""
     skill, rrd = tmp_path / "turn.skill", tmp_path / "turn.rrd"
     skill.write_text("skill turn\ntask t\n    rotate bolt_hand by 400 deg speed 90 deg/s\nmain t\n")
     code, doc, err = run_json(["run", str(skill), "--record", str(rrd)], capsys)
@@ -210,5 +213,8 @@ def test_a_turn_past_the_wrist_limit_stops_there_not_at_the_time_out(tmp_path, c
     assert re.fullmatch(r"phase 'rotate' \(rotate\): bolt_hand reached its wrist limit at "
                         r"-?\d+ deg after turning \d+ deg without its guard firing",
                         step["cause"]), step["cause"]
-    assert step["sim_time_s"] < 5.0  # 400 deg at 90 deg/s would take 4.4 s; a time-out 60 s
+    turned = int(re.search(r"after turning (\d+) deg", step["cause"]).group(1))
+    assert 0 < turned < 360  # up to the limit from where the wrist was, not the 400 deg asked
+    # stopped when it got there (90 deg/s), not at the 4.4 s of the whole turn or a time-out
+    assert step["sim_time_s"] < min(turned / 90.0 + 1.0, 4.0)
     assert_complete_recording(rrd, doc)

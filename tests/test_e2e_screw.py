@@ -24,6 +24,8 @@ from skilllang.fuzzy import load_vertices
 from skilllang.record import load_recording
 from skilllang.runtime import RunOptions, fuzzy_laws, run_program
 
+pytestmark = pytest.mark.slow  # end-to-end runs on the real cell: -m 'not slow' skips them
+
 ROOT = Path(__file__).resolve().parent.parent
 SCREW = ROOT / "skills" / "screw.skill"
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -13,17 +14,22 @@ from skilllang.compile import compile_file
 from skilllang.record import Recorder, load_recording
 from skilllang.runtime import RunOptions, fuzzy_laws, run_program
 
+pytestmark = pytest.mark.slow  # end-to-end runs on the real cell: -m 'not slow' skips them
+
 ROOT = Path(__file__).resolve().parent.parent
 
 
 def run_skill(name: str, practice: int | None, scenario: str | Path | None = None,
-              rrd: Path | None = None):
+              rrd: Path | None = None, learn: bool = True, main_only: bool = False):
     program = compile_file(ROOT / "skills" / f"{name}.skill")
+    if main_only:
+        program = dataclasses.replace(program, curriculum=())
     cell = new_cell()
     recorder = Recorder(rrd, {"skill": name}, arms=tuple(cell.arms)) if rrd else None
     try:
         return run_program(program, cell, load_scenario(scenario or program.scenario or name),
-                           RunOptions(practice=practice), fuzzy_laws(program), recorder)
+                           RunOptions(practice=practice, learn=learn), fuzzy_laws(program),
+                           recorder)
     finally:
         if recorder is not None:
             recorder.close()
@@ -56,23 +62,36 @@ def test_transport_internal_force_falls_over_practice_steps(tmp_path) -> None:
     assert all(b <= a * 1.02 for a, b in zip(mse, mse[1:], strict=False))  # no relapse
 
 
+def grind_contact_force(rrd: Path, step: int) -> np.ndarray:
+    """Both hands' z force over the contact phase of a practice step, after its first second
+    (the contact transient)."""
+    rec = load_recording(rrd)
+    phases = [p for p in rec.phases() if p.practice == step]
+    start = next(p.time for p in phases if p.phase == "move")  # the contact phase
+    end = next(p.time for p in phases if p.phase == "move_2")
+    fb = rec.scalars("arms/bolt_hand/force/z").in_practice(step)
+    fn = rec.scalars("arms/nut_hand/force/z").in_practice(step)
+    keep = (fb.sim_time >= start + 1.0) & (fb.sim_time < end)
+    return fb.values[keep] + fn.values[keep]  # both hands press the ledge on the bar
+
+
 def test_grind_holds_minus_5_newton_after_learning(tmp_path) -> None:
+    """-5 N +- 1 N after the curriculum. The skill's map starts close (the same main task run
+    without learning already holds -4.99 N): what learning adds is that the steady offset goes."""
     rrd = tmp_path / "grind.rrd"
     result = run_skill("grind", None, rrd=rrd)
     assert result.success, result.cause
-    last = len(result.practice) - 1
-    rec = load_recording(rrd)
-    phases = [p for p in rec.phases() if p.practice == last]
-    start = next(p.time for p in phases if p.phase == "move")  # the contact phase
-    end = next(p.time for p in phases if p.phase == "move_2")
-    fb = rec.scalars("arms/bolt_hand/force/z").in_practice(last)
-    fn = rec.scalars("arms/nut_hand/force/z").in_practice(last)
-    keep = (fb.sim_time >= start + 1.0) & (fb.sim_time < end)  # after the contact transient
-    total = fb.values[keep] + fn.values[keep]  # both hands press the ledge on the bar
-    print(f"grind contact force after learning: mean {total.mean():.2f} N, "
+    total = grind_contact_force(rrd, len(result.practice) - 1)
+    print(f"grind contact force after learning: mean {total.mean():.3f} N, "
           f"5-95% [{np.percentile(total, 5):.2f}, {np.percentile(total, 95):.2f}] N")
     assert total.mean() == pytest.approx(-5.0, abs=1.0)
     assert np.mean(np.abs(total + 5.0) <= 1.0) >= 0.95
+    frozen_rrd = tmp_path / "grind_frozen.rrd"
+    frozen = run_skill("grind", 1, rrd=frozen_rrd, learn=False, main_only=True)
+    assert frozen.success, frozen.cause
+    untaught = grind_contact_force(frozen_rrd, 0)
+    print(f"the same without learning: mean {untaught.mean():.3f} N")
+    assert abs(total.mean() + 5.0) < 0.3 * abs(untaught.mean() + 5.0)
 
 
 def test_compare_against_a_pid_baseline_tuned_within_its_trial_budget(capsys) -> None:

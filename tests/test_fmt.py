@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import shutil
 from pathlib import Path
 
@@ -37,12 +38,28 @@ def same_program(a: Program, b: Program) -> None:
     assert digest(a) == digest(b)
 
 
+def mess_up(text: str) -> str:
+    """The same skill laid out badly (comments as they were): spaces around commas and `=`,
+    two-space indents."""
+    lines = []
+    for line in text.splitlines(keepends=True):
+        code, hash_, comment = line.partition("#")
+        code = re.sub(r"^    ", "  ", re.sub(r" = ", "=", re.sub(r", ", " ,   ", code)))
+        lines.append(code + hash_ + comment)
+    return "".join(lines)
+
+
 @pytest.mark.parametrize("path", SKILLS, ids=lambda p: p.name)
 def test_fmt_of_every_example_is_idempotent_and_keeps_the_program(path: Path) -> None:
+    """fmt of each example laid out badly gives the canonical file back (and is idempotent
+    from there), and the badly laid-out file compiles to the same program."""
     text = path.read_text(encoding="utf-8")
-    formatted = format_skill(parse(text, str(path)))
+    messy = mess_up(text)
+    assert messy != text
+    formatted = format_skill(parse(messy, str(path)))
+    assert formatted == format_skill(parse(text, str(path)))
     assert format_skill(parse(formatted, str(path))) == formatted
-    same_program(compile_source(text, str(path)), compile_source(formatted, str(path)))
+    same_program(compile_source(messy, str(path)), compile_source(formatted, str(path)))
 
 
 @pytest.mark.parametrize("path", SKILLS, ids=lambda p: p.name)

@@ -140,7 +140,7 @@ def test_installed_layout_without_the_source_tree(tmp_path: Path) -> None:
 
 
 def test_real_wheel_carries_the_grammar(tmp_path: Path) -> None:
-    pytest.importorskip("hatchling")  # not in the project venv; the layout test above covers it
+    pytest.importorskip("hatchling")  # the build backend (installed by `make`)
     done = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps",
                            "--no-build-isolation", "-w", str(tmp_path), str(REPO)],
                           capture_output=True, text=True, timeout=300)

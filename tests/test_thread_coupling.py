@@ -277,9 +277,9 @@ def cross_force_swing(offset: float) -> tuple[float, float]:
 def test_off_centre_grasp_gives_a_cross_force_at_the_rotation_frequency():
     amp_2, ratio_2 = cross_force_swing(0.002)
     amp_05, _ = cross_force_swing(0.0005)
-    assert ratio_2 == pytest.approx(1.0, abs=0.35)  # one FFT bin over three turns
+    assert ratio_2 == pytest.approx(1.0, abs=0.1)  # bins are 1/3 apart over three turns
     assert amp_2 > 3.0 * amp_05
-    assert amp_2 == pytest.approx(0.002 * ThreadParams().k_radial, rel=0.25)
+    assert amp_2 == pytest.approx(0.002 * ThreadParams().k_radial, rel=0.05)
 
 
 def test_large_tilt_jams_and_resists_rotation(rig):
@@ -389,8 +389,8 @@ def test_oblique_grasp_gives_a_cyclic_cross_force_growing_with_the_tilt():
     amp_2, ratio_2, states_2 = oblique_swing(2.0)
     amp_1, _, states_1 = oblique_swing(1.0)
     assert states_1 == states_2 == {STATE_CODE["engaged"]}  # small tilts do not jam
-    assert ratio_2 == pytest.approx(1.0, abs=0.5)  # one FFT bin over two turns
-    assert amp_2 == pytest.approx(2.0 * amp_1, rel=0.15)
+    assert ratio_2 == pytest.approx(1.0, abs=0.1)  # bins are 1/2 apart over two turns
+    assert amp_2 == pytest.approx(2.0 * amp_1, rel=0.05)
     assert amp_1 > 0.5
 
 
@@ -446,15 +446,11 @@ def test_a_bolt_pressed_against_the_bore_wall_rests_on_the_thread_start():
         r.close()
 
 
-def test_written_out_pose_and_velocity_match_the_reference_helpers(rig):
-    """apply() inlines quat_rotate/quat_multiply/hole_coordinates/cross for speed; on a moving,
-    tilted, off-centre bolt they must give what the named helpers give (to rounding)."""
+def assert_inlined_pose_matches_the_helpers(rig) -> tuple[tuple, tuple]:
+    """The coupling's inlined pose and relative velocity against the named helpers; returns
+    (v_rel, w_rel)."""
     from skilllang.cell import thread as t
 
-    rig.x += 0.0015
-    rig.tilt = math.radians(3.0)
-    start_on_thread(rig)
-    rig.turn(0.7, speed=3.0)
     c, cp = rig.c, rig.coupling
     pose = cp._poses()
     pos_b, q_b = pb.getBasePositionAndOrientation(rig.bolt, physicsClientId=c)
@@ -480,9 +476,46 @@ def test_written_out_pose_and_velocity_match_the_reference_helpers(rig):
     qi = t.quat_conjugate(q_k)
     np.testing.assert_allclose(v_rel, t.quat_rotate(qi, v), rtol=0, atol=1e-15)
     np.testing.assert_allclose(w_rel, t.quat_rotate(qi, w), rtol=0, atol=1e-15)
+    return v_rel, w_rel
+
+
+def test_written_out_pose_and_velocity_match_the_reference_helpers(rig):
+    """apply() inlines quat_rotate/quat_multiply/hole_coordinates/cross for speed; on a moving,
+    tilted, off-centre bolt they must give what the named helpers give (to rounding)."""
+    from skilllang.cell import thread as t
+
+    rig.x += 0.0015
+    rig.tilt = math.radians(3.0)
+    start_on_thread(rig)
+    rig.turn(0.7, speed=3.0)
+    cp = rig.coupling
+    pose = cp._poses()
+    v_rel, w_rel = assert_inlined_pose_matches_the_helpers(rig)
     assert math.hypot(*v_rel) > 0.0 or math.hypot(*w_rel) > 0.0  # it was moving
     # the inlined twist/unwrap of apply() gives the helpers' angle for this same pose
     theta_prev = cp.theta
     cp.apply()
     assert cp.theta == pytest.approx(
         t.unwrap_angle(theta_prev, t.clockwise_angle(pose.q_rel)), rel=0, abs=1e-15)
+
+
+def test_written_out_pose_and_velocity_follow_a_turned_moving_block():
+    """The same against the helpers with the block turned about all three axes and moving
+    (the default rig's block sits still in the identity orientation, where a missing
+    conjugate or a wrong sign of the block's own rotation would not show)."""
+    rig = Rig(block_held=True, block_yaw=0.7)
+    try:
+        rig.x += 0.0015
+        start_on_thread(rig)
+        rig.turn(0.7, speed=3.0)
+        c = rig.c
+        pos_k, _ = pb.getBasePositionAndOrientation(rig.block, physicsClientId=c)
+        pb.resetBasePositionAndOrientation(rig.block, pos_k,
+                                           pb.getQuaternionFromEuler([0.2, -0.3, 0.7]),
+                                           physicsClientId=c)
+        pb.resetBaseVelocity(rig.block, [0.01, -0.02, 0.005], [0.3, -0.2, 0.5],
+                             physicsClientId=c)
+        v_rel, w_rel = assert_inlined_pose_matches_the_helpers(rig)
+        assert math.hypot(*w_rel) > 0.1  # the block's own turn is in it
+    finally:
+        rig.close()

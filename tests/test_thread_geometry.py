@@ -268,9 +268,9 @@ def test_contact_wrench_engaged_offset_gives_minus_k_radial_offset():
     z = helix_height(theta, 0.0, g.pitch, g.top)
     w = contact_wrench(g, p, "engaged", _kin(g, (0.001, 0.0, z), theta=theta))
     assert w.radial_force == pytest.approx((-p.k_radial * 0.001, 0.0))
-    assert w.force == pytest.approx((-3.0, 0.0, 0.0))
+    assert w.force == pytest.approx((-p.k_radial * 0.001, 0.0, 0.0))
     assert w.axial_force == pytest.approx(0.0, abs=1e-12)
-    assert w.radial_load == pytest.approx(3.0)
+    assert w.radial_load == pytest.approx(p.k_radial * 0.001)
 
 
 def test_contact_wrench_helical_error_gives_axial_force_and_lead_torque():
@@ -278,11 +278,12 @@ def test_contact_wrench_helical_error_gives_axial_force_and_lead_torque():
     theta = 3 * math.tau
     z = helix_height(theta, 0.0, g.pitch, g.top) + 0.001  # 1 mm too far out
     w = contact_wrench(g, p, "engaged", _kin(g, (0.0, 0.0, z), theta=theta))
-    assert w.axial_force == pytest.approx(-3.0)  # pulled in
+    pull = p.k_axial * 0.001
+    assert w.axial_force == pytest.approx(-pull)  # pulled in
     assert w.helix_error == pytest.approx(0.001)
     # the pull turns the bolt clockwise (down the helix), friction at its anchor adds nothing
-    assert w.axis_torque == pytest.approx(-3.0 * g.pitch / math.tau)
-    assert w.torque[2] == pytest.approx(3.0 * g.pitch / math.tau)  # clockwise is about -z
+    assert w.axis_torque == pytest.approx(-pull * g.pitch / math.tau)
+    assert w.torque[2] == pytest.approx(pull * g.pitch / math.tau)  # clockwise is about -z
 
 
 def test_contact_wrench_seated_torsional_stop():
