@@ -101,8 +101,8 @@ class Learner:
         self.controller = controller
         self.rule = rule
         self.delay = int(delay)
-        history = rule.window if rule.kind == "c" else 0
-        self._firings: deque[Firing | Active] = deque(maxlen=self.delay + history)
+        self._history = rule.window if rule.kind == "c" else 0  # firings kept for take-backs
+        self._firings: deque[Firing | Active] = deque(maxlen=self.delay + self._history)
         # previous errors e(t-1)..e(t-T); at least one for the sign-change test
         self._errors: deque[float] = deque(maxlen=max(rule.window, 1))
         self.practice_step = 0
@@ -164,7 +164,13 @@ class Learner:
             else:
                 applied = self.step_size(e, float(drift))
             if applied != 0.0:
-                self._move(buffered[-self.delay], applied)
+                # (a) and (b) keep just `delay` firings: the oldest is x(t - delay)'s
+                old = buffered[0] if self._history == 0 else buffered[-self.delay]
+                if isinstance(old, Firing):
+                    # indices within one firing are distinct, so a fancy-index add is exact
+                    self.controller.flat_vertices[old.index] += applied * old.weight
+                else:  # an Active block: its weights are built only now, scaled on the way
+                    self.controller.add_to_block(old, applied)
         self._errors.append(e)
         # the cheap Active (memoised by the evaluation of x_now) stands in for its Firing
         buffered.append(firing if firing is not None else self.controller.active(x_now))
