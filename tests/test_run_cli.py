@@ -222,3 +222,22 @@ def test_sigterm_closes_the_run_like_ctrl_c_and_exits_143(tmp_path) -> None:
     assert f"recording: {rrd}" in out
     events = load_recording(rrd).events()  # a truncated file would not load
     assert "abort" in [e.label for e in events]
+
+
+@pytest.mark.parametrize("after", [0.2, 0.4])
+def test_ctrl_c_while_the_command_is_still_loading_prints_no_traceback(after, tmp_path) -> None:
+    """Interrupted during its imports (numpy, the compiler, PyBullet: the first second or so),
+    the command says so in one line and exits 130."""
+    import signal
+    import subprocess
+    import time
+
+    proc = subprocess.Popen([sys.executable, "-m", "skilllang.cli", "run", "skills/screw.skill",
+                             "--record", str(tmp_path / "r.rrd")],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(after)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert "Traceback" not in err, err
+    assert proc.returncode == 130, (proc.returncode, err)
+    assert "interrupted" in err

@@ -142,3 +142,9 @@ def test_summary_json_shape() -> None:
 def test_side_by_side_keeps_both_blocks() -> None:
     text = side_by_side("a\nbb\nccc", "1\n2")
     assert text.splitlines() == ["a      1", "bb     2", "ccc"]
+
+
+def test_side_by_side_stacks_the_blocks_when_the_terminal_is_too_narrow() -> None:
+    left, right = "a" * 50 + "\nb", "c" * 50 + "\nd"
+    assert side_by_side(left, right, columns=104).splitlines()[0] == "a" * 50 + "    " + "c" * 50
+    assert side_by_side(left, right, columns=103) == left + "\n\n" + right

@@ -6,8 +6,6 @@ import argparse
 import sys
 from collections.abc import Sequence
 
-from skilllang.cli import lang_commands, run_commands
-
 # Exit codes shared by every command, so that scripts can rely on them.
 EXIT_OK = 0
 EXIT_FAILED = 1  # the file has errors, or the run failed / was aborted
@@ -31,12 +29,23 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    # imported here, inside main's Ctrl-C handling: they load numpy and the compiler (0.5 s)
+    from skilllang.cli import lang_commands, run_commands
+
     lang_commands.register(sub)
     run_commands.register(sub)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    try:
+        return _main(argv)
+    except KeyboardInterrupt:  # run and compare close out their own runs; this is the rest
+        print("skilllang: interrupted", file=sys.stderr)
+        return 130
+
+
+def _main(argv: Sequence[str] | None) -> int:
     parser = build_parser()
     try:
         args, extra = parser.parse_known_args(argv)
@@ -46,11 +55,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             commands.choices[args.command].error("unrecognized arguments: " + " ".join(extra))
     except SystemExit as exc:  # argparse exits 2 on usage errors and 0 on --help
         return int(exc.code or 0)
-    try:
-        return int(args.func(args))
-    except KeyboardInterrupt:  # run and compare close out their own runs; this is the rest
-        print("skilllang: interrupted", file=sys.stderr)
-        return 130
+    return int(args.func(args))
 
 
 if __name__ == "__main__":

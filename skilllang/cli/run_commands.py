@@ -8,6 +8,7 @@ import ctypes
 import datetime as dt
 import json
 import os
+import shutil
 import signal
 import sys
 from dataclasses import replace
@@ -433,8 +434,7 @@ def _compare(args: argparse.Namespace) -> int:
     if args.record is not None:
         writable_file(args.record, "--record", "run.rrd")
 
-    from skilllang.runtime import fuzzy_laws, pid_laws, summary_table
-    from skilllang.runtime.baseline import tune_pid
+    from skilllang.runtime import fuzzy_laws, summary_table
     from skilllang.runtime.summary import side_by_side
     tty = sys.stderr.isatty() and not args.json
     common = {"seed": args.seed, "gui": False, "show_progress": tty}
@@ -443,8 +443,48 @@ def _compare(args: argparse.Namespace) -> int:
                     laws=fuzzy_laws(program), kind="fuzzy",
                     run_params={**params, "controller": "fuzzy"}, **common)
     skill.recording = str(args.record) if args.record else None
+
+    def stopped(what: str) -> CommandError:
+        """An interruption: the steps done so far are still shown, then the cause."""
+        if not args.json:
+            print(summary_table(skill))
+        return CommandError(what, EXIT_INTERRUPTED)
+
     if skill.interrupted:  # do not go on to tune and run the baseline
-        raise CommandError(f"skill run, {skill.cause}", EXIT_INTERRUPTED)
+        raise stopped(f"skill run, {skill.cause}")
+    try:
+        tuning, base = _baseline(args, program, scenario, params, common, tty)
+    except KeyboardInterrupt:
+        raise stopped("interrupted while running the baseline; the skill's run is above") from None
+    if base.interrupted:
+        raise stopped(f"baseline run, {base.cause}")
+    if args.json:
+        out: dict[str, object] = {"skill": skill.to_dict(), "baseline": base.to_dict()}
+        if tuning is not None:
+            out["pid_tuning"] = {
+                "trials": tuning.trials, "cost": tuning.cost,
+                "gains": {n: vars(g) for n, g in tuning.gains.items()},
+            }
+        print(json.dumps(out))
+    else:
+        columns = shutil.get_terminal_size((200, 24)).columns  # not a terminal: side by side
+        print(side_by_side(summary_table(skill), summary_table(base), columns=columns))
+        if tuning is not None:
+            trials = f"{tuning.trials} trial" + ("s" if tuning.trials != 1 else "")
+            print(f"PID gains tuned in {trials} (cost {tuning.cost:.3f} N^2): "
+                  + ", ".join(f"{n} kp={g.kp:.3g} ki={g.ki:.3g} kd={g.kd:.3g}"
+                              for n, g in tuning.gains.items()))
+        if skill.recording:
+            print(f"recording: {skill.recording}")
+    return EXIT_OK if skill.success else EXIT_FAILED
+
+
+def _baseline(args: argparse.Namespace, program: Any, scenario: Any, params: dict[str, object],
+              common: dict[str, Any], tty: bool) -> tuple[Any, Any]:
+    """(PID tuning or None, the baseline's run) of the skill's main task."""
+    from skilllang.runtime import pid_laws
+    from skilllang.runtime.baseline import tune_pid
+
     main_only = replace(program, curriculum=())
     tuning = None
     if args.baseline == "pid":
@@ -465,23 +505,4 @@ def _compare(args: argparse.Namespace) -> int:
     base = execute(main_only, scenario, practice=1, record=None, laws=laws,
                    kind=args.baseline, run_params={**params, "controller": args.baseline},
                    **common)
-    if base.interrupted:
-        raise CommandError(f"baseline run, {base.cause}", EXIT_INTERRUPTED)
-    if args.json:
-        out: dict[str, object] = {"skill": skill.to_dict(), "baseline": base.to_dict()}
-        if tuning is not None:
-            out["pid_tuning"] = {
-                "trials": tuning.trials, "cost": tuning.cost,
-                "gains": {n: vars(g) for n, g in tuning.gains.items()},
-            }
-        print(json.dumps(out))
-    else:
-        print(side_by_side(summary_table(skill), summary_table(base)))
-        if tuning is not None:
-            trials = f"{tuning.trials} trial" + ("s" if tuning.trials != 1 else "")
-            print(f"PID gains tuned in {trials} (cost {tuning.cost:.3f} N^2): "
-                  + ", ".join(f"{n} kp={g.kp:.3g} ki={g.ki:.3g} kd={g.kd:.3g}"
-                              for n, g in tuning.gains.items()))
-        if skill.recording:
-            print(f"recording: {skill.recording}")
-    return EXIT_OK if skill.success else EXIT_FAILED
+    return tuning, base

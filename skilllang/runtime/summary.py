@@ -185,10 +185,13 @@ def summary_table(result: RunResult) -> str:
     return "\n".join(lines)
 
 
-def side_by_side(left: str, right: str, gap: int = 4) -> str:
-    """Two text blocks next to each other (for `compare`)."""
+def side_by_side(left: str, right: str, gap: int = 4, columns: int | None = None) -> str:
+    """Two text blocks next to each other (for `compare`), or one above the other (a blank line
+    between) when together they are wider than `columns`."""
     a, b = left.splitlines(), right.splitlines()
     width = max((len(s) for s in a), default=0)
+    if columns is not None and width + gap + max((len(s) for s in b), default=0) > columns:
+        return left.rstrip("\n") + "\n\n" + right.rstrip("\n")
     n = max(len(a), len(b))
     a += [""] * (n - len(a))
     b += [""] * (n - len(b))
