@@ -186,3 +186,16 @@ def test_ctrl_c_in_a_language_command_exits_130_without_a_traceback(monkeypatch,
     assert main(["check", SKILLS[0]]) == 130
     err = capsys.readouterr().err
     assert "interrupted" in err and "Traceback" not in err
+
+
+def test_a_utf16_file_is_named_as_such_not_echoed_with_nul_bytes(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """UTF-16 text is mostly valid UTF-8 (ASCII with NUL bytes between): say what it is."""
+    for name, data in (("bom.skill", "skill x\n".encode("utf-16")),
+                       ("plain.skill", "skill x\n".encode("utf-16-le"))):
+        path = tmp_path / name
+        path.write_bytes(data)
+        assert main(["check", str(path)]) == 1
+        err = capsys.readouterr().err
+        assert err.startswith(f"{path}:1:") and "NUL bytes; UTF-16?" in err, err
+        assert "\x00" not in err and "save it as UTF-8" in err

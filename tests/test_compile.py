@@ -416,3 +416,8 @@ def test_terms_and_singletons_cannot_be_named_like_rule_keywords() -> None:
                    .replace("Free = ?", "Then = ?").replace("MoveZ IS Free", "MoveZ Stay"))
     assert any("'Is' is a keyword of rules and cannot name a term" in e for e in found), found
     assert any("'Then' is a keyword of rules and cannot name a singleton" in e for e in found)
+
+
+def test_a_task_declared_twice_is_one_error_not_also_a_missing_main() -> None:
+    text = "skill dup\ntask t\n    wait for 1 s\ntask t\n    wait for 2 s\n"
+    assert errors(text) == ["4:6: duplicate task 't' (first defined at line 2)"]

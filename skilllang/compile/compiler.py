@@ -928,8 +928,8 @@ class Compiler:
             if main_task not in tasks:
                 self.error(main.name.span, f"main: undefined task {main_task!r}"
                            f"{did_you_mean(main_task, tasks)}")
-        elif len(task_decls) == 1:
-            main_task = task_decls[0].name.text
+        elif len({d.name.text for d in task_decls}) == 1:  # one task (maybe duplicated: that
+            main_task = task_decls[0].name.text  # error is reported where it repeats)
         else:
             at = task_decls[-1].span if task_decls else ast.Span(1, 1, 1, 1)
             self.error(at, "which task is the main one?" if task_decls else "the skill has no task",

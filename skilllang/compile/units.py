@@ -49,11 +49,12 @@ DIM_NAMES: dict[Dim, str] = {
     (0, -1, 1, 0): "a rate in deg/mm",
     (1, -3, 0, 0): "a gain in N/mm^3",
     (1, -2, 0, 0): "a gain in N*m/mm^3",
+    (1, -1, 0, 0): "a stiffness (N/mm)",
 }
 
 
 def describe(dim: Dim) -> str:
-    return DIM_NAMES.get(dim, "unit " + unit_text_of(dim))
+    return DIM_NAMES.get(dim, f"a quantity in {unit_text_of(dim)} (SI)")
 
 
 def unit_text_of(dim: Dim) -> str:

@@ -225,7 +225,18 @@ def _syntax_diagnostic(err: UnexpectedInput, path: str, parser: Lark) -> Diagnos
 
 
 def decode(data: bytes, path: str) -> str:
-    """UTF-8 text, or a SkillErrors pointing at the first byte that is not UTF-8."""
+    """UTF-8 text, or a SkillErrors pointing at the first byte that is not UTF-8 (or, for a
+    UTF-16 file, saying so: its NUL bytes are valid UTF-8 and would echo as blanks)."""
+    utf16 = data.startswith((b"\xff\xfe", b"\xfe\xff")) or b"\x00" in data[:200]
+    if utf16 and b"\x00" in data:
+        at = data.index(b"\x00")
+        head = data[:at]
+        line, column = head.count(b"\n") + 1, at - (head.rfind(b"\n") + 1) + 1
+        raise SkillErrors(
+            [Diagnostic(path, line, column, "the file is not UTF-8 text (it has NUL bytes; "
+                        "UTF-16?)", "save it as UTF-8")],
+            data.replace(b"\x00", b"").decode("utf-8", errors="replace"),
+        )
     try:
         return data.decode("utf-8")
     except UnicodeDecodeError as exc:
