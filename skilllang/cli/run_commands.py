@@ -112,6 +112,8 @@ def load_program(path: Path) -> Any:
     from skilllang.compile import compile_file
     from skilllang.syntax.diagnostics import SkillErrors
 
+    if path.is_dir():
+        raise CommandError(f"{path}: is a directory, not a skill file")
     if not path.is_file():
         raise CommandError(f"{path}: no such skill file")
     try:
@@ -130,6 +132,10 @@ def writable_file(path: Path, flag: str, example: str) -> None:
     if path.is_dir():
         raise CommandError(f"{flag} {path} is a directory; give a file, e.g. "
                            f"{path / example}", EXIT_USAGE)
+    blocked = next((d for d in path.parents if d.exists() and not d.is_dir()), None)
+    if blocked is not None:
+        raise CommandError(f"{flag} {path}: cannot write there: {blocked} is a file, not a "
+                           "directory", EXIT_USAGE)
     try:
         if path.exists():
             with path.open("ab"):
