@@ -173,28 +173,35 @@ def load_scene(name: str | None, program: Any) -> Any:
 
 
 @contextlib.contextmanager
-def c_stdout_to_stderr() -> Any:
-    """PyBullet prints a banner on the C-level stdout: send it to stderr, keeping stdout for the
-    summary (and `--json` parseable)."""
-    sys.stdout.flush()
+def c_output_to(fd: int, streams: tuple[int, ...] = (1,)) -> Any:
+    """Send what C code prints on `streams` (file descriptors; default stdout) to `fd`
+    meanwhile, keeping stdout for the summary (and `--json` parseable)."""
+    for stream in (sys.stdout, sys.stderr):
+        stream.flush()
     try:
-        saved = os.dup(1)
+        saved = [os.dup(s) for s in streams]
     except OSError:
         yield
         return
     try:
-        os.dup2(2, 1)
+        for s in streams:
+            os.dup2(fd, s)
         yield
     finally:
         with contextlib.suppress(OSError, AttributeError):
             ctypes.CDLL(None).fflush(None)  # C stdio buffers a piped stdout
-        os.dup2(saved, 1)
-        os.close(saved)
+        for s, copy in zip(streams, saved, strict=True):
+            os.dup2(copy, s)
+            os.close(copy)
 
 
 def new_cell(gui: bool = False) -> Any:
-    """A PyBulletCell, created with its import banner kept off stdout."""
-    with c_stdout_to_stderr():
+    """A PyBulletCell. PyBullet's import banner ('pybullet build time: ...') goes nowhere; what
+    it prints while connecting (the GUI's messages) goes to stderr."""
+    if "pybullet" not in sys.modules:
+        with open(os.devnull, "w") as devnull, c_output_to(devnull.fileno(), (1, 2)):
+            import pybullet  # noqa: F401  (prints the banner once, on import)
+    with c_output_to(2):
         from skilllang.cell import PyBulletCell
 
         try:
