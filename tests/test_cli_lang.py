@@ -27,8 +27,8 @@ def test_check_reports_errors_and_exits_1(tmp_path: Path,
     err = capsys.readouterr().err.splitlines()
     heads = [line for line in err if not line.startswith(" ")]
     assert len(heads) == 2
-    assert heads[0].startswith(f"{bad}:2:30: approach speed: N is a force")
-    assert heads[1].startswith(f"{bad}:3:14: wait duration: mm is a length")
+    assert heads[0].startswith(f"{bad}:2:32: approach speed: N is a force")  # at the unit
+    assert heads[1].startswith(f"{bad}:3:16: wait duration: mm is a length")
 
 
 def test_unreadable_file_is_an_error_of_that_file(tmp_path: Path,
@@ -52,7 +52,7 @@ def test_a_directory_stands_for_the_skill_files_below_it(tmp_path: Path,
     assert main(["check", str(tmp_path)]) == 1
     captured = capsys.readouterr()
     assert f"{good}: ok (" in captured.out
-    assert f"{bad}:2:14: wait duration: mm is a length" in captured.err
+    assert f"{bad}:2:16: wait duration: mm is a length" in captured.err
     assert "notes.txt" not in captured.out + captured.err
     (tmp_path / "other").mkdir()
     ugly = tmp_path / "other" / "ugly.skill"

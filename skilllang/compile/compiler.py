@@ -159,10 +159,10 @@ class Compiler:
         try:
             unit = parse_unit(q.unit)
         except UnitError as err:
-            self.error(q.span, f"{what}: {err}")
+            self.error(q.unit_span or q.span, f"{what}: {err}")
             return None
         if unit.dim not in dims:
-            self.error(q.span, f"{what}: {q.unit} is {describe(unit.dim)}, expected "
+            self.error(q.unit_span or q.span, f"{what}: {q.unit} is {describe(unit.dim)}, expected "
                        + " or ".join(describe(d) for d in dims))
             return None
         value = q.value * unit.scale

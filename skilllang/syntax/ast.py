@@ -34,6 +34,7 @@ class Quantity:
     text: str  # the number as written, kept so that fmt reproduces it exactly
     unit: str | None
     span: Span
+    unit_span: Span | None = None  # where the unit is written (a unit error points at it)
 
 
 @dataclass(frozen=True)

@@ -40,7 +40,8 @@ class ToAst(Transformer):
 
     # ---- tokens --------------------------------------------------------------------------
     def quantity(self, meta, number, unit=None):
-        return ast.Quantity(float(number), str(number), str(unit) if unit else None, span_of(meta))
+        return ast.Quantity(float(number), str(number), str(unit) if unit else None, span_of(meta),
+                            token_span(unit) if unit else None)
 
     def count(self, meta, number):
         return ast.Count(float(number), str(number), span_of(meta))
