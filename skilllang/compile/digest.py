@@ -8,7 +8,7 @@ import numpy as np
 
 from skilllang.fuzzy import Controller
 
-IGNORED = frozenset({"span", "source_path", "source_hash"})
+IGNORED = frozenset({"span", "unit_span", "source_path", "source_hash"})
 
 
 def digest(value: object) -> object:
