@@ -66,7 +66,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     run.add_argument("--seed", type=seed_int, default=0,
                      help="seed of the scenario's draws, 0 or more (default 0)")
     run.add_argument("--scenario", metavar="NAME|FILE", help="scenario name or TOML file")
-    run.add_argument("--record", type=Path, metavar="PATH.rrd", help="recording path")
+    run.add_argument("--record", type=Path, metavar="PATH.rrd",
+                     help="recording path (default runs/<skill>-<time>.rrd)")
     run.add_argument("--load", type=Path, metavar="VERTICES", help="start from saved vertices")
     run.add_argument("--save", type=Path, metavar="VERTICES",
                      help="save the vertices learned by the completed practice steps")
