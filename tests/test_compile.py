@@ -421,3 +421,12 @@ def test_terms_and_singletons_cannot_be_named_like_rule_keywords() -> None:
 def test_a_task_declared_twice_is_one_error_not_also_a_missing_main() -> None:
     text = "skill dup\ntask t\n    wait for 1 s\ntask t\n    wait for 2 s\n"
     assert errors(text) == ["4:6: duplicate task 't' (first defined at line 2)"]
+
+
+def test_a_controller_of_one_arm_in_a_phase_of_the_other_is_an_error() -> None:
+    text = mutate("    hold bolt_hand for 1 s using ZCtl", "    hold nut_hand for 1 s using ZCtl")
+    line = BASE.splitlines().index("    hold bolt_hand for 1 s using ZCtl") + 1
+    assert one_error(text, r"ZCtl drives bolt_hand, but this hold moves nut_hand").startswith(
+        f"{line}:33:")  # at the controller's name
+    both = compile_source(text.replace("hold nut_hand for 1 s", "hold both for 1 s", 1), "t.skill")
+    assert both.tasks["other"].phases[0].arms == ("bolt_hand", "nut_hand")  # both: allowed

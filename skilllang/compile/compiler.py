@@ -723,6 +723,15 @@ class Compiler:
                             self.error(c.span, f"undefined controller {c.text!r}"
                                        f"{did_you_mean(c.text, controllers)}")
                             ok = False
+                            continue
+                        out = self.output_of.get(c.text)
+                        if arms and out is not None and out.arm not in arms:
+                            # it would move an arm this phase does not name
+                            self.error(c.span, f"{c.text} drives {out.arm}, but this {kind} "
+                                       f"moves {' and '.join(arms)}",
+                                       f"write '{kind} {out.arm}' or '{kind} both', or use a "
+                                       f"controller of {' and '.join(arms)}")
+                            ok = False
                     using = tuple(dict.fromkeys(c.text for c in opt.controllers))
                 case ast.By():
                     ok &= self.offsets(opt, kind, params)
