@@ -104,6 +104,22 @@ task screw
 """
 
 
+
+@pytest.mark.parametrize("clause, shown", [
+    ("learn rule c rate 0.01 mm/N", "oscillation rate 0.02 mm/N, window 2"),  # the defaults
+    ("learn rule c rate 0.01 mm/N oscillation rate 0 mm/N window 3",
+     "oscillation rate 0 mm/N, window 3"),
+])
+def test_show_gives_rule_c_as_the_learner_runs_it(clause, shown, tmp_path: Path,
+                                                  capsys: pytest.CaptureFixture[str]) -> None:
+    path = tmp_path / "c.skill"
+    path.write_text(SHOWN.replace("learn rule a rate 0.01 mm/N", clause))
+    assert main(["show", str(path)]) == 0
+    line = next(ln for ln in capsys.readouterr().out.splitlines()
+                if ln.strip().startswith("learning: rule c"))
+    assert shown in line, line
+
+
 def test_show_prints_terms_intervals_rule_table_and_vertices(
         tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     skill = tmp_path / "shown.skill"

@@ -197,6 +197,42 @@ def test_rule_c_takes_back_the_last_updates_on_a_sign_change():
     assert learner.oscillations == 2
 
 
+@pytest.mark.parametrize("delay", [1, 2, 3])
+@pytest.mark.parametrize("window", [0, 1, 2, 4])
+@pytest.mark.parametrize("sign", [1.0, -1.0])
+def test_rule_c_matches_its_formula_for_any_delay_window_and_sign(delay, window, sign):
+    """Against the formula written out cycle by cycle: with the same sign as e(t-1), eps *
+    e(t) on x(t - delay)'s firing; on a sign change, -eps_O * e(t - tau) on x(t - tau -
+    delay)'s firing for tau = 1..T, as far back as the practice step goes (two steps here,
+    random inputs and errors, one error exactly zero)."""
+    rng = np.random.default_rng(100 * delay + 10 * window + int(sign > 0))
+    c = two_input_controller()
+    learner = Learner(c, LearningRule("c", rate=0.01, rate_osc=0.03, window=window, sign=sign),
+                      delay=delay)
+    expected = np.zeros(c.vertices.size)
+
+    def add(x: list[float], step: float) -> None:
+        f = c.firing(x)
+        expected[f.index] += step * f.weight
+
+    for step in range(2):
+        learner.begin_practice(step)
+        xs = [rng.uniform([-11.0, -1.1], [11.0, 1.1]).tolist() for _ in range(30)]
+        es = rng.normal(size=30) + 0.3 * rng.choice([-1.0, 1.0])
+        es[rng.integers(30)] = 0.0
+        for t in range(30):
+            learner.update(xs[t], float(es[t]))
+            if t >= delay:
+                if es[t] * es[t - 1] < 0.0:
+                    for tau in range(1, window + 1):
+                        if t - tau - delay < 0:
+                            break
+                        add(xs[t - tau - delay], -sign * 0.03 * es[t - tau])
+                else:
+                    add(xs[t - delay], sign * 0.01 * es[t])
+            np.testing.assert_allclose(c.flat_vertices, expected, rtol=0, atol=1e-14)
+
+
 def test_rule_c_takes_back_only_what_the_practice_step_has_seen():
     c = Controller.zeros("s", [Partition.uniform(-10.0, 10.0, 5, 3)])
     learner = Learner(c, LearningRule("c", rate=0.01, rate_osc=0.05, window=5))

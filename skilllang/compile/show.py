@@ -56,7 +56,8 @@ def describe_learning(r: LearningRule, unit: str, rotate: bool) -> str:
         # gamma is stored in SI (error per m^3 of drift); the language writes it per mm^3
         parts.append(f"gamma {num(r.gamma * 1e-9)} {'N*m' if rotate else 'N'}/mm^3")
     if r.kind == "c":
-        parts.append(f"oscillation rate {num((r.rate_osc or r.rate) / oscale)} {per}")
+        osc = 2.0 * r.rate if r.rate_osc is None else r.rate_osc  # the default eps_O is 2 eps
+        parts.append(f"oscillation rate {num(osc / oscale)} {per}")
         parts.append(f"window {r.window}")
     parts.append(f"sign {'+' if r.sign > 0 else '-'}")
     return ", ".join(parts)

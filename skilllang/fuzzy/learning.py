@@ -10,10 +10,13 @@ because the correction made then caused the force measured now:
         dd_i = -sign * eps_O * sum_{tau=1..T} e(t - tau) * N_i(x(t - tau - delay))  otherwise
 
 Rule (b)'s cubic drift term always pulls the drift z back towards zero. Rule (c) reads a sign
-change of the error as an oscillation: the last T updates overshot, so they are taken back, each
-at its own firing, at the larger rate eps_O (> eps), and the current error teaches nothing. This
-is what damps a loop whose delay is longer than the learner credits (docs/fuzzy.md has the
-reading of the paper's formula, whose signs and summation bounds were lost, and the analysis).
+change of the error as an oscillation: the last T cycles' plain steps overshot, so they are
+taken back, each at its own firing, at the larger rate eps_O (> eps), and the current error
+teaches nothing. A cycle that was itself a sign change counts with its plain step too (the
+formula is in errors and firings; skipping those cycles measured the same on the two-delay
+plant). This is what damps a loop whose delay is longer than the learner credits
+(docs/fuzzy.md has the reading of the paper's formula, whose signs and summation bounds were
+lost, and the analysis).
 """
 
 from __future__ import annotations
