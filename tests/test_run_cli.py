@@ -243,3 +243,20 @@ def test_ctrl_c_while_the_command_is_still_loading_prints_no_traceback(after, tm
     # process still ends by the signal itself, which a shell reports as 128 + 2 = 130 too
     assert proc.returncode in (130, -signal.SIGINT), (proc.returncode, err)
     assert "interrupted" in err
+
+
+def test_a_run_refused_after_its_default_recording_was_reserved_leaves_no_empty_file(
+        tmp_path, monkeypatch, capsys) -> None:
+    from skilllang.cli import run_commands
+
+    skill = tmp_path / "tiny.skill"
+    skill.write_text(TINY)
+    monkeypatch.chdir(tmp_path)
+
+    def no_display(gui: bool = False):
+        raise run_commands.CommandError("--gui: no display", run_commands.EXIT_USAGE)
+
+    monkeypatch.setattr(run_commands, "new_cell", no_display)
+    assert main(["run", str(skill), "--gui"]) == 2
+    assert "no display" in capsys.readouterr().err
+    assert list((tmp_path / "runs").glob("*.rrd")) == []  # reserved, then dropped

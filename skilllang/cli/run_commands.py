@@ -238,12 +238,14 @@ def check_outputs(skill: Path, record: Path | None, save: Path | None = None) ->
     """Outputs must not overwrite the skill or each other, and a recording is a .rrd (so that a
     slip such as `--record my.skill` does not turn a source file into a binary recording)."""
     def same(a: Path, b: Path) -> bool:
+        if a.exists() and b.exists():  # hard links too
+            return os.path.samefile(a, b)
         return a.resolve() == b.resolve()
 
     if record is not None:
         # a directory is writable_file's to report; a device such as /dev/null is a choice
         special = record.exists() and not record.is_file()
-        if record.suffix != ".rrd" and not special:
+        if record.suffix.lower() != ".rrd" and not special:
             raise CommandError(f"--record {record}: a recording's name must end in .rrd",
                                EXIT_USAGE)
         if same(record, skill):
@@ -332,8 +334,8 @@ def terminate_as_interrupt(received: list[int]) -> Any:
         return
     try:
         yield
-    finally:
-        signal.signal(signal.SIGTERM, previous)
+    finally:  # None: a handler installed from C, which Python cannot put back; use the default
+        signal.signal(signal.SIGTERM, previous if previous is not None else signal.SIG_DFL)
 
 
 def _guarded(prog: str, fn: Any, args: argparse.Namespace) -> int:
@@ -390,15 +392,22 @@ def _run(args: argparse.Namespace) -> int:
         # checked before the run, so that a long practice run does not end in a lost save
         writable_file(args.save, "--save", "vertices.json")
     record = args.record or default_recording(args.skill)
-    writable_file(record, "--record", "run.rrd")
     params = {
         "skill": str(args.skill), "source_hash": program.source_hash,
         "scenario": scenario.name, "seed": args.seed, "practice": args.practice,
         "controller": "fuzzy", "load": str(args.load) if args.load else None,
     }
-    result = execute(program, scenario, practice=args.practice, seed=args.seed, gui=args.gui,
-                     record=record, laws=fuzzy_laws(program, vertices), kind="fuzzy",
-                     show_progress=sys.stderr.isatty() and not args.json, run_params=params)
+    try:
+        writable_file(record, "--record", "run.rrd")
+        result = execute(program, scenario, practice=args.practice, seed=args.seed,
+                         gui=args.gui, record=record, laws=fuzzy_laws(program, vertices),
+                         kind="fuzzy", show_progress=sys.stderr.isatty() and not args.json,
+                         run_params=params)
+    finally:
+        if args.record is None:  # the default name was reserved: drop it if nothing came
+            with contextlib.suppress(OSError):
+                if record.stat().st_size == 0:
+                    record.unlink()
     save_error = None
     if args.save is not None:
         if result.completed_vertices:
@@ -459,8 +468,11 @@ def _compare(args: argparse.Namespace) -> int:
     skill.recording = str(args.record) if args.record else None
 
     def stopped(what: str) -> CommandError:
-        """An interruption: the steps done so far are still shown, then the cause."""
-        if not args.json:
+        """An interruption: the steps done so far are still shown (or printed as JSON with no
+        baseline), then the cause."""
+        if args.json:
+            print(json.dumps({"skill": skill.to_dict(), "baseline": None, "interrupted": True}))
+        else:
             print(summary_table(skill))
         return CommandError(what, EXIT_INTERRUPTED)
 
@@ -469,7 +481,8 @@ def _compare(args: argparse.Namespace) -> int:
     try:
         tuning, base = _baseline(args, program, scenario, params, common, tty)
     except KeyboardInterrupt:
-        raise stopped("interrupted while running the baseline; the skill's run is above") from None
+        raise stopped("interrupted while running the baseline (the skill's run is printed)"
+                      ) from None
     if base.interrupted:
         raise stopped(f"baseline run, {base.cause}")
     if args.json:
