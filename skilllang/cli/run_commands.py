@@ -282,11 +282,11 @@ class ProgressLine:
 
 def execute(program: Any, scenario: Any, *, practice: int | None, seed: int, gui: bool,
             record: Path | None, laws: Any, kind: str, show_progress: bool,
-            run_params: dict[str, object]) -> Any:
+            run_params: dict[str, object], stop_requested: Any = None) -> Any:
     """Run the practice plan on a fresh PyBullet cell; the recording is closed in any case."""
     from skilllang.runtime import RunOptions, practice_plan, run_program
 
-    options = RunOptions(practice=practice, seed=seed)
+    options = RunOptions(practice=practice, seed=seed, stop_requested=stop_requested)
     total = len(practice_plan(program, practice))
     progress = ProgressLine(total, show_progress)
     recorder = None
@@ -320,31 +320,42 @@ def execute(program: Any, scenario: Any, *, practice: int | None, seed: int, gui
 
 
 @contextlib.contextmanager
-def terminate_as_interrupt(received: list[int]) -> Any:
-    """SIGTERM (kill, a CI's cancel, `timeout`) stops a run as Ctrl-C does: the practice step
-    is closed out and the recording completed. The signal's number is appended to `received`."""
+def deferred_interrupts(received: list[int]) -> Any:
+    """Ctrl-C and SIGTERM (kill, a CI's cancel, `timeout`) during a run or compare only note
+    the signal in `received`; the interpreter polls it at the start of each control cycle and
+    closes the practice step out there, so that no state (the recording's column buffers, a
+    vertex update) is left half-written. A second signal stops at once."""
     def handler(signum: int, frame: Any) -> None:
         received.append(signum)
-        raise KeyboardInterrupt
+        if len(received) > 1:
+            raise KeyboardInterrupt
 
+    installed = {}
     try:
-        previous = signal.signal(signal.SIGTERM, handler)
-    except (ValueError, OSError):  # not the main thread: leave the default
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            installed[sig] = signal.signal(sig, handler)
+    except (ValueError, OSError):  # not the main thread: leave the defaults
+        for sig, previous in installed.items():
+            signal.signal(sig, previous)
         yield
         return
     try:
         yield
     finally:  # None: a handler installed from C, which Python cannot put back; use the default
-        signal.signal(signal.SIGTERM, previous if previous is not None else signal.SIG_DFL)
+        for sig, previous in installed.items():
+            signal.signal(sig, previous if previous is not None else signal.SIG_DFL)
 
 
 def _guarded(prog: str, fn: Any, args: argparse.Namespace) -> int:
     """Run a command body; user errors print one message, never a traceback. A SIGTERM
     exits 143 (128 + 15) after the same close-out as a Ctrl-C (130)."""
     received: list[int] = []
-    with terminate_as_interrupt(received):
-        code = _run_guarded(prog, fn, args)
-    return EXIT_TERMINATED if received and code == EXIT_INTERRUPTED else code
+    args.stop_requested = lambda: bool(received)
+    with deferred_interrupts(received):
+        code = _run_guarded(prog, fn, args)  # a signal after the last cycle changes nothing
+    if code == EXIT_INTERRUPTED and received and received[0] == signal.SIGTERM:
+        return EXIT_TERMINATED
+    return code
 
 
 def _run_guarded(prog: str, fn: Any, args: argparse.Namespace) -> int:
@@ -402,7 +413,7 @@ def _run(args: argparse.Namespace) -> int:
         result = execute(program, scenario, practice=args.practice, seed=args.seed,
                          gui=args.gui, record=record, laws=fuzzy_laws(program, vertices),
                          kind="fuzzy", show_progress=sys.stderr.isatty() and not args.json,
-                         run_params=params)
+                         run_params=params, stop_requested=args.stop_requested)
     finally:
         if args.record is None:  # the default name was reserved: drop it if nothing came
             with contextlib.suppress(OSError):
@@ -460,7 +471,8 @@ def _compare(args: argparse.Namespace) -> int:
     from skilllang.runtime import fuzzy_laws, summary_table
     from skilllang.runtime.summary import side_by_side
     tty = sys.stderr.isatty() and not args.json
-    common = {"seed": args.seed, "gui": False, "show_progress": tty}
+    common = {"seed": args.seed, "gui": False, "show_progress": tty,
+              "stop_requested": args.stop_requested}
     params = {"skill": str(args.skill), "scenario": scenario.name, "seed": args.seed}
     skill = execute(program, scenario, practice=args.practice, record=args.record,
                     laws=fuzzy_laws(program), kind="fuzzy",
@@ -521,7 +533,8 @@ def _baseline(args: argparse.Namespace, program: Any, scenario: Any, params: dic
                 if tty:
                     sys.stderr.write(f"\rtuning PID: trial {i}/{args.trials} cost {cost:9.3f}")
                     sys.stderr.flush()
-            tuning = tune_pid(main_only, cell, scenario, args.seed, args.trials, report)
+            tuning = tune_pid(main_only, cell, scenario, args.seed, args.trials, report,
+                              stop_requested=args.stop_requested)
             if tty:
                 sys.stderr.write("\r" + " " * 60 + "\r")
         finally:

@@ -62,11 +62,13 @@ def tune_pid(
     seed: int,
     budget: int = 8,
     on_trial: Callable[[int, float], None] | None = None,
+    stop_requested: Callable[[], bool] | None = None,
 ) -> Tuning:
-    """Coordinate search over the (kp, ki, kd) multipliers within `budget` trials."""
+    """Coordinate search over the (kp, ki, kd) multipliers within `budget` trials; a trial
+    interrupted (`stop_requested`) raises RunInterrupted."""
     # kd's multiplier starts at 0 (off); when switched on, kd is a share of kp
     base = {n: replace(g, kd=g.kp * 0.5) for n, g in initial_gains(program).items()}
-    opts = RunOptions(practice=1, seed=seed, learn=False)
+    opts = RunOptions(practice=1, seed=seed, learn=False, stop_requested=stop_requested)
 
     def cost(m: tuple[float, float, float]) -> float:
         gains = {n: PidGains(g.kp * m[0], g.ki * m[1], g.kd * m[2]) for n, g in base.items()}

@@ -63,6 +63,9 @@ class RunOptions:
     regrasp_higher: float = 0.0015  # m the jaws close above where they let go (never lower)
     progress_every: int = 10  # cycles between progress callbacks
     learn: bool = True  # False: never update vertices (baselines, replays)
+    # polled at the start of every control cycle: True ends the step as an interruption there,
+    # where no state is half-updated (a signal handler only sets a flag)
+    stop_requested: Callable[[], bool] | None = None
 
 
 @dataclass(frozen=True)
@@ -307,6 +310,8 @@ class PracticeStep:
         # turning phases without re-grasps stop at the wrist's limit, not at their time-out
         wrist = {arm: (cell.state(arm).wrist_angle, 0.0) for arm in phase.arms}  # angle, dir
         while True:
+            if opts.stop_requested is not None and opts.stop_requested():
+                raise KeyboardInterrupt  # closed out in run(), like a Ctrl-C
             t = cycle * dt
             states = {arm: cell.state(arm) for arm in cell.arms}
             if kind in ("notch_find", "rotate"):
