@@ -242,11 +242,11 @@ def test_curriculum_lowers_the_cross_force_of_a_first_practice_step(off_centre,
     assert after < before
 
 
-@pytest.mark.xfail(strict=True, reason="measured 4% lower after the curriculum (0.354 N -> "
-                   "0.339 N RMS on offset_2mm, re-grasps left out), far short of 70%: a first "
+@pytest.mark.xfail(strict=True, reason="measured 4% lower after the curriculum (0.356 N -> "
+                   "0.341 N RMS on offset_2mm, re-grasps left out), far short of 70%: a first "
                    "step that learns as it goes (rule (c)) gets close to the floor the re-grasps "
                    "set (every re-grasp closes on the bolt at a new relative tilt, and both runs "
-                   "re-learn after it); against untrained controllers it is 80% lower "
+                   "re-learn after it); against untrained controllers it is 81% lower "
                    "(docs/running.md)")
 def test_curriculum_cuts_the_cross_force_of_a_first_practice_step_by_70_percent(
         off_centre, first_steps) -> None:
