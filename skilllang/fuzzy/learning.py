@@ -159,13 +159,15 @@ class Learner:
         e = float(error)
         applied = 0.0
         if len(buffered) >= self.delay:
-            if self._plain:  # rule (a), the common case, without the calls below
+            if self._plain:  # rule (a), the common case, first
                 applied = self._gain * e
-            elif self.rule.kind == "c" and self.sign_change(e):
+            elif self.rule.kind == "b":
+                applied = self.step_size(e, float(drift))
+            elif self.sign_change(e):  # rule (c): an oscillation
                 self.oscillations += 1
                 self._take_back()
-            else:
-                applied = self.step_size(e, float(drift))
+            else:  # rule (c) while the error keeps its sign: rule (a)
+                applied = self._gain * e
             if applied != 0.0:
                 # (a) and (b) keep just `delay` firings: the oldest is x(t - delay)'s
                 old = buffered[0] if self._history == 0 else buffered[-self.delay]
