@@ -40,7 +40,7 @@ class LearningRule:
     rate (eps) is in output units per input-error unit (m/N or rad/(N*m)). The rate halves
     every `halve_every` practice steps (counted from 0), never below `rate_min`. rate_osc is
     eps_O of rule (c) (default: 2 eps, "a bigger learning rate"); it follows the same schedule.
-    window is T of rule (c), the number of past updates a sign change takes back.
+    window is T of rule (c), how many past cycles' plain steps a sign change takes back.
     gamma weighs rule (b)'s cubic drift term.
     """
 
@@ -169,7 +169,7 @@ class Learner:
             else:  # rule (c) while the error keeps its sign: rule (a)
                 applied = self._gain * e
             if applied != 0.0:
-                # (a) and (b) keep just `delay` firings: the oldest is x(t - delay)'s
+                # _move, inlined on the per-cycle path; (a) and (b) keep just `delay` firings
                 old = buffered[0] if self._history == 0 else buffered[-self.delay]
                 if isinstance(old, Firing):
                     # indices within one firing are distinct, so a fancy-index add is exact
