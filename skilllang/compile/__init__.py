@@ -5,13 +5,13 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from skilllang.compile.compiler import compile_ast, source_hash
+from skilllang.compile.compiler import compile_ast, content_hash
 from skilllang.compile.program import Program
 from skilllang.syntax import parse
 from skilllang.syntax.diagnostics import Diagnostic, SkillErrors
 
-__all__ = ["Program", "SkillErrors", "compile_file", "compile_source", "read_source",
-           "source_hash"]
+__all__ = ["Program", "SkillErrors", "compile_file", "compile_source", "content_hash",
+           "read_source"]
 
 
 def read_source(path: str | os.PathLike[str]) -> str:

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from skilllang.compile import program as P
+from skilllang.compile.digest import digest
 from skilllang.compile.units import (
     ANGLE,
     ANGULAR_SPEED,
@@ -85,16 +86,10 @@ def did_you_mean(name: str, candidates: Iterable[str]) -> str:
     return f" (did you mean {close[0]!r}?)" if close else ""
 
 
-def source_hash(text: str) -> str:
-    return hashlib.sha256(text.encode("utf-8")).hexdigest()
-
-
 def content_hash(program: P.Program) -> str:
     """sha256 of what the skill compiles to (controllers, tasks, curriculum; no positions, no
     path): saved vertices stay valid through `skilllang fmt` and comments, and any change to
     what the skill does invalidates them."""
-    from skilllang.compile.digest import digest
-
     text = json.dumps(digest(program), sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(text.encode("utf-8")).hexdigest()
 

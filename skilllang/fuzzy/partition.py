@@ -67,7 +67,8 @@ class Partition:
             raise ValueError(f"partition knots must be strictly increasing, got {inner}")
         # the basis divides by interval widths: one below 1e-12 of the universe is a typo, and
         # a subnormal one would overflow to inf
-        narrowest = min(b - a for a, b in zip(inner, inner[1:], strict=False))
+        widths = np.diff(inner)
+        narrowest = float(widths.min())
         if narrowest < MIN_RELATIVE_WIDTH * (inner[-1] - inner[0]):
             raise ValueError(f"knot intervals must be at least {MIN_RELATIVE_WIDTH:g} of the "
                              f"universe's width, got one of {narrowest:g}")
@@ -81,7 +82,6 @@ class Partition:
         rows = tuple(tuple(tuple(r) for r in span_polynomials(self._t, j + degree, degree).tolist())
                      for j in range(len(inner) - 1))
         object.__setattr__(self, "_rows", rows)
-        widths = np.diff(inner)
         object.__setattr__(self, "_inv_h", tuple((1.0 / widths).tolist()))
 
     # -- construction ---------------------------------------------------------------------

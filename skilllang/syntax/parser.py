@@ -229,9 +229,7 @@ def decode(data: bytes, path: str) -> str:
     UTF-16 file, saying so: its NUL bytes are valid UTF-8 and would echo as blanks)."""
     utf16 = data.startswith((b"\xff\xfe", b"\xfe\xff")) or b"\x00" in data[:200]
     if utf16 and b"\x00" in data:
-        at = data.index(b"\x00")
-        head = data[:at]
-        line, column = head.count(b"\n") + 1, at - (head.rfind(b"\n") + 1) + 1
+        line, column = _byte_position(data, data.index(b"\x00"))
         raise SkillErrors(
             [Diagnostic(path, line, column, "the file is not UTF-8 text (it has NUL bytes; "
                         "UTF-16?)", "save it as UTF-8")],
@@ -240,14 +238,18 @@ def decode(data: bytes, path: str) -> str:
     try:
         return data.decode("utf-8")
     except UnicodeDecodeError as exc:
-        head = data[: exc.start]
-        line = head.count(b"\n") + 1
-        column = exc.start - (head.rfind(b"\n") + 1) + 1
+        line, column = _byte_position(data, exc.start)
         byte = data[exc.start]
         raise SkillErrors(
             [Diagnostic(path, line, column, f"the file is not UTF-8 text (byte 0x{byte:02x})")],
             data.decode("utf-8", errors="replace"),
         ) from None
+
+
+def _byte_position(data: bytes, at: int) -> tuple[int, int]:
+    """1-based line and column of byte `at`."""
+    head = data[:at]
+    return head.count(b"\n") + 1, at - (head.rfind(b"\n") + 1) + 1
 
 
 def _comments(text: str) -> tuple[ast.Comment, ...]:
