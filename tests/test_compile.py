@@ -10,7 +10,9 @@ import numpy as np
 import pytest
 
 from skilllang.compile import SkillErrors, compile_file, compile_source
+from skilllang.compile.digest import digest
 from skilllang.fuzzy import Partition
+from skilllang.runtime.interpreter import describe_guard
 
 REPO = Path(__file__).resolve().parents[1]
 SKILLS = sorted((REPO / "skills").glob("*.skill"))
@@ -430,3 +432,31 @@ def test_a_controller_of_one_arm_in_a_phase_of_the_other_is_an_error() -> None:
         f"{line}:33:")  # at the controller's name
     both = compile_source(text.replace("hold nut_hand for 1 s", "hold both for 1 s", 1), "t.skill")
     assert both.tasks["other"].phases[0].arms == ("bolt_hand", "nut_hand")  # both: allowed
+
+
+def test_an_and_guard_compiles_to_one_guard_carrying_its_parts() -> None:
+    text = BASE.replace("until force(bolt_hand, z) < -2 N as contact",
+                        "until force(bolt_hand, z) < -2 N and |torque(bolt_hand, z)| < 0.1 N*m "
+                        "for 0.1 s and after 2 s as contact")
+    contact = compile_source(text, "t.skill").tasks["screw"].phases[0].guards[0]
+    first, torque, late = contact.parts()
+    assert (first.kind, first.op, first.value, first.also) == ("threshold", "<", -2.0,
+                                                               (torque, late))
+    assert (torque.kind, torque.op, torque.value, torque.window) == \
+        ("threshold", "abs<", pytest.approx(0.1), pytest.approx(0.1))
+    assert (late.kind, late.value) == ("timeout", 2.0)
+    assert {(p.outcome, p.label) for p in contact.parts()} == {("done", "contact")}
+    assert describe_guard(contact) == ("force.bolt_hand.z < -2 and torque.bolt_hand.z abs< 0.1 "
+                                       "for 0.1 s and time-out 2 s")
+    # a guard without parts digests as before (saved vertex files keep their hash)
+    plain = compile_source(BASE, "t.skill").tasks["screw"].phases[0].guards[0]
+    assert "also" not in digest(plain) and len(digest(contact)["also"]) == 2
+
+
+def test_every_part_of_an_and_guard_is_checked() -> None:
+    text = BASE.replace("until force(bolt_hand, z) < -2 N as contact",
+                        "until force(bolt_hand, z) < -2 N and force(bolt_hand, w) > 1 N "
+                        "and after 2 mm as contact")
+    found = errors(text)
+    assert any("unknown axis 'w'" in e for e in found), found
+    assert any("time-out: mm is a length" in e for e in found), found

@@ -184,3 +184,18 @@ def test_a_held_threshold_is_printed_with_its_duration() -> None:
     once = format_skill(parse(src, "h.skill"))
     assert "        until |force(bolt_hand, x)| > 2 N for 0.1 s as hole\n" in once
     assert format_skill(parse(once, "h.skill")) == once
+
+
+def test_an_and_guard_wraps_before_and_keeping_its_label_on_the_last_part() -> None:
+    text = MESSY.replace(
+        "until force(bolt_hand,z) < -2 N\n  as contact",
+        "until impulse force(bolt_hand,z) > 1.5 N within 0.1 s AND force(bolt_hand, z) > -1.5 N"
+        " and |torque(bolt_hand, z)| < 0.2 N*m for 0.04 s\n  as contact")
+    once = format_skill(parse(text, "and.skill"))
+    lines = once.splitlines()
+    at = lines.index("        until impulse force(bolt_hand, z) > 1.5 N within 0.1 s and "
+                     "force(bolt_hand, z) > -1.5 N")
+    assert lines[at + 1] == "            and |torque(bolt_hand, z)| < 0.2 N*m for 0.04 s as contact"
+    assert all(len(line) <= 100 for line in lines)
+    assert format_skill(parse(once, "and.skill")) == once
+    same_program(compile_source(text, "and.skill"), compile_source(once, "and.skill"))

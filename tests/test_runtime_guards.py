@@ -101,3 +101,31 @@ def test_stall_detector() -> None:
     assert not stalled(cmd, [0.019] * 50, 0.25)
     assert not stalled(cmd, [-0.019] * 50, 0.25)  # the wrist may count the other way round
     assert not stalled([0.0] * 50, [0.0] * 50, 0.25)  # nothing commanded: no jam
+
+
+def test_an_and_guard_fires_only_in_a_cycle_where_every_part_holds() -> None:
+    """`impulse force z > 1.5 N within 0.1 s and force z > -1.5 N`: a 2.5 N swing that stays
+    loaded (-5 -> -2.5 N) is no notch; the drop that unloads the contact (-3 -> -0.5 N) is."""
+    level = Guard("threshold", FZ, ">", -1.5)
+    g = Guard("impulse", FZ, ">", 1.5, window=0.1, label="notch", also=(level,))
+    assert g.parts() == (g, level)
+    mon = GuardMonitor((g,), 0.02)
+    swing = [-5.0] * 6 + [-4.0, -2.5, -3.0]
+    assert all(mon.check(lambda ref, v=v: v, 0.0) is None for v in swing)
+    mon.reset()
+    drop = [-3.0] * 6 + [-2.0]  # the impulse is under way, the contact still loaded
+    assert all(mon.check(lambda ref, v=v: v, 0.0) is None for v in drop)
+    assert mon.check(lambda ref: -0.5, 0.0) is g  # both hold in this cycle
+    # each part alone fires where the conjunction does not
+    alone = GuardMonitor((Guard("impulse", FZ, ">", 1.5, window=0.1),), 0.02)
+    assert [alone.check(lambda ref, v=v: v, 0.0) is not None for v in swing][-2] is True
+
+
+def test_an_and_part_keeps_its_own_history_while_another_part_fails() -> None:
+    """A sustained part counts its cycles even in cycles where the other part is false."""
+    held = Guard("threshold", FZ, "<", -2.0, window=0.06)  # 4 samples in a row
+    g = Guard("timeout", None, ">=", 1.0, also=(held,), label="pressed")
+    mon = GuardMonitor((g,), 0.02)
+    for t in (0.0, 0.02, 0.04):  # pressed for 3 cycles before the time-out part holds
+        assert mon.check(lambda ref: -3.0, t) is None
+    assert mon.check(lambda ref: -3.0, 1.0) is g  # the 4th pressed cycle, at 1 s

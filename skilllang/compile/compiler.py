@@ -587,6 +587,14 @@ class Compiler:
     def guard(self, cond: ast.Cond, outcome: str, label: ast.Ident | None,
               span: ast.Span) -> P.Guard | None:
         where = self.source_span(span)
+        if isinstance(cond, ast.AllOf):
+            # every part is checked (all their errors reported); the first carries the rest
+            parts = [self.guard(c, outcome, label, span) for c in cond.conds]
+            if any(p is None for p in parts):
+                return None
+            first, *rest = parts
+            assert first is not None
+            return dataclasses.replace(first, also=tuple(rest))  # type: ignore[arg-type]
         if isinstance(cond, ast.Timeout):
             v = self.si(cond.duration, [TIME], "time-out")
             if v is None:

@@ -9,6 +9,9 @@ import numpy as np
 from skilllang.fuzzy import Controller
 
 IGNORED = frozenset({"span", "unit_span", "source_path", "source_hash"})
+# Left out while empty, so that a skill written before they existed keeps its hash (and the
+# vertex files saved from it stay loadable).
+OMITTED_WHEN_EMPTY = frozenset({"also"})
 
 
 def digest(value: object) -> object:
@@ -20,7 +23,8 @@ def digest(value: object) -> object:
                 "vertices": np.asarray(value.vertices).tolist()}
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
         return {f.name: digest(getattr(value, f.name)) for f in dataclasses.fields(value)
-                if f.name not in IGNORED}
+                if f.name not in IGNORED
+                and not (f.name in OMITTED_WHEN_EMPTY and not getattr(value, f.name))}
     if isinstance(value, dict):
         return {str(k): digest(v) for k, v in value.items()}
     if isinstance(value, tuple | list):

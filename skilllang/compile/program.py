@@ -105,7 +105,8 @@ class Guard:
     threshold: signal `op` value, in every cycle of the last `window` s if window > 0 (a
     sustained condition: a spike shorter than that does not fire it).  impulse: |signal(t) -
     signal(t - window)| > value (or the signed jump with op ">" / "<").  timeout: phase time
-    >= value (signal is None).
+    >= value (signal is None).  `also`: further conditions (`... and ...`), each watched with its
+    own window; the guard fires in a cycle in which this one and all of them hold.
     """
 
     kind: GuardKind
@@ -116,6 +117,11 @@ class Guard:
     outcome: Literal["done", "fail"] = "done"
     label: str = ""  # event name shown in the recording: "contact", "hole_found", "notch", ...
     span: SourceSpan | None = None
+    also: tuple[Guard, ...] = ()
+
+    def parts(self) -> tuple[Guard, ...]:
+        """This condition and its `and` parts, in the order written."""
+        return (self, *self.also)
 
 
 PhaseKind = Literal[

@@ -64,29 +64,39 @@ class GuardMonitor:
         self.reset()
 
     def reset(self) -> None:
+        # one history per condition: a guard's `and` parts keep their own windows
         self._history = [
-            deque(maxlen=window_cycles(g.window, self.period) + 1) for g in self.guards
+            [deque(maxlen=window_cycles(part.window, self.period) + 1) for part in g.parts()]
+            for g in self.guards
         ]
 
     def check(self, read: Callable[[SignalRef], float], phase_time: float) -> Guard | None:
         """Feed this cycle's signals; return the guard that fires, if any: the first fail
         guard that fires, else the first other one (a failure seen in the same cycle as a
-        success wins)."""
+        success wins). A guard with `and` parts fires when all of them hold this cycle."""
         fired: Guard | None = None
-        for guard, hist in zip(self.guards, self._history, strict=True):
-            if guard.kind == "timeout":
-                hit = phase_time >= guard.value
-            else:
-                assert guard.signal is not None
-                value = read(guard.signal)
-                if guard.kind == "threshold":
-                    hit = compare(value, guard.op, guard.value)
-                    if guard.window > 0.0:  # sustained: every cycle of the last window
-                        hist.append(1.0 if hit else 0.0)
-                        hit = len(hist) == hist.maxlen and all(hist)
-                else:
-                    hist.append(value)
-                    hit = impulse_fires(hist, hist.maxlen - 1, guard.op, guard.value)
-            if hit and (fired is None or (guard.outcome == "fail" and fired.outcome != "fail")):
+        for guard, hists in zip(self.guards, self._history, strict=True):
+            # every part is fed every cycle (no short cut), so each history stays complete
+            hits = [part_holds(part, hist, read, phase_time)
+                    for part, hist in zip(guard.parts(), hists, strict=True)]
+            if all(hits) and (fired is None or (guard.outcome == "fail"
+                                                and fired.outcome != "fail")):
                 fired = guard
         return fired
+
+
+def part_holds(part: Guard, hist: deque[float], read: Callable[[SignalRef], float],
+               phase_time: float) -> bool:
+    """One condition this cycle; `hist` is its own history (sustained threshold, impulse)."""
+    if part.kind == "timeout":
+        return phase_time >= part.value
+    assert part.signal is not None
+    value = read(part.signal)
+    if part.kind == "threshold":
+        hit = compare(value, part.op, part.value)
+        if part.window > 0.0:  # sustained: every cycle of the last window
+            hist.append(1.0 if hit else 0.0)
+            hit = len(hist) == hist.maxlen and all(hist)
+        return hit
+    hist.append(value)
+    return impulse_fires(hist, hist.maxlen - 1, part.op, part.value)

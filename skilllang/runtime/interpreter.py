@@ -623,7 +623,12 @@ class PracticeStep:
 
 
 def describe_guard(g: Guard) -> str:
-    """A short human text of a guard, e.g. `impulse torque.bolt_hand.z abs> 0.3 in 0.1 s`."""
+    """A short human text of a guard, e.g. `impulse torque.bolt_hand.z abs> 0.3 in 0.1 s`;
+    `and` parts joined by ` and `."""
+    return " and ".join(_describe_condition(part) for part in g.parts())
+
+
+def _describe_condition(g: Guard) -> str:
     if g.kind == "timeout":
         return f"time-out {g.value:g} s"
     sig = g.signal.label() if g.signal is not None else "?"

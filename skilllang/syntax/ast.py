@@ -194,7 +194,15 @@ class Timeout:
     span: Span
 
 
-Cond = Threshold | Impulse | Timeout
+@dataclass(frozen=True)
+class AllOf:
+    """`cond and cond ...`: fires in a cycle in which every part holds."""
+
+    conds: tuple[Threshold | Impulse | Timeout, ...]
+    span: Span
+
+
+Cond = Threshold | Impulse | Timeout | AllOf
 
 
 @dataclass(frozen=True)

@@ -32,6 +32,8 @@ def cond(c: ast.Cond) -> str:
         case ast.Impulse():
             sig = f"|{signal(c.signal)}|" if c.absolute else signal(c.signal)
             return f"impulse {sig} {c.op} {quantity(c.value)} within {quantity(c.window)}"
+        case ast.AllOf():
+            return " and ".join(cond(part) for part in c.conds)
     raise TypeError(c)  # pragma: no cover
 
 
@@ -39,11 +41,21 @@ def label(name: ast.Ident | None) -> str:
     return f" as {name.text}" if name else ""
 
 
-def guard(g: ast.Guard) -> str:
-    if g.outcome == "done":
-        return f"until {cond(g.cond)}{label(g.label)}"
-    word = "fail" if isinstance(g.cond, ast.Timeout) else "fail if"
-    return f"{word} {cond(g.cond)}{label(g.label)}"
+def guard_lines(g: ast.Guard | ast.Terminate, indent: int) -> list[str]:
+    """A guard (or a task's terminate) on one line; one with `and` parts filled within
+    LINE_LENGTH, continuing one level deeper."""
+    if isinstance(g, ast.Terminate):
+        word = "terminate on"
+    elif g.outcome == "done":
+        word = "until"
+    else:
+        word = "fail" if isinstance(g.cond, ast.Timeout) else "fail if"
+    if not isinstance(g.cond, ast.AllOf):
+        return [" " * indent + f"{word} {cond(g.cond)}{label(g.label)}"]
+    first, *rest = g.cond.conds
+    pieces = [f"and {cond(c)}" for c in rest]
+    pieces[-1] += label(g.label)  # the label stays with the last part
+    return wrap(f"{word} {cond(first)}", pieces, indent, indent + INDENT)
 
 
 def comma_pieces(items: Sequence[str]) -> list[str]:
@@ -189,15 +201,14 @@ def _block(item: ast.Item) -> Block:
             b.add([f"task {item.name.text}"], _at(item.span, item.name.span.end_line))
             for step in item.steps:
                 if isinstance(step, ast.Terminate):
-                    b.add([" " * INDENT + f"terminate on {cond(step.cond)}{label(step.label)}"],
-                          _at(step.span))
+                    b.add(guard_lines(step, INDENT), _at(step.span))
                     continue
                 head = step.kind.text + (f" {step.arm.text}" if step.arm else "")
                 end = max(x.span.end_line for x in (step.kind, step.arm, *step.options) if x)
                 b.add(wrap(head, [phase_option(o) for o in step.options], INDENT, 2 * INDENT),
                       _at(step.span, end))
                 for g in step.guards:
-                    b.add([" " * 2 * INDENT + guard(g)], _at(g.span))
+                    b.add(guard_lines(g, 2 * INDENT), _at(g.span))
         case ast.CurriculumDecl():
             b.add(["curriculum"], _at(item.span, item.span.line))
             for s in item.stages:

@@ -160,6 +160,9 @@ class ToAst(Transformer):
     def timeout(self, meta, duration):
         return ast.Timeout(duration, span_of(meta))
 
+    def all_of(self, meta, *children):
+        return ast.AllOf(tuple(c for c in children if not isinstance(c, Token)), span_of(meta))
+
     def label(self, meta, name):
         return ident(name)
 
