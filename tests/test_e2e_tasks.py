@@ -47,6 +47,37 @@ def test_hole_search_finds_the_hole_in_every_practice_step() -> None:
         assert t_found - t_contact > 2.0
 
 
+def test_slot_insertion_finds_the_slot_and_pushes_the_block_along_it(tmp_path) -> None:
+    """The slot 3 mm off its nominal place: the block lands on a wall, the spiral finds the
+    gap, the block goes down to the slot's floor and 40 mm along it (cell ground truth)."""
+    scenario = tmp_path / "slot_off.toml"
+    scenario.write_text('name = "slot_off"\ntask = "slot"\n\n[params]\n'
+                        "block_position_error_mm = 3.0\n")
+    cell = new_cell()
+    try:
+        cell.reset(load_scenario(scenario), 0)
+        start = cell.diagnostics()
+    finally:
+        cell.close()
+    result = run_skill("slot", None, scenario)
+    assert result.success, result.cause
+    assert len(result.practice) == 3  # the curriculum's two steps, then the main task
+    for step in result.practice:
+        labels = [e.label for e in step.events]
+        assert labels == ["contact", "in_slot", "bottom"], labels
+        truth = step.diagnostics
+        # down 20 mm to the walls' top and 30 mm between them, to the floor
+        assert truth["ledge.z"] - start["ledge.z"] == pytest.approx(-0.050, abs=0.002)
+        assert truth["ledge.x"] - start["ledge.x"] == pytest.approx(0.040, abs=0.002)
+        # on the slot's centre line, within its clearance (the slot moved, the block followed)
+        assert abs(truth["ledge.y"] - truth["scene.slot_y"]) <= 0.5 * 0.6e-3 + 1e-4
+        assert abs(truth["scene.slot_y"] - start["scene.slot_y"]) < 1e-12
+        # the draw moved the slot sideways by more than its clearance: no straight way in
+        assert abs(truth["scene.slot_y"]) > 0.5e-3
+        for arm in step.force.values():
+            assert max(arm.peaks().values()) < 15.0  # no wall jammed against
+
+
 def test_transport_internal_force_falls_over_practice_steps(tmp_path) -> None:
     # tracking errors of the arms make the internal force of the closed chain (seed 000 2.1)
     scenario = tmp_path / "transport_tracking.toml"

@@ -287,6 +287,11 @@ class PyBulletCell:
             out["internal_force"] = float(np.linalg.norm(internal))
             for i, k in enumerate("xyz"):
                 out[f"internal_force_{k}"] = float(internal[i])
+        if self._scene is not None and "ledge" in self._scene.parts:
+            pos, _ = pb.getBasePositionAndOrientation(self._scene.parts["ledge"],
+                                                      physicsClientId=self.client)
+            for i, k in enumerate("xyz"):
+                out[f"ledge.{k}"] = float(pos[i])
         if self._scene is not None:
             for k, v in self._scene.nominal.items():
                 out[f"scene.{k}"] = float(v)

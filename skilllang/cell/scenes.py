@@ -273,7 +273,7 @@ def build_slot(client: int, arms: dict[str, SimArm], unc: Uncertainties,
         scene.add_shapes(b, _box_shapes(f"parts/slot_wall{i}", [(np.zeros(3), wall)], METAL))
     scene.parts["slot_floor"] = floor
     scene.add_shapes(floor, _box_shapes("parts/slot_floor", [(np.zeros(3), floor_half)], METAL))
-    scene.nominal.update(slot_top=top, slot_gap=2 * gap)
+    scene.nominal.update(slot_top=top, slot_gap=2 * gap, slot_y=center[1] + off[1])
     return scene
 
 
