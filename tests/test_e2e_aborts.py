@@ -218,3 +218,31 @@ def test_a_turn_past_the_wrist_limit_stops_there_not_at_the_time_out(tmp_path, c
     # stopped when it got there (90 deg/s), not at the 4.4 s of the whole turn or a time-out
     assert step["sim_time_s"] < min(turned / 90.0 + 1.0, 4.0)
     assert_complete_recording(rrd, doc)
+
+
+@pytest.mark.parametrize("guard", ["fail after 0.5 s and force(bolt_hand, z) > 100 N as never",
+                                   "fail if force(bolt_hand, z) > 100 N and after 0.5 s as never"])
+def test_a_time_out_inside_and_does_not_replace_the_phase_time_out(guard: str) -> None:
+    """`after 0.5 s and <never>` can never fire: the phase still times out (max_phase_time),
+    whichever part the time-out is."""
+    from skilllang.cell import load_scenario
+    from skilllang.compile import compile_source
+    from skilllang.runtime import RunOptions, fuzzy_laws, run_program
+    from skilllang.runtime.interpreter import RunInterrupted
+
+    text = f"skill t\ntask t\n    hold bolt_hand\n        {guard}\nmain t\n"
+    program = compile_source(text, "t.skill")
+    polls = iter(range(500))  # a regression would run on: stop it after 500 cycles (10 s)
+    options = RunOptions(practice=1, max_phase_time=1.0,
+                         stop_requested=lambda: next(polls, None) is None)
+    cell = new_cell()
+    try:
+        res = run_program(program, cell, load_scenario("default"), options, fuzzy_laws(program))
+    except RunInterrupted:  # a KeyboardInterrupt: pytest would end the session, not fail
+        pytest.fail("the phase ran on past max_phase_time")
+    finally:
+        cell.close()
+    step = res.practice[0]
+    assert not step.success
+    assert "time-out after 1.0 s without its guard firing" in (step.cause or ""), step.cause
+    assert step.sim_time_s == pytest.approx(1.0, abs=0.05)

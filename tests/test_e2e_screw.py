@@ -1,8 +1,8 @@
 """End-to-end: `skilllang run skills/screw.skill` on the real PyBullet cell, read back.
 
 One module-scoped CLI run (curriculum, then the main task) serves most assertions; the learning
-and off-centre checks add a run each. Targets the current thread model cannot meet are marked
-xfail with the measured reason (see docs/running.md, "Known limits").
+and off-centre checks add a run each. What the skill does not reach is a strict xfail with the
+measured reason (see docs/running.md, "Measured figures and known limits").
 """
 
 from __future__ import annotations
@@ -168,9 +168,10 @@ def test_recording_holds_each_controllers_curve_after_each_step(screw_run) -> No
 
 def screw_in_rms(step: dict, axes: str = "xy") -> float:
     """RMS force error over the given axes and the force-controlled cycles of the screw-in
-    phases (threading in, then seating; re-grasps left out)."""
+    phases (the main task's two: threading in, then seating; stage 1's one turn in; re-grasps
+    left out)."""
     phases = [p for name, p in step["phases"].items() if name.startswith("screw_in")]
-    assert phases, list(step["phases"])
+    assert len(phases) == (2 if step["task"] == "screw" else 1), list(step["phases"])
     cycles = sum(p["cycles"] for p in phases)
     mse = sum(p["cycles"] * sum(p["rms_force_error_n"][a] ** 2 for a in axes)
               for p in phases) / cycles
@@ -251,6 +252,16 @@ def test_curriculum_ends_with_a_lower_force_error_than_learning_from_scratch(
           f"{screw_in_cross_rms(after):.3f} N)")
     assert from_scratch["success"]
     assert screw_in_rms(after, "xyz") < screw_in_rms(from_scratch, "xyz")
+
+
+@pytest.mark.xfail(strict=True, reason="measured 0.368 N after the curriculum against 0.356 N "
+                   "for the main task learned from scratch (offset_2mm, seed 0): rule (c) learns "
+                   "X and Y within the first grasp segments, and what is left is set by the "
+                   "re-grasps, which no stage teaches (docs/running.md)")
+def test_curriculum_lowers_the_cross_force_below_learning_from_scratch(
+        off_centre, from_scratch) -> None:
+    after = off_centre[1]["skill"]["practice"][-1]
+    assert screw_in_cross_rms(after) < screw_in_cross_rms(from_scratch)
 
 
 def test_a_bolt_that_jams_early_is_a_failure_not_a_seating() -> None:

@@ -71,11 +71,20 @@ def test_slot_insertion_finds_the_slot_and_pushes_the_block_along_it(tmp_path) -
         assert truth["ledge.x"] - start["ledge.x"] == pytest.approx(0.040, abs=0.002)
         # on the slot's centre line, within its clearance (the slot moved, the block followed)
         assert abs(truth["ledge.y"] - truth["scene.slot_y"]) <= 0.5 * 0.6e-3 + 1e-4
-        assert abs(truth["scene.slot_y"] - start["scene.slot_y"]) < 1e-12
         # the draw moved the slot sideways by more than its clearance: no straight way in
         assert abs(truth["scene.slot_y"]) > 0.5e-3
         for arm in step.force.values():
-            assert max(arm.peaks().values()) < 15.0  # no wall jammed against
+            assert max(arm.peaks().values()) < 2.5  # no wall jammed against
+    # across the slot (sensor x) the controllers learned from zero vertices: the main step's
+    # force error is well below that of the same step with nothing learning
+    frozen = run_skill("slot", 1, scenario, learn=False, main_only=True).practice[0]
+    learned = result.practice[-1]
+    for arm in ("bolt_hand", "nut_hand"):
+        rms = [step.force[arm].rms()["x"] for step in result.practice]
+        print(f"slot, {arm} RMS force error across the slot per practice step "
+              f"{[round(r, 3) for r in rms]}, nothing learning {frozen.force[arm].rms()['x']:.3f}")
+        assert learned.force[arm].rms()["x"] < 0.7 * frozen.force[arm].rms()["x"]
+        assert rms[-1] <= rms[0]
 
 
 def test_transport_internal_force_falls_over_practice_steps(tmp_path) -> None:

@@ -207,3 +207,25 @@ def test_a_name_spelt_like_a_rule_keyword_is_explained() -> None:
         parse(text.replace("THEN M Is", "THEN M Back").replace("IS Pos THEN", "IS THEN"),
               "k.skill")
     assert "line before" not in info.value.diagnostics[0].note
+
+
+@pytest.mark.parametrize("after", ["        fail after 10 s as late\n",
+                                   "    hold bolt_hand for 1 s\n"])
+def test_an_and_with_no_condition_after_it_points_at_the_and(after: str) -> None:
+    text = ("skill g\ntask t\n    wait for 1 s\n        until force(bolt_hand, z) < -1 N and"
+            f"  # the rest forgotten\n{after}main t\n")
+    with pytest.raises(SkillErrors) as info:
+        parse(text, "g.skill")
+    d = info.value.diagnostics[0]
+    assert (d.line, d.column, d.message) == (4, 42, "the condition after 'and' is missing")
+    assert "line before" not in (d.note or "")
+
+
+def test_or_in_a_guard_points_to_two_guards() -> None:
+    text = ("skill g\ntask t\n    wait for 1 s\n"
+            "        until force(bolt_hand, z) < -1 N or force(bolt_hand, x) > 2 N\nmain t\n")
+    with pytest.raises(SkillErrors) as info:
+        parse(text, "g.skill")
+    d = info.value.diagnostics[0]
+    assert (d.line, d.column, d.message) == (4, 42, "unexpected 'or'")
+    assert "a guard has no 'or'" in d.note and "rule" not in d.note

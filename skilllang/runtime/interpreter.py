@@ -279,7 +279,8 @@ class PracticeStep:
         cell, dt, opts = self.cell, self.dt, self.options
         monitor = GuardMonitor(phase.guards, dt)
         terminate = GuardMonitor(self.task.terminate, dt)
-        has_timeout = any(g.kind == "timeout" for g in phase.guards)
+        # only a time-out on its own bounds the phase (`after 1 s and ...` may never hold)
+        has_timeout = any(g.kind == "timeout" and not g.also for g in phase.guards)
         for arm in cell.arms:
             tr = self.track[arm]
             st = cell.state(arm)

@@ -162,6 +162,30 @@ def _keyword_name_before(text: str, before: tuple[str, int, int] | None) -> str 
     return None
 
 
+GUARD_WORDS = frozenset({"until", "fail", "terminate", "and"})  # a guard line starts so
+
+
+def _first_word(text: str, line: int) -> str:
+    """The first word of 1-based `line`, lower case ('' past the end or on a blank line)."""
+    lines = text.split("\n")
+    words = lines[line - 1].split("#", 1)[0].split() if 0 < line <= len(lines) else []
+    return words[0].lower() if words else ""
+
+
+def _dangling_and(text: str, before: tuple[str, int, int] | None) -> tuple[int, int] | None:
+    """Line and column of an `and` that ends a guard line with nothing after it: the next
+    line's first word was then read as the missing condition's signal."""
+    if before is None or _keyword_name_before(text, before) is None:
+        return None
+    line = before[1] - 1
+    if _first_word(text, line) not in GUARD_WORDS:
+        return None  # a rule's AND (its own hint)
+    code = text.split("\n")[line - 1].split("#", 1)[0].rstrip()
+    if not code.lower().endswith("and"):
+        return None
+    return line, len(code) - 2
+
+
 def _axis_read_as_unit(text: str, tok: Token) -> tuple[str, str] | None:
     """(number, axis) when a number follows `NUMBER x|y|z`: the axis became the first number's
     unit, because a unit or a comma was left out (`by x 60 y 20 mm`)."""
@@ -203,10 +227,19 @@ def _syntax_diagnostic(err: UnexpectedInput, path: str, parser: Lark) -> Diagnos
             # `IS very Neg` reads `very` as the term; the mistake is the hedge before `Neg`
             word, line, column = before
             return Diagnostic(path, line, column, f"unexpected '{word}'", ABSENT[word.lower()])
+        text = err.__dict__.get("_source_text", "")
+        dangling = _dangling_and(text, before)
+        if dangling is not None:
+            return Diagnostic(path, *dangling, "the condition after 'and' is missing",
+                              "write the condition after 'and', or remove the 'and'")
         if tok.type != "$END":
             message = f"unexpected {_token_text(tok)}{_near_keyword(str(tok), accepts, parser)}"
             note = ABSENT.get(str(tok).lower(), note)
-            swallowed = _keyword_name_before(err.__dict__.get("_source_text", ""), before)
+            if str(tok).lower() == "or" and _first_word(text, tok.line or 0) in GUARD_WORDS:
+                message = "unexpected 'or'"
+                note = ("a guard has no 'or': write each alternative as a guard of its own "
+                        "(two 'until' lines end the phase on either)")
+            swallowed = _keyword_name_before(text, before)
             if swallowed is not None:
                 note = (f"'{before[0]}' was read as a name of the line before, which ends with "
                         f"'{swallowed}': a term or singleton named like a rule keyword (If, "
