@@ -254,12 +254,10 @@ def test_curriculum_ends_with_a_lower_force_error_than_learning_from_scratch(
     assert screw_in_rms(after, "xyz") < screw_in_rms(from_scratch, "xyz")
 
 
-@pytest.mark.xfail(strict=True, reason="measured 0.368 N after the curriculum against 0.356 N "
-                   "for the main task learned from scratch (offset_2mm, seed 0): rule (c) learns "
-                   "X and Y within the first grasp segments, and what is left is set by the "
-                   "re-grasps, which no stage teaches (docs/running.md)")
 def test_curriculum_lowers_the_cross_force_below_learning_from_scratch(
         off_centre, from_scratch) -> None:
+    """The curriculum is worth running: its main step's cross force is lower than that of the
+    main task learned in one go from zero vertices."""
     after = off_centre[1]["skill"]["practice"][-1]
     assert screw_in_cross_rms(after) < screw_in_cross_rms(from_scratch)
 
