@@ -1,8 +1,8 @@
 """End-to-end: `skilllang run skills/screw.skill` on the real PyBullet cell, read back.
 
 One module-scoped CLI run (curriculum, then the main task) serves most assertions; the learning
-and off-centre checks add a run each. What the skill does not reach is a strict xfail with the
-measured reason (see docs/running.md, "Measured figures and known limits").
+and off-centre checks add a run each. The measured figures behind the thresholds are in
+docs/running.md, "Measured figures and known limits".
 """
 
 from __future__ import annotations
@@ -243,8 +243,7 @@ def test_curriculum_cuts_the_cross_force_of_the_first_practice_step_by_70_percen
 def test_curriculum_ends_with_a_lower_force_error_than_learning_from_scratch(
         off_centre, from_scratch) -> None:
     """Against the main task learned in one go from zero vertices (rule (c) learns fast): the
-    curriculum's screw-in has a lower force error over x, y and z (its cross force alone is
-    about the same, docs/running.md)."""
+    curriculum's screw-in has a lower force error over x, y and z as well."""
     after = off_centre[1]["skill"]["practice"][-1]
     print(f"offset_2mm, RMS force error x/y/z in screw_in: from scratch "
           f"{screw_in_rms(from_scratch, 'xyz'):.3f} N (cross {screw_in_cross_rms(from_scratch):.3f}"

@@ -181,9 +181,9 @@ def _dangling_and(text: str, before: tuple[str, int, int] | None) -> tuple[int, 
     if _first_word(text, line) not in GUARD_WORDS:
         return None  # a rule's AND (its own hint)
     code = text.split("\n")[line - 1].split("#", 1)[0].rstrip()
-    if not code.lower().endswith("and"):
+    if code.split()[-1].lower() != "and":
         return None
-    return line, len(code) - 2
+    return line, len(code) - 2  # the column of its 'a'
 
 
 def _axis_read_as_unit(text: str, tok: Token) -> tuple[str, str] | None:
