@@ -87,7 +87,10 @@ class AdvanceCheck:
     much as the mean position, so a short grasp segment is not under-read. `release` ends a
     grasp segment: the open hand's moves are not the part's advance (the turn and advance so
     far are kept); `before_release` checks the turn so far when it is at least a quarter turn,
-    so that a hand never lets go of a bolt that is not in its thread.
+    so that a hand never lets go of a bolt that is not in its thread. From the second check on,
+    each one judges its turn together with the one checked before it (about a full turn): the
+    hand's advance splits unevenly between half turns (after a re-grasp it settles down in one;
+    in the next the compliant nut-hand's block may rise to meet the bolt instead).
     """
 
     pitch: float  # m per turn
@@ -98,6 +101,7 @@ class AdvanceCheck:
     _recent: deque[tuple[np.ndarray, float]] = field(default_factory=deque, repr=False)
     _angle: float = field(default=0.0, repr=False)  # turned within this grasp segment
     _last: tuple[np.ndarray, float] | None = field(default=None, repr=False)
+    _checked: tuple[float, float] | None = field(default=None, repr=False)  # the last turn
 
     def __post_init__(self) -> None:
         if self.smoothing < 1:
@@ -120,8 +124,12 @@ class AdvanceCheck:
         return self._verdict()
 
     def _verdict(self) -> tuple[float, float, float] | None:
-        want = self.ratio * self.pitch * self.turned / (2.0 * math.pi)
-        short = (self.turned, self.advanced, want) if self.advanced < want else None
+        turned, advanced = self.turned, self.advanced
+        if self._checked is not None:
+            turned, advanced = turned + self._checked[0], advanced + self._checked[1]
+        want = self.ratio * self.pitch * turned / (2.0 * math.pi)
+        short = (turned, advanced, want) if advanced < want else None
+        self._checked = (self.turned, self.advanced)
         self.turned, self.advanced = 0.0, 0.0
         return short
 
