@@ -58,16 +58,18 @@ class GuardMonitor:
 
     guards: tuple[Guard, ...]
     period: float
-    _history: list[deque[float]] = field(default_factory=list)
+    _history: list[list[deque[float]]] = field(default_factory=list)
+    _parts: list[tuple[Guard, ...]] = field(default_factory=list)
 
     def __post_init__(self) -> None:
+        self._parts = [g.parts() for g in self.guards]  # built once, read every cycle
         self.reset()
 
     def reset(self) -> None:
         # one history per condition: a guard's `and` parts keep their own windows
         self._history = [
-            [deque(maxlen=window_cycles(part.window, self.period) + 1) for part in g.parts()]
-            for g in self.guards
+            [deque(maxlen=window_cycles(part.window, self.period) + 1) for part in parts]
+            for parts in self._parts
         ]
 
     def check(self, read: Callable[[SignalRef], float], phase_time: float) -> Guard | None:
@@ -75,10 +77,10 @@ class GuardMonitor:
         guard that fires, else the first other one (a failure seen in the same cycle as a
         success wins). A guard with `and` parts fires when all of them hold this cycle."""
         fired: Guard | None = None
-        for guard, hists in zip(self.guards, self._history, strict=True):
+        for guard, parts, hists in zip(self.guards, self._parts, self._history, strict=True):
             # every part is fed every cycle (no short cut), so each history stays complete
             hits = [part_holds(part, hist, read, phase_time)
-                    for part, hist in zip(guard.parts(), hists, strict=True)]
+                    for part, hist in zip(parts, hists, strict=True)]
             if all(hits) and (fired is None or (guard.outcome == "fail"
                                                 and fired.outcome != "fail")):
                 fired = guard
