@@ -201,6 +201,27 @@ def test_a_bolt_turned_on_the_block_face_stops_as_not_advancing(tmp_path, capsys
     assert_complete_recording(rrd, doc)
 
 
+def test_a_bolt_pushed_hard_on_the_block_face_is_stopped_before_the_hand_lets_go(
+        tmp_path, capsys) -> None:
+    """Pushed at -5 N the compliant nut-hand and its block give way, so the bolt-hand moves
+    down 1.4 mm in the first half turn with no thread (helper-21's case): the advance is taken
+    in the nut-hand's tool frame, where the bolt stays on the face."""
+    face = FACE.replace("rotate bolt_hand by -150 deg", "rotate bolt_hand by -168 deg").replace(
+        "screw_in bolt_hand speed 60 deg/s pitch 3 mm force z = -3 N",
+        "screw_in bolt_hand speed 60 deg/s pitch 3 mm force z = -5 N")
+    assert face.count("-168 deg") == 1 and face.count("force z = -5 N") == 1
+    skill, rrd = tmp_path / "face5.skill", tmp_path / "face5.rrd"
+    skill.write_text(face)
+    code, doc, _ = run_json(["run", str(skill), "--record", str(rrd)], capsys)
+    assert code == 1
+    step = doc["practice"][0]
+    # seen at the first half turn (in the world frame that one passed, at 1.4 mm)
+    assert "(screw_in): not advancing, bolt_hand turned 180 deg" in step["cause"], step["cause"]
+    assert step["regrasps"] == 0  # stopped while the hand still held the bolt
+    assert step["diagnostics"]["thread.state_code"] == 0.0
+    assert step["diagnostics"]["bolt_hand.holding"] == 1.0
+
+
 def test_a_turn_past_the_wrist_limit_stops_there_not_at_the_time_out(tmp_path, capsys) -> None:
     """A 400 deg rotate runs into the wrist's limit (its range is about 300 deg, and the turn
     starts inside it) and the phase ends there with the cause, not 60 s later with a

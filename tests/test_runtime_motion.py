@@ -165,31 +165,3 @@ def test_before_release_checks_a_quarter_turn_or_more_and_carries_a_shorter_one(
     brief = turned_by(0.0, 50)  # 59 deg: too short to judge, carried over
     kept = brief.turned
     assert brief.before_release() is None and brief.turned == kept > 0.0
-
-
-def test_a_check_judges_its_half_turn_together_with_the_one_before() -> None:
-    """The failure seen with sensor_offset_n = 0.3, seed 2: after a re-grasp the hand settled
-    down fast in one half turn, then the nut-hand's block rose to meet the bolt and the
-    bolt-hand barely moved in the next (0.27 mm in 168 deg). Judged over both half turns the
-    bolt is in its thread; a bolt slow in both is still stopped."""
-    approach, step = np.array([0.0, 0.0, -1.0]), math.radians(1.2)
-
-    def checks(rates: list[float]) -> list[tuple[float, float, float] | None]:
-        check, z, out, first = AdvanceCheck(0.003, smoothing=1), 0.0, [], True
-        for per_turn in rates:  # one half turn (150 cycles) at each rate
-            for _ in range(150):
-                z -= per_turn * step / (2 * math.pi)
-                answer = check.update(np.array([0.0, 0.0, z]), approach, step)
-                if check.turned == 0.0 and not first:  # a check happened this cycle
-                    out.append(answer)
-                first = False
-        return out
-
-    # 1.6 then 0.2 pitches per turn (the checks fall a cycle into the next half turn)
-    uneven = checks([0.003, 0.0048, 0.0006, 0.003])
-    assert uneven == [None] * 3
-    slow = checks([0.003, 0.0012, 0.0012, 0.0012])  # 0.4 pitches per turn from the second on
-    assert slow[:2] == [None, None] and slow[2] is not None
-    turned, advanced, wanted = slow[2]
-    assert turned == pytest.approx(2 * math.pi, abs=0.05)  # both half turns
-    assert advanced == pytest.approx(0.0012 * turned / (2 * math.pi), rel=0.02)

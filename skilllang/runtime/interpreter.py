@@ -511,9 +511,27 @@ class PracticeStep:
         its thread falls when the hand lets go of it."""
         if rg.advance is None:
             rg.advance = AdvanceCheck(pitch, self.options.advance_ratio)
+        position = np.asarray(st.tool_position, dtype=float)
         approach = np.asarray(st.tool_rotation, dtype=float)[:, 2]  # tool z, into the part
-        short = rg.advance.update(np.asarray(st.tool_position, dtype=float), approach, turn)
+        partner = self._counterpart_hand(arm)
+        if partner is not None:
+            # the advance into the part the other hand holds, in that hand's tool frame: the
+            # compliant hand and its part may move and tilt to meet the bolt
+            frame = np.asarray(partner.tool_rotation, dtype=float)
+            position = frame.T @ (position - np.asarray(partner.tool_position, dtype=float))
+            approach = frame.T @ approach
+        short = rg.advance.update(position, approach, turn)
         self._advance_short(phase, arm, short, pitch)
+
+    def _counterpart_hand(self, arm: str) -> ArmState | None:
+        """The state of another hand that holds a part (the block a bolt is screwed into), if
+        any: the first in the cell's order."""
+        for other in self.cell.arms:
+            if other != arm:
+                st = self.cell.state(other)
+                if st.holding:
+                    return st
+        return None
 
     def _advance_short(self, phase: Phase, arm: str, short: tuple[float, float, float] | None,
                        pitch: float) -> None:

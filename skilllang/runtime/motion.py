@@ -79,18 +79,16 @@ class AdvanceCheck:
     """Does a screwing hand follow its thread? A bolt in its thread advances one pitch per turn;
     one that turns on the block face, jams or slips back does not.
 
-    Fed every turning cycle with the hand's position and approach axis and the angle it turned;
-    every half turn, `update` returns the (turned, advanced, wanted) that fell short of
+    Fed every turning cycle with the hand's position and approach axis (in a frame fixed to the
+    counterpart: the interpreter uses the tool frame of the hand that holds it) and the angle it
+    turned; every half turn, `update` returns the (turned, advanced, wanted) that fell short of
     `ratio * pitch` per turn, else None. Position and angle turned are both taken as means over
     the last `smoothing` cycles: a hand shaking along its axis (a few mm at 8 Hz with 0.5 N of
     sensor noise), sampled once, would read as a bolt stepping back; and a mean angle lags as
     much as the mean position, so a short grasp segment is not under-read. `release` ends a
     grasp segment: the open hand's moves are not the part's advance (the turn and advance so
     far are kept); `before_release` checks the turn so far when it is at least a quarter turn,
-    so that a hand never lets go of a bolt that is not in its thread. From the second check on,
-    each one judges its turn together with the one checked before it (about a full turn): the
-    hand's advance splits unevenly between half turns (after a re-grasp it settles down in one;
-    in the next the compliant nut-hand's block may rise to meet the bolt instead).
+    so that a hand never lets go of a bolt that is not in its thread.
     """
 
     pitch: float  # m per turn
@@ -101,7 +99,6 @@ class AdvanceCheck:
     _recent: deque[tuple[np.ndarray, float]] = field(default_factory=deque, repr=False)
     _angle: float = field(default=0.0, repr=False)  # turned within this grasp segment
     _last: tuple[np.ndarray, float] | None = field(default=None, repr=False)
-    _checked: tuple[float, float] | None = field(default=None, repr=False)  # the last turn
 
     def __post_init__(self) -> None:
         if self.smoothing < 1:
@@ -124,12 +121,8 @@ class AdvanceCheck:
         return self._verdict()
 
     def _verdict(self) -> tuple[float, float, float] | None:
-        turned, advanced = self.turned, self.advanced
-        if self._checked is not None:
-            turned, advanced = turned + self._checked[0], advanced + self._checked[1]
-        want = self.ratio * self.pitch * turned / (2.0 * math.pi)
-        short = (turned, advanced, want) if advanced < want else None
-        self._checked = (self.turned, self.advanced)
+        want = self.ratio * self.pitch * self.turned / (2.0 * math.pi)
+        short = (self.turned, self.advanced, want) if self.advanced < want else None
         self.turned, self.advanced = 0.0, 0.0
         return short
 
