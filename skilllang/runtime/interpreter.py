@@ -385,7 +385,7 @@ class PracticeStep:
                 elif kind == "notch_find":
                     rot_n[2] = -CLOCKWISE * p["angular_speed"] * dt
                 elif kind == "screw_in":
-                    tr_n, rot_n = self._screw(phase, arm, states[arm], regrasp[arm], jam[arm])
+                    tr_n, rot_n = self._screw(phase, arm, states, regrasp[arm], jam[arm])
                 elif kind == "move":
                     tr_n = move_step.copy()
                 elif kind == "rotate":
@@ -414,10 +414,12 @@ class PracticeStep:
                     f"{math.degrees(abs(self.track[arm].rotation)):.0f} deg without its guard "
                     "firing")
 
-    def _screw(self, phase: Phase, arm: str, st: ArmState, rg: _Regrasp,
+    def _screw(self, phase: Phase, arm: str, states: dict[str, ArmState], rg: _Regrasp,
                jam: tuple[deque[float], deque[float]]) -> tuple[np.ndarray, np.ndarray]:
         """Nominal motion of a screwing arm this cycle, running its re-grasp state machine:
-        turn -> open (lifting off) -> back -> lower -> close -> turn."""
+        turn -> open (lifting off) -> back -> lower -> close -> turn. `states`: every arm's,
+        read this cycle."""
+        st = states[arm]
         p, dt, cell = phase.params, self.dt, self.cell
         w = p["angular_speed"]
         rot, lift = np.zeros(3), np.zeros(3)
@@ -458,7 +460,7 @@ class PracticeStep:
                 achieved.append(velocity)
             tr.turn_wrist = st.wrist_angle
             if "pitch" in p:
-                self._check_advance(phase, arm, st, rg, velocity, p["pitch"])
+                self._check_advance(phase, arm, states, rg, velocity, p["pitch"])
             return lift, rot
         # Released, the compliant hand springs forward by its push; lifting it off keeps the
         # open fingers clear of the block while they turn back.
@@ -504,16 +506,17 @@ class PracticeStep:
             self._event("regrasp", f"{arm} re-grasped (regrasp {self.result.regrasps})", arm)
         return lift, rot
 
-    def _check_advance(self, phase: Phase, arm: str, st: ArmState, rg: _Regrasp,
-                       turn: float, pitch: float) -> None:
+    def _check_advance(self, phase: Phase, arm: str, states: dict[str, ArmState],
+                       rg: _Regrasp, turn: float, pitch: float) -> None:
         """Every half turn of the holding hand, and before it lets go, its advance against the
         pitch (AdvanceCheck): a re-grasp segment is under one turn, and a bolt that is not in
         its thread falls when the hand lets go of it."""
         if rg.advance is None:
             rg.advance = AdvanceCheck(pitch, self.options.advance_ratio)
+        st = states[arm]
         position = np.asarray(st.tool_position, dtype=float)
         approach = np.asarray(st.tool_rotation, dtype=float)[:, 2]  # tool z, into the part
-        partner = self._counterpart_hand(arm)
+        partner = counterpart_hand(arm, states)
         if partner is not None:
             # the advance into the part the other hand holds, in that hand's tool frame: the
             # compliant hand and its part may move and tilt to meet the bolt
@@ -523,15 +526,6 @@ class PracticeStep:
         short = rg.advance.update(position, approach, turn)
         self._advance_short(phase, arm, short, pitch)
 
-    def _counterpart_hand(self, arm: str) -> ArmState | None:
-        """The state of another hand that holds a part (the block a bolt is screwed into), if
-        any: the first in the cell's order."""
-        for other in self.cell.arms:
-            if other != arm:
-                st = self.cell.state(other)
-                if st.holding:
-                    return st
-        return None
 
     def _advance_short(self, phase: Phase, arm: str, short: tuple[float, float, float] | None,
                        pitch: float) -> None:
@@ -639,6 +633,12 @@ class PracticeStep:
         if name in self.input_sums:
             return self.input_sums[name] / self.input_counts[name]
         return np.array([0.5 * (p.lo + p.hi) for p in law.controller.partitions])
+
+
+def counterpart_hand(arm: str, states: dict[str, ArmState]) -> ArmState | None:
+    """The state of another hand that holds a part (the block a bolt is screwed into), if any:
+    the first in the cell's order."""
+    return next((st for other, st in states.items() if other != arm and st.holding), None)
 
 
 def describe_guard(g: Guard) -> str:
