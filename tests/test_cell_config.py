@@ -161,6 +161,35 @@ def test_sensor_delays_filters_and_tares() -> None:
     assert np.all(np.isnan(s.reading()))  # a non-finite raw value never silently disappears
 
 
+def test_sensor_gravity_model_removes_the_weight_turned_since_the_tare() -> None:
+    # 0.5 kg hanging 0.1 m along the sensor's z, the sensor's z pointing down at the tare
+    mass, com, g = 0.5, np.array([0.0, 0.0, 0.1]), -9.81
+    down = np.diag([1.0, -1.0, -1.0])  # world from sensor: z down
+
+    def weight(rot: np.ndarray) -> np.ndarray:  # what the load exerts, in the sensor frame
+        f = rot.T @ np.array([0.0, 0.0, mass * g])
+        return np.concatenate([f, np.cross(com, f)])
+
+    for model in (False, True):
+        s = WristSensor(alpha=1.0, delay=0, gravity_model=model, gravity=g, load_mass=mass,
+                        load_com=com, rotation=down)
+        s.reset(weight(down))
+        s.tare()
+        assert np.allclose(s.reading(), 0.0)
+        # the tool turns 90 deg about world x: the sensor's z is now horizontal
+        turned = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]]) @ down
+        s.rotation = turned
+        s.update(weight(turned), 5)
+        if model:
+            assert np.allclose(s.reading(), 0.0, atol=1e-12)
+        else:  # the tare alone leaves the turned weight: 4.9 N along y and its moment
+            assert np.linalg.norm(s.reading()[:3]) == pytest.approx(mass * 9.81 * np.sqrt(2))
+        # a contact force still reads in full
+        s.update(weight(turned) + np.array([0.0, 0.0, -3.0, 0.0, 0.0, 0.0]), 5)
+        if model:
+            assert np.allclose(s.reading(), [0.0, 0.0, -3.0, 0.0, 0.0, 0.0], atol=1e-12)
+
+
 def test_sensor_noise_is_seeded() -> None:
     def trace(seed: int) -> np.ndarray:
         s = WristSensor(alpha=1.0, delay=0, noise=0.1, rng=np.random.default_rng(seed))

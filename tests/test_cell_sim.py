@@ -211,6 +211,15 @@ def hole_xy(cell: PyBulletCell) -> float:
     return float(np.hypot(d["hole.x"] - d["scene.hole_x"], d["hole.y"] - d["scene.hole_y"]))
 
 
+def turned_nut_hand_force(cell: PyBulletCell) -> float:
+    """|F| of the still nut-hand after its wrist turned 90 deg about its horizontal axis."""
+    for _ in range(45):
+        cell.command("nut_hand", np.zeros(3), np.array([0.0, 0.0, np.radians(2.0)]))
+        cell.step()
+    run(cell, 10)
+    return float(np.linalg.norm(cell.state("nut_hand").wrench[:3]))
+
+
 FACE = {"block_position_error_mm": 12.0}
 # parameter -> (task, baseline params, changed params, probe, how the result must differ)
 EFFECTS: dict[str, tuple] = {
@@ -233,6 +242,8 @@ EFFECTS: dict[str, tuple] = {
     "exact_tracking": ("transport", {"tracking_error_deg": 0.2},
                        {"tracking_error_deg": 0.2, "exact_tracking": 1.0}, tracking, "smaller"),
     "gravity_compensation": ("screw", {}, {"gravity_compensation": 0.0}, tracking, "larger"),
+    "sensor_gravity_model": ("screw_both", {}, {"sensor_gravity_model": 1.0},
+                             turned_nut_hand_force, "smaller"),
     "bolt_start_height_mm": ("screw", {}, {"bolt_start_height_mm": 30.0}, diag("thread.depth"),
                              "smaller"),
     "notch_angle_deg": ("screw", {}, {"notch_angle_deg": 150.0}, diag("thread.turns"), "larger"),

@@ -37,7 +37,7 @@ class Scenario:
     """A scene and its uncertainties; each value is the mean of a draw made from the seed."""
 
     name: str
-    task: str  # "screw" | "transport" | "grind" | "hole_search" | "slot"
+    task: str  # "screw" | "screw_both" | "transport" | "grind" | "hole_search" | "slot"
     params: dict[str, float] = field(default_factory=dict)
 
 

@@ -297,6 +297,29 @@ class SimArm:
             tool_position=np.array(links[2][4]),
             tool_rotation=quat_to_matrix(links[2][5]),
         )
+        if self.sensor is not None:
+            self.sensor.rotation = self._cache["tool_rotation"]  # its axes are the tool's
+
+    def update_sensor_load(self) -> None:
+        """Tell the sensor's gravity model what hangs below it, in the sensor frame (origin at
+        the sensor joint, axes = tool axes): the gripper's links and the payload."""
+        assert self.sensor is not None
+        c = self.client
+        links = self.gripper_links
+        states = pb.getLinkStates(self.body, [self.sensor_joint, *links],
+                                  computeForwardKinematics=True, physicsClientId=c)
+        origin, rot = np.array(states[0][4]), quat_to_matrix(states[0][5])
+        masses = [pb.getDynamicsInfo(self.body, j, physicsClientId=c)[0] for j in links]
+        moment = sum((m * np.array(st[0]) for m, st in zip(masses, states[1:], strict=True)),
+                     np.zeros(3))
+        mass = float(sum(masses))
+        if self.payload_mass > 0.0:
+            tcp, tool_rot = self.tool_pose()
+            moment = moment + self.payload_mass * (tcp + tool_rot @ self.payload_com)
+            mass += self.payload_mass
+        self.sensor.load_mass = mass
+        self.sensor.load_com = rot.T @ (moment / mass - origin)
+        self.sensor.rotation = rot
 
     def state(self, holding: bool) -> ArmState:
         k = self._cache
@@ -320,4 +343,5 @@ class SimArm:
                     rng: np.random.Generator) -> None:
         self.sensor = WristSensor(
             alpha=lowpass_alpha(self.desc.control_period, self.desc.filter_time_constant),
-            delay=self.desc.delay_cycles, gain=gain, noise=noise, offset=offset.copy(), rng=rng)
+            delay=self.desc.delay_cycles, gain=gain, noise=noise, offset=offset.copy(), rng=rng,
+            gravity=self.desc.gravity)

@@ -80,6 +80,7 @@ class PyBulletCell:
             arm.gravity_compensation = unc.gravity_compensation
             arm.make_sensor(unc.sensor_gain[mount.name], unc.sensor_noise,
                             unc.sensor_offset[mount.name], rng)
+            arm.sensor.gravity_model = unc.sensor_gravity_model  # type: ignore[union-attr]
             self._arms[mount.name] = arm
         scene = BUILDERS[scenario.task](c, self._arms, unc, params)
         self._scene = scene
@@ -191,13 +192,13 @@ class PyBulletCell:
     def close_gripper(self, arm: str) -> None:
         a = self._arm(arm)
         a.gripper_closed = True
-        part = self._part_between_fingers(a)
+        g = self._grasps.get(arm)
+        part = self._part_between_fingers(a, None if g is None else g.part)
         if part is None:
             a.finger_target = 0.0
             return
         assert self._scene is not None
         body = self._scene.parts[part]
-        g = self._grasps.get(arm)
         if g is None or g.part != body:
             max_force = self._scene.grip.get(part, self._default_grip())
             g = Grasp(self.client, a.body, a.tool_link, body, max_force)
@@ -229,23 +230,31 @@ class PyBulletCell:
             tcp, rot = a.tool_pose()
             com = np.array(pb.getBasePositionAndOrientation(g.part, physicsClientId=c)[0])
             a.payload_mass, a.payload_com = m, rot.T @ (com - tcp)
+        for a in self._arms.values():
+            if a.sensor is not None and a.sensor.gravity_model:
+                a.update_sensor_load()
 
     def _default_grip(self) -> float:
         p = scenario_params(self.scenario) if self.scenario else {}
         return 2.0 * p.get("grip_friction", 0.5) * p.get("grip_force_n", 40.0)
 
-    def _part_between_fingers(self, a: SimArm) -> str | None:
-        """The movable part whose bounding box contains the tool centre point, if any."""
+    def _part_between_fingers(self, a: SimArm, held_before: int | None = None) -> str | None:
+        """The movable part whose bounding box contains the tool centre point, if any; the part
+        the hand held before wins (a nut's box holds the bolt screwed into it)."""
         assert self._scene is not None
         tcp, _ = a.tool_pose()
+        found: list[tuple[str, int]] = []
         for name, body in self._scene.parts.items():
             if pb.getDynamicsInfo(body, -1, physicsClientId=self.client)[0] <= 0.0:
                 continue  # fixed scenery cannot be grasped
             lo, hi = pb.getAABB(body, -1, physicsClientId=self.client)
             if np.all(tcp > np.array(lo) - CAPTURE_MARGIN) and np.all(
                     tcp < np.array(hi) + CAPTURE_MARGIN):
+                found.append((name, body))
+        for name, body in found:
+            if body == held_before:
                 return name
-        return None
+        return found[0][0] if found else None
 
     def tare(self, arm: str) -> None:
         self._arm(arm).sensor.tare()  # type: ignore[union-attr]

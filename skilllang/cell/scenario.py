@@ -12,7 +12,7 @@ import numpy as np
 from skilllang.cell.api import Scenario
 from skilllang.cell.description import CellConfigError, data_dir
 
-TASKS: tuple[str, ...] = ("screw", "transport", "grind", "hole_search", "slot")
+TASKS: tuple[str, ...] = ("screw", "screw_both", "transport", "grind", "hole_search", "slot")
 
 # name -> (default, meaning). Every uncertainty is drawn from the seed in `draw_uncertainties`.
 PARAMS: dict[str, tuple[float, str]] = {
@@ -32,6 +32,9 @@ PARAMS: dict[str, tuple[float, str]] = {
                                      "direction drawn"),
     "exact_tracking": (0.0, "1: arms follow their IK targets exactly (kinematic), no error"),
     "gravity_compensation": (1.0, "1: joint PD feeds gravity forward; 0: the arms sag"),
+    "sensor_gravity_model": (0.0, "1: each sensor subtracts the weight of gripper and held part "
+                                  "in the tool's current orientation; 0: only the tare (enough "
+                                  "while the tool turns about the vertical)"),
     "bolt_start_height_mm": (15.0, "screw: bolt tip above the hole entrance at reset, mm"),
     "notch_angle_deg": (60.0, "screw: counterclockwise turn from the start to the thread start, "
                               "deg (+- 30 deg drawn from the seed)"),
@@ -58,6 +61,7 @@ RANGES: dict[str, tuple[float, float]] = {
     "block_position_error_mm": (0.0, 50.0),
     "exact_tracking": (0.0, 1.0),
     "gravity_compensation": (0.0, 1.0),
+    "sensor_gravity_model": (0.0, 1.0),
     "bolt_start_height_mm": (0.0, 300.0),
     "notch_angle_deg": (0.0, 360.0),
     "bar_friction": (0.0, 2.0),
@@ -85,6 +89,7 @@ class Uncertainties:
     notch_angle: float  # rad, counterclockwise turn from the start to the thread start
     exact_tracking: bool
     gravity_compensation: bool
+    sensor_gravity_model: bool
     noise_seed: int
 
 
@@ -152,6 +157,7 @@ def draw_uncertainties(scenario: Scenario, seed: int, arms: tuple[str, ...]) -> 
         notch_angle=float(notch),
         exact_tracking=p["exact_tracking"] >= 0.5,
         gravity_compensation=p["gravity_compensation"] >= 0.5,
+        sensor_gravity_model=p["sensor_gravity_model"] >= 0.5,
         noise_seed=int(rng.integers(0, 2**31 - 1)),
     )
 

@@ -89,10 +89,11 @@ def no_collision(client: int, a: int, links_a: list[int], b: int, links_b: list[
 SEEDS = [np.zeros(6), np.array([0, 0, 0, 0, 0, np.pi / 2]), np.array([0, 0, 0, 0, 0, -np.pi / 2])]
 
 
-def _place_arm(arm: SimArm, position: np.ndarray, rotation: np.ndarray) -> None:
+def _place_arm(arm: SimArm, position: np.ndarray, rotation: np.ndarray,
+               seeds: list[np.ndarray] = SEEDS) -> None:
     """Put the arm at a start pose, trying a few IK seeds (wrist roll 0, +-90 deg)."""
     best: tuple[float, np.ndarray] | None = None
-    for seed in SEEDS:
+    for seed in seeds:
         residual = arm.place(position, rotation, seed)
         within = bool(np.all(arm.last_target >= arm.lower) and np.all(arm.last_target <= arm.upper))
         if within and (best is None or residual < best[0]):
@@ -132,15 +133,7 @@ def build_screw(client: int, arms: dict[str, SimArm], unc: Uncertainties,
     fixture = Fixture(tuple(bar_in_block.tolist()), tuple(bar_half.tolist()), FIXTURE_MASS)
     block = create_block(client, block_g, block_center.tolist(), fixture=fixture)
     com = np.array(pb.getDynamicsInfo(block, -1, physicsClientId=client)[3])
-
-    # Bolt: part frame at the tip, +z to the head = tool -z; off-centre and oblique per draw,
-    # and turned clockwise (about tool +z) by the notch angle past the thread start.
-    tb_p, tb_r = arms["bolt_hand"].tool_pose()
-    tilt = rot_x(float(unc.grasp_tilt[0])) @ rot_y(float(unc.grasp_tilt[1]))
-    r_tool_part = tilt @ rot_z(unc.notch_angle) @ rot_x(np.pi)
-    tip_tool = tilt @ np.array([0.0, 0.0, grip_z]) + np.array([*unc.grasp_offset, 0.0])
-    bolt = create_bolt(client, bolt_g, (tb_p + tb_r @ tip_tool).tolist(),
-                       matrix_to_quat(tb_r @ r_tool_part).tolist())
+    bolt = _grasped_bolt(client, arms["bolt_hand"], unc, bolt_g, grip_z)
     # The block and its fixture bar are one part; the nut-hand holds it by the bar.
     scene.parts.update(bolt=bolt, block=block)
     scene.holds.update(bolt_hand="bolt", nut_hand="block")
@@ -154,6 +147,74 @@ def build_screw(client: int, arms: dict[str, SimArm], unc: Uncertainties,
     scene.add_shapes(block, _box_shapes("parts/fixture", [(bar_in_block - com, bar_half)], METAL))
     scene.coupling = _thread_coupling(client, bolt, block, bolt_g, block_g)
     scene.nominal.update(hole_x=WORK[0], hole_y=WORK[1], hole_z=WORK[2], pitch=bolt_g.pitch)
+    return scene
+
+
+def _grasped_bolt(client: int, arm: SimArm, unc: Uncertainties, bolt_g: BoltGeometry,
+                  grip_z: float) -> int:
+    """The bolt in the jaws of `arm`: part frame at the tip, +z to the head = tool -z;
+    off-centre and oblique per draw, and turned clockwise (about tool +z) by the notch angle
+    past the thread start."""
+    tb_p, tb_r = arm.tool_pose()
+    tilt = rot_x(float(unc.grasp_tilt[0])) @ rot_y(float(unc.grasp_tilt[1]))
+    r_tool_part = tilt @ rot_z(unc.notch_angle) @ rot_x(np.pi)
+    tip_tool = tilt @ np.array([0.0, 0.0, grip_z]) + np.array([*unc.grasp_offset, 0.0])
+    return create_bolt(client, bolt_g, (tb_p + tb_r @ tip_tool).tolist(),
+                       matrix_to_quat(tb_r @ r_tool_part).tolist())
+
+
+# Screwing with both hands: the thread axis lies along world y between the hands, which meet
+# at the rendezvous point facing each other (a hanging arm cannot face up). Both tools' N
+# points up, so each wrist starts near the middle of its range (joint 6 about 0).
+BOTH_HOLE = np.array([0.22, 0.0, 0.30])  # m: the nut's hole entrance
+R_BOLT_SIDE = rot_x(-np.pi / 2) @ rot_z(-np.pi / 2)  # tool A along +y (to the nut), N up
+R_NUT_SIDE = rot_x(np.pi / 2) @ rot_z(np.pi / 2)  # tool A along -y (to the bolt), N up
+# The nut-hand starts turned 90 deg counterclockwise (the nut itself not), so that its wrist
+# has 240 deg to go and its re-grasps fall between the bolt-hand's.
+NUT_WRIST_START = -np.pi / 2
+# IK seeds near the start poses found by a search (joint 4 in the middle of its range).
+BOTH_SEEDS = {"bolt_hand": [np.array([0.25, 0.23, -0.22, -1.81, -1.57, 0.0])],
+              "nut_hand": [np.array([0.97, 0.23, -0.27, 0.6, -1.54, NUT_WRIST_START])]}
+NUT_FACE_AHEAD = 0.004  # m: the nut's face this far ahead of the nut-hand's tool centre point
+# (its fingertips, 3 mm ahead, stay behind the face the bolt head seats on)
+
+
+def build_screw_both(client: int, arms: dict[str, SimArm], unc: Uncertainties,
+                     p: dict[str, float]) -> Scene:
+    """Seed 001's screwing with both hands: the bolt-hand holds the bolt, the nut-hand a nut
+    (a small block with the threaded hole), facing each other across the rendezvous point;
+    both can turn about the common axis."""
+    nut_g = BlockGeometry(size=(0.03, 0.03, 0.02), mass=0.03)
+    scene = Scene(task="screw_both", bolt=BoltGeometry(), block=nut_g)
+    bolt_g = scene.bolt
+    assert bolt_g is not None
+    a_nut = R_NUT_SIDE[:, 2]
+    _place_arm(arms["nut_hand"], BOTH_HOLE - NUT_FACE_AHEAD * a_nut,
+               R_NUT_SIDE @ rot_z(NUT_WRIST_START), BOTH_SEEDS["nut_hand"] + SEEDS)
+    grip_z = bolt_g.thread_length + bolt_g.head_height - 0.002  # grasp 2 mm below the head top
+    start = 1e-3 * p["bolt_start_height_mm"]
+    a_bolt = R_BOLT_SIDE[:, 2]
+    _place_arm(arms["bolt_hand"], BOTH_HOLE - (start + grip_z) * a_bolt, R_BOLT_SIDE,
+               BOTH_SEEDS["bolt_hand"] + SEEDS)
+    # Block position error: the nut sits off its nominal place in the nut-hand's jaws (tool N, O).
+    n_r = arms["nut_hand"].tool_pose()[1] @ rot_z(-NUT_WRIST_START)
+    shift = n_r @ np.array([unc.block_offset[0], unc.block_offset[1], 0.0])
+    hole = np.array(nut_g.hole_position)
+    # the nut's frame: the hole's axis along the nut-hand's A, into the nut; its x up
+    nut_center = BOTH_HOLE + shift - n_r @ hole
+    nut = create_block(client, nut_g, nut_center.tolist(), matrix_to_quat(n_r).tolist())
+    bolt = _grasped_bolt(client, arms["bolt_hand"], unc, bolt_g, grip_z)
+    scene.parts.update(bolt=bolt, block=nut)
+    scene.holds.update(bolt_hand="bolt", nut_hand="block")
+    scene.widths.update(bolt=bolt_g.head_radius, block=nut_g.size[1] / 2.0)  # a square nut
+    for arm_name, part in (("bolt_hand", bolt), ("nut_hand", nut)):
+        arm = arms[arm_name]
+        no_collision(client, arm.body, arm.gripper_links, part, [-1])
+    scene.add_shapes(bolt, bolt_visual_shapes(bolt_g))
+    scene.add_shapes(nut, block_visual_shapes(nut_g))
+    scene.coupling = _thread_coupling(client, bolt, nut, bolt_g, nut_g)
+    scene.nominal.update(hole_x=BOTH_HOLE[0], hole_y=BOTH_HOLE[1], hole_z=BOTH_HOLE[2],
+                         pitch=bolt_g.pitch)
     return scene
 
 
@@ -279,6 +340,7 @@ def build_slot(client: int, arms: dict[str, SimArm], unc: Uncertainties,
 
 BUILDERS: dict[str, Callable[[int, dict[str, SimArm], Uncertainties, dict[str, float]], Scene]] = {
     "screw": build_screw,
+    "screw_both": build_screw_both,
     "transport": build_transport,
     "grind": build_grind,
     "hole_search": build_hole_search,

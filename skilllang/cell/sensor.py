@@ -21,6 +21,9 @@ class WristSensor:
 
     raw: load the environment (and gravity) exerts on the gripper side, sensor frame. Steps:
     gain (calibration), + white noise, low-pass, `delay` cycles of delay, - tare, + offset.
+    With `gravity_model`, the reading also loses the change of the load's weight since the
+    tare: the weight of `load_mass` at `load_com` (sensor frame) seen in the sensor's current
+    `rotation` (world from sensor) less the same at the tare.
     A non-finite raw value stays non-finite (the filter state is poisoned on purpose)."""
 
     alpha: float
@@ -33,6 +36,12 @@ class WristSensor:
     _queue: deque = field(default_factory=deque)
     _tare: np.ndarray = field(default_factory=lambda: np.zeros(6))
     _reported: np.ndarray = field(default_factory=lambda: np.zeros(6))
+    gravity_model: bool = False
+    gravity: float = -9.81  # m/s^2 along world z
+    load_mass: float = 0.0  # kg below the sensor: gripper and held part
+    load_com: np.ndarray = field(default_factory=lambda: np.zeros(3))  # m, sensor frame
+    rotation: np.ndarray = field(default_factory=lambda: np.eye(3))  # world from sensor, now
+    _tare_weight: np.ndarray = field(default_factory=lambda: np.zeros(6))
 
     def reset(self, raw: np.ndarray) -> None:
         """Start with the filter settled on `raw` and the delay line full of it."""
@@ -59,8 +68,18 @@ class WristSensor:
         """The delayed, filtered reading before tare (still with gravity of gripper and part)."""
         return self._reported.copy()
 
+    def weight(self) -> np.ndarray:
+        """The load's weight as this sensor measures it now: f = R^T (0, 0, g m), tau = c x f,
+        times the gain."""
+        f = self.rotation[2, :] * (self.gravity * self.load_mass)  # R^T @ (0, 0, g m)
+        return self.gain * np.concatenate([f, np.cross(self.load_com, f)])
+
     def reading(self) -> np.ndarray:
-        return self._reported - self._tare + self.offset
+        out = self._reported - self._tare + self.offset
+        if self.gravity_model:
+            out = out - (self.weight() - self._tare_weight)
+        return out
 
     def tare(self) -> None:
         self._tare = self._reported.copy()
+        self._tare_weight = self.weight() if self.gravity_model else np.zeros(6)

@@ -790,11 +790,13 @@ class ThreadCoupling:
             m_perp = 1.0 / (1.0 / self._m_bolt + lever2 / self._i_bolt[0])
         return reduced_mass(m_b, m_k), reduced_mass(m_perp, m_k), reduced_mass(i_b, i_k)
 
-    def _update_lock(self, held_b: bool) -> bool:
-        """A released bolt in a self-locking thread stays where it is: hold it to the block with
-        a fixed constraint of finite force until a hand takes it again. Returns locked."""
+    def _update_lock(self, held_b: bool, held_k: bool = True) -> bool:
+        """A released bolt (or nut) in a self-locking thread stays where it is: hold it to the
+        other part with a fixed constraint of finite force until a hand takes it again. Returns
+        locked. (A light nut hanging on the thread's penalty springs, whose stiffness its small
+        mass caps, would tilt until it jams.)"""
         c = self.client
-        want = (not held_b) and self._self_locking and self.state in _IN_THREAD
+        want = not (held_b and held_k) and self._self_locking and self.state in _IN_THREAD
         if want and self._lock is None:
             pos_k, q_k = pb.getBasePositionAndOrientation(self.block_id, physicsClientId=c)
             pos_b, q_b = pb.getBasePositionAndOrientation(self.bolt_id, physicsClientId=c)
@@ -837,7 +839,7 @@ class ThreadCoupling:
             self._update_diag(pose, 0.0, (0.0, 0.0), 0.0, 0.0)
             return
         held_b, held_k = self._detect_held()
-        if self._update_lock(held_b):
+        if self._update_lock(held_b, held_k or math.isinf(self._m_block)):  # fixed: held
             self._last_force_world = self._last_torque_world = (0.0, 0.0, 0.0)
             self._update_diag(pose, 0.0, (0.0, 0.0), 0.0, 0.0)
             return
