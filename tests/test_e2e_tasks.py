@@ -87,6 +87,62 @@ def test_slot_insertion_finds_the_slot_and_pushes_the_block_along_it(tmp_path) -
         assert rms[-1] <= rms[0]
 
 
+def test_screwing_with_both_hands_seats_the_bolt_with_both_wrists_turning(tmp_path) -> None:
+    """Seed 001's screwing with both hands: bolt-hand and nut-hand face each other, both turn
+    during the screw-in and take turns to re-grasp, and each learns its own cross-force
+    controllers from zero vertices (bolt 2 mm off-centre, nut 1 mm off-centre in the jaws)."""
+    rrd = tmp_path / "both.rrd"
+    result = run_skill("screw_both", None, rrd=rrd)
+    assert result.success, result.cause
+    assert len(result.practice) == 2  # the curriculum's one screwing, then the main task
+    rec = load_recording(rrd)
+    for index, step in enumerate(result.practice):
+        truth = step.diagnostics
+        assert truth["thread_state"] == 4.0  # seated (cell ground truth)
+        assert truth["thread.depth"] == pytest.approx(0.0185, abs=0.001)
+        # the pair stays near the rendezvous: the two hands' controllers share one internal
+        # force, whose common mode nothing holds
+        drift = np.hypot(truth["hole.x"] - truth["scene.hole_x"],
+                         truth["hole.z"] - truth["scene.hole_z"])
+        assert drift < 0.010
+        # both hands re-grasp, one at a time: the bolt and the nut are never both let go of
+        open_hands: set[str] = set()
+        opened = {"bolt_hand": 0, "nut_hand": 0}
+        for e in step.events:
+            if e.label == "regrasp" and "opens" in e.message:
+                assert not open_hands, (e.time, open_hands)
+                open_hands.add(str(e.arm))
+                opened[str(e.arm)] += 1
+            elif e.label == "regrasp":
+                open_hands.discard(str(e.arm))
+        assert opened["bolt_hand"] >= 2 and opened["nut_hand"] >= 1, opened
+        # both wrists turn clockwise (each in its own frame) from the screw-in on, and the
+        # bolt turns in the nut by the sum
+        phases = [p for p in rec.phases() if p.practice == index]
+        start = next(p.time for p in phases if p.phase == "screw_in")
+        both = next(p.time for p in phases if p.phase == "screw_in_2")
+        turned = {}
+        for arm in ("bolt_hand", "nut_hand"):
+            w = rec.scalars(f"arms/{arm}/wrist_angle").in_practice(index)
+            dw = np.diff(w.values[w.sim_time >= start])
+            turned[arm] = float(dw[dw > 0].sum()) / (2 * np.pi)
+        print(f"screw_both step {index}: clockwise turns {turned}, bolt in the nut "
+              f"{truth['thread.turns']:.2f}, pair drift {drift * 1e3:.1f} mm")
+        assert turned["nut_hand"] > 1.5
+        assert sum(turned.values()) == pytest.approx(truth["thread.turns"], abs=0.3)
+        # while both turn, each hand's cross force stays within a tolerance
+        for arm in ("bolt_hand", "nut_hand"):
+            for axis in "xy":
+                f = rec.scalars(f"arms/{arm}/force/{axis}").in_practice(index)
+                f = f.values[f.sim_time >= both]
+                assert np.abs(f).max() < 2.5
+                assert np.sqrt(np.mean(f**2)) < 0.4
+    # the nut-hand's controllers started from zero vertices: what they put out, they learned
+    for name in ("NutX", "NutY"):
+        out = rec.scalars(f"controllers/{name}/output").in_practice(len(result.practice) - 1)
+        assert np.abs(out.values).max() > 1e-6
+
+
 def test_transport_internal_force_falls_over_practice_steps(tmp_path) -> None:
     # tracking errors of the arms make the internal force of the closed chain (seed 000 2.1)
     scenario = tmp_path / "transport_tracking.toml"

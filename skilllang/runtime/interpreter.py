@@ -385,7 +385,9 @@ class PracticeStep:
                 elif kind == "notch_find":
                     rot_n[2] = -CLOCKWISE * p["angular_speed"] * dt
                 elif kind == "screw_in":
-                    tr_n, rot_n = self._screw(phase, arm, states, regrasp[arm], jam[arm])
+                    others = any(regrasp[o].mode != "turn" for o in phase.arms if o != arm)
+                    tr_n, rot_n = self._screw(phase, arm, states, regrasp[arm], jam[arm],
+                                              others)
                 elif kind == "move":
                     tr_n = move_step.copy()
                 elif kind == "rotate":
@@ -415,10 +417,13 @@ class PracticeStep:
                     "firing")
 
     def _screw(self, phase: Phase, arm: str, states: dict[str, ArmState], rg: _Regrasp,
-               jam: tuple[deque[float], deque[float]]) -> tuple[np.ndarray, np.ndarray]:
+               jam: tuple[deque[float], deque[float]],
+               others_regrasping: bool = False) -> tuple[np.ndarray, np.ndarray]:
         """Nominal motion of a screwing arm this cycle, running its re-grasp state machine:
         turn -> open (lifting off) -> back -> lower -> close -> turn. `states`: every arm's,
-        read this cycle."""
+        read this cycle. While another arm of the phase re-grasps, a turning arm holds still:
+        the parts are never both let go of, and a part let go of must not be turned by the
+        other (a released bolt would turn with its nut)."""
         st = states[arm]
         p, dt, cell = phase.params, self.dt, self.cell
         w = p["angular_speed"]
@@ -426,6 +431,11 @@ class PracticeStep:
         rg.cycles += 1
         settle = max(1, round(self.options.gripper_time / dt))
         rg.quiet = max(0, rg.quiet - 1)
+        if rg.mode == "turn" and others_regrasping:
+            self.track[arm].turn_wrist = st.wrist_angle
+            if rg.advance is not None:  # the other hand, its frame, re-grasps the part
+                rg.advance.release()
+            return lift, rot
         if rg.mode == "turn":
             margin = p.get("regrasp_margin", math.radians(5.0))
             commanded, achieved = jam
@@ -548,10 +558,13 @@ class PracticeStep:
         corr_r = {a: np.zeros(3) for a in cell.arms}
         outputs: dict[str, dict[str, float]] = {a: {} for a in cell.arms}
         active = set(phase.controllers)
+        # while one hand of a screw_in re-grasps, the force path through the parts is open for
+        # every hand of the phase: their controllers pause, as the re-grasping hand's do
+        regrasping = any(r.mode != "turn" for r in regrasp.values())
         for name, law in self.laws.items():
             spec = law.spec
             arm = spec.output.arm
-            free = arm not in regrasp or regrasp[arm].mode == "turn"
+            free = arm not in regrasp or not regrasping
             if name in active and free and arm in readings:
                 r = readings[arm]
                 x = np.array([read_signal(i.signal, readings, t) for i in spec.inputs])
@@ -589,7 +602,7 @@ class PracticeStep:
         head = self.result.arms
         pstats = self.result.phases.setdefault(phase.name, ForceStats())
         for arm, r in readings.items():
-            if arm in regrasp and regrasp[arm].mode != "turn":
+            if arm in regrasp and regrasping:
                 self.result.regrasp_cycles += 1
                 continue
             e = r.error
