@@ -1,4 +1,4 @@
-"""`skilllang export`: learned vertices written back as rules; compiling them restores them."""
+"""`skilllang export`: learned vertices written back as rules; compiling them restores them all."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ from skilllang.cli import main
 from skilllang.compile import compile_file
 from skilllang.compile.export import DECIMALS, name_vertex
 from skilllang.compile.show import scale_of
-from skilllang.fuzzy import expand_marginal, save_vertices
+from skilllang.fuzzy import save_vertices
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -50,13 +50,12 @@ def test_export_round_trip_reproduces_the_learned_vertices(
     exported = compile_file(out)
     for name, spec in program.controllers.items():
         got = exported.controllers[name]
-        parts = got.controller.partitions
-        mask = got.controller.core_mask()
         tol = 0.5 * 10.0**-DECIMALS * scale_of(spec.output.unit) * (1 + 1e-9)
-        assert np.max(np.abs(got.controller.vertices[mask] - learned[name][mask])) <= tol
-        # marginal vertices are regenerated from the (exported) core neighbours
-        core = got.controller.vertices[mask].reshape(tuple(p.n_core for p in parts))
-        assert np.array_equal(got.controller.vertices, expand_marginal(core, parts))
+        # every vertex, marginal ones too: those the core copies miss are written as rules
+        assert np.max(np.abs(got.controller.vertices - learned[name])) <= tol
+        # the noise (0.05 mm or deg) moved every marginal vertex off its copy: each has a rule
+        marginal = {tuple(int(i) for i in ix) for ix in np.argwhere(~got.controller.core_mask())}
+        assert got.marginal_rules == marginal
         assert got.learning == spec.learning
     text = out.read_text()
     assert re.search(rf"_L\d+ = -?\d+\.\d{{{DECIMALS}}} (mm|deg)", text)  # new singletons

@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.interpolate import NdBSpline
 
-from skilllang.fuzzy import Controller, Firing, Partition, expand_marginal
+from skilllang.fuzzy import Controller, Firing, Partition, expand_marginal, vertices_from_rules
 
 
 def random_controller(seed: int, orders: tuple[int, ...]) -> Controller:
@@ -145,6 +145,22 @@ def test_expand_marginal_copies_the_nearest_core_neighbour():
     np.testing.assert_array_equal(expand_marginal(noisy, parts), full)
     with pytest.raises(ValueError, match="shape"):
         expand_marginal(np.zeros((4, 2)), parts)
+
+
+def test_vertices_from_rules_writes_marginal_values_over_the_copies():
+    parts = [Partition.uniform(0.0, 1.0, 3, 3), Partition.uniform(0.0, 1.0, 3, 5)]  # 5 x 7
+    written = {(1, 2): 1.0, (3, 4): 2.0, (0, 6): -5.0, (4, 3): 7.0}
+    v = vertices_from_rules(written, parts)
+    core = np.zeros((3, 3))
+    core[0, 0], core[2, 2] = 1.0, 2.0
+    expected = expand_marginal(core, parts)
+    expected[0, 6], expected[4, 3] = -5.0, 7.0  # written marginal vertices keep their value
+    assert np.array_equal(v, expected)
+    assert v[4, 4] == 2.0 and v[0, 5] == 0.0  # copies come from the core, never a marginal one
+    with pytest.raises(ValueError, match="outside the vertices' shape"):
+        vertices_from_rules({(5, 0): 1.0}, parts)
+    with pytest.raises(ValueError, match="outside"):
+        vertices_from_rules({(-1, 0): 1.0}, parts)
 
 
 def test_core_mask():

@@ -78,7 +78,7 @@ def check_files(paths: list[str], out: TextIO, err: TextIO, quiet: bool = False)
             status = EXIT_FAILED
             continue
         if not quiet:
-            n_rules = sum(len(c.core_rules) for c in program.controllers.values())
+            n_rules = sum(len(c.written) for c in program.controllers.values())
             counts = [count(len(program.controllers), "controller"),
                       count(n_rules, "vertex", "vertices") + " set by rules",
                       count(len(program.tasks), "task"),
@@ -212,9 +212,8 @@ def cmd_export(args: argparse.Namespace) -> int:
     else:
         sys.stdout.write(header + report.text)
     print(f"skilllang export: {report.new_singletons} new singletons", file=sys.stderr)
-    for name, loss in report.marginal_loss.items():
-        if loss > 0:
-            print(f"skilllang export: {name}: marginal vertices are regenerated from their core "
-                  f"neighbours (learned marginal values differ by up to {loss:.3g} SI)",
-                  file=sys.stderr)
+    for name, n in report.marginal_rules.items():
+        unit = program.controllers[name].output.unit
+        print(f"skilllang export: {name}: {count(n, 'marginal rule')}, every vertex within "
+              f"{report.max_error[name]:.2g} {unit} of the learned one", file=sys.stderr)
     return EXIT_OK

@@ -12,10 +12,9 @@ import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 
-import numpy as np
-
 from skilllang.compile import program as P
 from skilllang.compile.digest import digest
+from skilllang.compile.show import virtual_term_names
 from skilllang.compile.units import (
     ANGLE,
     ANGULAR_SPEED,
@@ -29,7 +28,8 @@ from skilllang.compile.units import (
     describe,
     parse_unit,
 )
-from skilllang.fuzzy import Controller, LearningRule, Partition, expand_marginal
+from skilllang.fuzzy import Controller, LearningRule, Partition, vertices_from_rules
+from skilllang.fuzzy.partition import virtual_per_end
 from skilllang.syntax import ast
 from skilllang.syntax.diagnostics import Diagnostic, SkillErrors
 from skilllang.syntax.fmt import quantity as quantity_text  # as written: `-10 N`
@@ -125,6 +125,39 @@ class Declared:
     terms: dict[str, tuple[str, ...]] = field(default_factory=dict)
     singletons: dict[str, tuple[str, ...]] = field(default_factory=dict)
     motions: dict[str, str] = field(default_factory=dict)  # output -> translate or rotate
+    # input -> virtual terms per end, from its order as written (None: the order is invalid)
+    n_virtual: dict[str, int | None] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class TermNames:
+    """One input's term names as a rule may write them, indexed by basis function."""
+
+    core: tuple[str, ...]
+    n_virtual: int | None  # None: unknown (the input's order has an error of its own)
+
+    @property
+    def virtual(self) -> tuple[str, ...]:
+        lo, hi = virtual_term_names(self.n_virtual or 0)
+        return lo + hi
+
+    def basis_index(self, name: str) -> int:
+        """The basis index of a term: its place among the low virtual, core, high virtual."""
+        lo, hi = virtual_term_names(self.n_virtual or 0)
+        return (*lo, *self.core, *hi).index(name)
+
+    def core_indices(self) -> list[int]:
+        """What an input a rule leaves out matches: every core term, never a virtual one."""
+        return list(range(self.n_virtual or 0, (self.n_virtual or 0) + len(self.core)))
+
+
+def declared_n_virtual(decl: ast.InputDecl) -> int | None:
+    """Virtual terms per end from the input's first `order` (default 3); None if invalid."""
+    orders = [o.value for o in decl.options if isinstance(o, ast.Order)]
+    order = orders[0].value if orders else 3.0
+    if not (math.isfinite(order) and order == int(order) and 2 <= order <= MAX_ORDER):
+        return None  # the order's own error is reported where it is written
+    return virtual_per_end(int(order))
 
 
 @dataclass
@@ -414,13 +447,15 @@ class Compiler:
         learning = self.learning(decl.learn, motion) if decl.learn else None
         # The rules are checked by name even when a variable they use has errors (its own
         # are reported where it is declared); names the compiler does not know are skipped.
-        terms_of = [names.terms.get(n.text) if n.text in inputs else None for n in decl.inputs]
+        terms_of = [TermNames(names.terms[n.text], names.n_virtual.get(n.text))
+                    if n.text in inputs and n.text in names.terms else None for n in decl.inputs]
         known_out = out_name in outputs
         position = {n.text: j for j, n in enumerate(decl.inputs)}
+        # basis-index tuple (core or marginal) -> the singleton a rule gives it, and the rule
         written: dict[tuple[int, ...], tuple[str, ast.Rule]] = {}
         # a rule covers every term of an input it does not name: expand only a table of a
         # size the controller may have (its own size error comes below)
-        expand = math.prod(len(t or ()) for t in terms_of) <= MAX_VERTICES
+        expand = math.prod(len(t.core) if t else 0 for t in terms_of) <= MAX_VERTICES
         for rule in decl.rules:
             combos = self.rule_combos(rule, decl, terms_of, out_name if known_out else None,
                                       names.singletons.get(out_name) if known_out else None,
@@ -448,24 +483,24 @@ class Compiler:
             self.error(decl.span, f"{what} would have {n_vertices} vertices (at most "
                        f"{MAX_VERTICES}); use fewer terms or inputs")
             return None
-        core = np.zeros(tuple(p.n_core for p in parts))
-        for combo, (singleton, _rule) in written.items():
-            core[combo] = out.singletons.get(singleton) or 0.0
-        vertices = expand_marginal(core, parts)
-        offsets = [p.n_virtual for p in parts]
-        named = {tuple(c + o for c, o in zip(combo, offsets, strict=True)): single
-                 for combo, (single, _rule) in written.items()}
+        named = {combo: single for combo, (single, _rule) in written.items()}
+        vertices = vertices_from_rules(
+            {combo: out.singletons.get(single) or 0.0 for combo, single in named.items()}, parts)
+        core_rules = frozenset(c for c in named if all(i in p.core_range
+                                                       for i, p in zip(c, parts, strict=True)))
         controller = Controller(decl.name.text, parts, vertices)
         return P.ControllerSpec(decl.name.text, tuple(i.var for i in ins_ok), out, controller,
-                                frozenset(named), learning, self.source_span(decl.span), named)
+                                core_rules, learning, self.source_span(decl.span),
+                                rule_singletons=named, marginal_rules=frozenset(named) - core_rules)
 
     def rule_combos(self, rule: ast.Rule, decl: ast.ControllerDecl,
-                    terms_of: Sequence[Sequence[str] | None], out_name: str | None,
+                    terms_of: Sequence[TermNames | None], out_name: str | None,
                     singletons: Sequence[str] | None, position: dict[str, int],
                     expand: bool = True) -> list[tuple[int, ...]] | None:
-        """Core index tuples a rule covers; an input it does not mention means any term.
-        `terms_of[j]`: the term names of input j; None (names unknown) skips their check, as
-        out_name None (an undefined output) skips the check of the rule's output."""
+        """Basis-index tuples a rule covers; an input it does not mention means any core term,
+        and a virtual term (`<lo>`) reaches marginal vertices. `terms_of[j]`: the term names of
+        input j; None (names unknown) skips their check, as out_name None (an undefined output)
+        skips the check of the rule's output."""
         what = f"controller {decl.name.text}"
         ok = True
         if out_name is not None and rule.output.text != out_name:
@@ -476,7 +511,7 @@ class Compiler:
                        f"output {out_name}{did_you_mean(rule.singleton.text, singletons)}",
                        "its singletons: " + ", ".join(singletons))
             ok = False
-        choice: list[list[int]] = [list(range(len(t or ()))) for t in terms_of]
+        choice: list[list[int]] = [t.core_indices() if t else [] for t in terms_of]
         seen: set[str] = set()
         for cond in rule.conditions:
             name = cond.input.text
@@ -492,16 +527,24 @@ class Compiler:
                 continue
             seen.add(name)
             terms = terms_of[position[name]]
-            if terms is None:
+            if terms is None or (cond.virtual and terms.n_virtual is None):
+                ok = False  # the names, or the order, have errors of their own
+                continue
+            if cond.virtual and cond.term.text not in terms.virtual:
+                self.error(cond.term.span, f"{cond.term.text!r} is not a virtual term of input "
+                           f"{name}{did_you_mean(cond.term.text, terms.virtual)}",
+                           "its virtual terms: " + ", ".join(terms.virtual) if terms.virtual
+                           else "an input of order 2 has no virtual terms; its terms: "
+                           + ", ".join(terms.core))
                 ok = False
                 continue
-            if cond.term.text not in terms:
+            if not cond.virtual and cond.term.text not in terms.core:
                 self.error(cond.term.span, f"{cond.term.text!r} is not a term of input {name}"
-                           f"{did_you_mean(cond.term.text, terms)}",
-                           "its terms: " + ", ".join(terms))
+                           f"{did_you_mean(cond.term.text, terms.core)}",
+                           "its terms: " + ", ".join(terms.core))
                 ok = False
                 continue
-            choice[position[name]] = [terms.index(cond.term.text)]
+            choice[position[name]] = [terms.basis_index(cond.term.text)]
         if not ok:
             return None
         return list(itertools.product(*choice)) if expand else []
@@ -914,6 +957,7 @@ class Compiler:
             named = [o for o in d.options if isinstance(o, ast.Terms)]
             if named:  # a second 'terms' is an error of its own; the first one counts
                 declared.terms.setdefault(d.name.text, tuple(t.text for t in named[0].names))
+            declared.n_virtual.setdefault(d.name.text, declared_n_virtual(d))
         for d in out_decls:
             declared.singletons.setdefault(d.name.text, tuple(s.name.text for s in d.singletons))
             if d.motion.kind.text in ("translate", "rotate"):

@@ -11,7 +11,7 @@ from skilllang.fuzzy import Controller
 IGNORED = frozenset({"span", "unit_span", "source_path", "source_hash"})
 # Left out while empty, so that a skill written before they existed keeps its hash (and the
 # vertex files saved from it stay loadable).
-OMITTED_WHEN_EMPTY = frozenset({"also"})
+OMITTED_WHEN_EMPTY = frozenset({"also", "marginal_rules"})
 
 
 def digest(value: object) -> object:

@@ -87,11 +87,19 @@ class ControllerSpec:
     inputs: tuple[InputVar, ...]
     output: OutputVar
     controller: Controller  # the engine object; its vertices are the initial ones
-    core_rules: frozenset[tuple[int, ...]]  # basis-index tuples written by the user
+    core_rules: frozenset[tuple[int, ...]]  # core basis-index tuples written by the user
     learning: LearningRule | None
     span: SourceSpan
     # basis-index tuple -> singleton name the user's rule gives it (for show/export); additive
     rule_singletons: dict[tuple[int, ...], str] = field(default_factory=dict)
+    # marginal basis-index tuples a rule names with a virtual term (`IF E IS <lo> ...`); a
+    # field of its own, left out of the digest while empty, so older skills keep their hash
+    marginal_rules: frozenset[tuple[int, ...]] = frozenset()
+
+    @property
+    def written(self) -> frozenset[tuple[int, ...]]:
+        """Every basis-index tuple a rule sets, core and marginal."""
+        return self.core_rules | self.marginal_rules
 
 
 GuardKind = Literal["threshold", "impulse", "timeout"]

@@ -19,12 +19,18 @@ def scale_of(unit: str) -> float:
     return parse_unit(unit).scale if unit else 1.0
 
 
+def virtual_term_names(n_virtual: int) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """The virtual end terms' names, in basis order: `<lo>` / `<hi>`, or with two per side
+    `<lo2>, <lo1>` / `<hi1>, <hi2>` (numbered outwards). Rules name them so too."""
+    lo = tuple(f"<lo{n_virtual - j}>" if n_virtual > 1 else "<lo>" for j in range(n_virtual))
+    hi = tuple(f"<hi{j + 1}>" if n_virtual > 1 else "<hi>" for j in range(n_virtual))
+    return lo, hi
+
+
 def term_names(var: InputVar, part: Partition) -> list[str]:
-    """Names of all basis functions of an input: the virtual end terms get `<lo>` / `<hi>`."""
-    nv = part.n_virtual
-    lo = [f"<lo{nv - j}>" if nv > 1 else "<lo>" for j in range(nv)]
-    hi = [f"<hi{j + 1}>" if nv > 1 else "<hi>" for j in range(nv)]
-    return lo + list(var.terms) + hi
+    """Names of all basis functions of an input, indexed by basis: virtual, core, virtual."""
+    lo, hi = virtual_term_names(part.n_virtual)
+    return [*lo, *var.terms, *hi]
 
 
 def singleton_of(spec: ControllerSpec, index: tuple[int, ...], value: float) -> str:
@@ -70,7 +76,7 @@ def show_controller(spec: ControllerSpec) -> list[str]:
     axis = f" {out_var.axis}" if out_var.motion == "translate" else " about z"
     lines = [f"controller {spec.name}: {out_var.name} = {out_var.motion} {out_var.arm}{axis} "
              f"({out_var.unit} per cycle), {spec.controller.vertices.size} vertices, "
-             f"{len(spec.core_rules)} of them set by the rules written"]
+             f"{len(spec.written)} of them set by the rules written"]
     if spec.learning:
         lines.append("  learning: " + describe_learning(spec.learning, out_var.unit,
                                                        out_var.motion == "rotate"))
@@ -89,6 +95,7 @@ def show_controller(spec: ControllerSpec) -> list[str]:
     lines.append(f"  output {out_var.name} singletons ({out_var.unit}): {singles}")
     lines.append(f"  rule table = initial vertices in {out_var.unit} (rule: written; core: not "
                  "written, starts at 0; marginal: generated, copies the core rule shown):")
+    written = spec.written
     names = [term_names(var, part) for var, part in zip(spec.inputs, parts, strict=True)]
     header = "    " + "  ".join(f"{v.name:<10}" for v in spec.inputs) + f"  {out_var.name}"
     lines.append(header)
@@ -96,15 +103,16 @@ def show_controller(spec: ControllerSpec) -> list[str]:
     vertices = spec.controller.vertices
     for index in itertools.product(*(range(p.n_basis) for p in parts)):
         value = float(vertices[index])
-        if index in spec.core_rules:
+        # a written vertex (core or marginal) is its own source; a generated one copies one
+        source = index if index in written else marginal_source(parts, index)
+        if index in written:
             mark = "rule"
         elif mask[index]:
             mark = "core"
         else:
-            source = marginal_source(parts, index)
             mark = "marginal <- " + ", ".join(names[j][i] for j, i in enumerate(source))
         terms = "  ".join(f"{names[j][i]:<10}" for j, i in enumerate(index))
-        single = singleton_of(spec, marginal_source(parts, index), value)
+        single = singleton_of(spec, source, value)
         shown = f"{num(value / oscale)} {out_var.unit}" + (f" ({single})" if single else "")
         lines.append(f"    {terms}  {shown:<28} {mark}")
     return lines

@@ -1,6 +1,6 @@
 """skilllang.fuzzy: B-spline fuzzy controllers, learning rules and vertex files (numpy only)."""
 
-from skilllang.fuzzy.controller import Controller, Firing, expand_marginal
+from skilllang.fuzzy.controller import Controller, Firing, expand_marginal, vertices_from_rules
 from skilllang.fuzzy.learning import Learner, LearningRule
 from skilllang.fuzzy.partition import Partition
 from skilllang.fuzzy.store import VertexFileError, load_vertices, save_vertices
@@ -15,4 +15,5 @@ __all__ = [
     "expand_marginal",
     "load_vertices",
     "save_vertices",
+    "vertices_from_rules",
 ]

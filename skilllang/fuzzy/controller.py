@@ -12,7 +12,7 @@ touch only those.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from itertools import product
 
@@ -22,7 +22,7 @@ from skilllang.fuzzy.kernel import Active, NaNInput, interval_rows, make_kernel
 from skilllang.fuzzy.partition import Partition
 
 __all__ = ["Active", "Controller", "Firing", "active_block_offsets", "all_rules",
-           "expand_marginal", "rule_index"]
+           "expand_marginal", "rule_index", "vertices_from_rules"]
 
 MAX_INPUTS = 6
 MAX_SEGMENTS = 1 << 16  # cached per-block vertex views (~100 bytes each)
@@ -123,6 +123,33 @@ def expand_marginal(vertices: np.ndarray, partitions: Sequence[Partition]) -> np
         raise ValueError(f"vertices of shape {v.shape} fit neither the full shape {full} "
                          f"nor the core shape {core}")
     return np.ascontiguousarray(v[np.ix_(*take)]) if take else v.copy()
+
+
+def vertices_from_rules(written: Mapping[tuple[int, ...], float],
+                        partitions: Sequence[Partition]) -> np.ndarray:
+    """Full-shape vertices from the values of written rules, keyed by basis-index tuple.
+
+    Core vertices take their written value (0 when none is written); every marginal vertex
+    copies its nearest core vertex (`expand_marginal`), except the written marginal ones, which
+    keep their own value: copies come from the core only, so rule order never matters.
+    """
+    parts = tuple(partitions)
+    full = tuple(p.n_basis for p in parts)
+    core = np.zeros(tuple(p.n_core for p in parts))
+    marginal: dict[tuple[int, ...], float] = {}
+    for index, value in written.items():
+        if len(index) != len(parts) or not all(0 <= i < n for i, n in zip(index, full,
+                                                                           strict=False)):
+            raise ValueError(f"rule index {index} is outside the vertices' shape {full}")
+        inner = tuple(i - p.n_virtual for i, p in zip(index, parts, strict=True))
+        if all(0 <= i < p.n_core for i, p in zip(inner, parts, strict=True)):
+            core[inner] = value
+        else:
+            marginal[index] = value
+    vertices = expand_marginal(core, parts)
+    for index, value in marginal.items():
+        vertices[index] = value
+    return vertices
 
 
 class Controller:

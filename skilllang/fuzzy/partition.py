@@ -125,7 +125,7 @@ class Partition:
 
     @property
     def n_virtual(self) -> int:
-        return (self.order - 1) // 2
+        return virtual_per_end(self.order)
 
     @property
     def n_core(self) -> int:
@@ -206,6 +206,11 @@ class Partition:
         return hash((self.inner, self.order))
 
 
+def virtual_per_end(order: int) -> int:
+    """Virtual terms beyond each end of a partition of this order: (k - 1) // 2."""
+    return (order - 1) // 2
+
+
 def core_terms_per_interval_offset(order: int) -> int:
     """n_core - n_intervals for a given order: (k - 1) - 2 * ((k - 1) // 2), i.e. 0 or 1."""
-    return (order - 1) - 2 * ((order - 1) // 2)
+    return (order - 1) - 2 * virtual_per_end(order)

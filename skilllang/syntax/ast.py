@@ -126,8 +126,13 @@ class OutputDecl:
 @dataclass(frozen=True)
 class Condition:
     input: Ident
-    term: Ident
+    term: Ident  # a core term's name, or a virtual term's as `show` prints it (`<lo>`)
     span: Span
+
+    @property
+    def virtual(self) -> bool:
+        """Whether the term is a virtual end term (`<lo>`, `<hi2>`): it names marginal vertices."""
+        return self.term.text.startswith("<")
 
 
 @dataclass(frozen=True)

@@ -19,6 +19,7 @@ from skilllang.syntax.transform import ToAst
 # How a person reads the grammar's named terminals.
 TERMINAL_WORDS: dict[str, str] = {
     "NAME": "a name",
+    "VIRTUAL_TERM": "a virtual term such as <lo> or <hi>",
     "NUMBER": "a number",
     "UNIT": "a unit such as N or mm",
     "COMPARE": "a comparison such as < or >",
