@@ -478,3 +478,26 @@ def test_the_sensor_reports_one_cycle_late_and_low_passed(cell: PyBulletCell) ->
     assert reported[first + 1] < reported[first] - 0.05  # one cycle later it does,
     # low-passed: by less than the raw cycle mean moved (first-order filter, 0.01 s)
     assert reported[first] - reported[first + 1] < raw[first - 1] - raw[first]
+
+
+def test_screw_both_hands_face_each_other_and_a_regrasp_takes_the_nut_not_the_bolt(
+        cell: PyBulletCell) -> None:
+    # the bolt's tip on the nut's face: the nut-hand's tool centre point, inside the nut, is
+    # also within the bolt's capture box
+    cell.reset(Scenario("probe", "screw_both", {"bolt_start_height_mm": 0.0}), 0)
+    bolt, nut = cell.state(B), cell.state("nut_hand")
+    assert bolt.holding and nut.holding
+    # the approach axes meet head-on along the thread axis, both tools' N up
+    assert float(bolt.tool_rotation[:, 2] @ nut.tool_rotation[:, 2]) == pytest.approx(-1.0,
+                                                                                       abs=1e-3)
+    assert bolt.tool_rotation[2, 0] == pytest.approx(1.0, abs=1e-3)
+    held = cell._grasps["nut_hand"]
+    assert held is not None
+    nut_body = held.part
+    cell.open_gripper("nut_hand")
+    cell.step()
+    cell.close_gripper("nut_hand")
+    run(cell, 10)
+    again = cell._grasps["nut_hand"]
+    assert again is not None and again.part == nut_body
+    assert cell.state("nut_hand").holding

@@ -340,6 +340,42 @@ def _released_bolt_stays_put(rig: Rig) -> None:
     assert rig.log[-1]["depth"] == pytest.approx(expected, abs=1e-4)
 
 
+def test_released_nut_stays_on_the_bolt_and_screws_on_when_held_again():
+    """Screwing with both hands: the hand holding a light nut lets go of it while the bolt is in
+    the thread. The self-locking thread holds the nut where it is (without the lock, the nut
+    hung on the penalty springs, which its small mass makes soft, and tilted until it jammed)."""
+    nut = BlockGeometry(size=(0.03, 0.03, 0.02), mass=0.03)
+    rig = Rig(block=nut, block_held=True, gravity=(-G, 0.0, 0.0))  # the weight across the axis
+    try:
+        notch_and_engage(rig)
+        rig.turn(1.0 * math.tau, speed=3.0)
+        rig.push = 0.0
+        rig.step(60)
+        d0 = rig.log[-1]
+        assert rig.block_hold is not None
+        pb.removeConstraint(rig.block_hold, physicsClientId=rig.c)  # the nut-hand opens
+        rig.block_hold = None
+        rig.step(480)  # 2 s
+        d1 = rig.log[-1]
+        assert rig.coupling.state == "engaged"
+        assert d1["depth"] == pytest.approx(d0["depth"], abs=2e-4)
+        assert d1["turns"] == pytest.approx(d0["turns"], abs=1e-3)
+        assert d1["tilt"] < math.radians(1.0)
+        # held again where it is now, the nut takes the bolt on by a pitch per turn
+        pos, orn = pb.getBasePositionAndOrientation(rig.block, physicsClientId=rig.c)
+        rig.block_hold = pb.createConstraint(
+            rig.block, -1, -1, -1, pb.JOINT_FIXED, [0, 0, 0], [0, 0, 0], pos,
+            childFrameOrientation=orn, physicsClientId=rig.c)
+        pb.changeConstraint(rig.block_hold, maxForce=500.0, physicsClientId=rig.c)
+        rig.push = 3.0
+        rig.step(60)
+        d2 = rig.log[-1]
+        rig.turn(math.tau, speed=3.0)
+        assert rig.log[-1]["depth"] - d2["depth"] == pytest.approx(rig.bolt_geom.pitch, rel=0.05)
+    finally:
+        rig.close()
+
+
 def test_block_held_by_a_fixture_feels_the_opposite_force_and_frames_follow_the_block():
     # the block turned and its hole off-centre: the hole frame must follow both
     block = BlockGeometry(hole_offset=(0.012, -0.006))
