@@ -164,8 +164,8 @@ def _grasped_bolt(client: int, arm: SimArm, unc: Uncertainties, bolt_g: BoltGeom
 
 
 # Screwing with both hands: the thread axis lies along world y between the hands, which meet
-# at the rendezvous point facing each other (a hanging arm cannot face up). Both tools' N
-# points up, so each wrist starts near the middle of its range (joint 6 about 0).
+# at the rendezvous point facing each other (a hanging arm cannot face up). With a tool's N
+# up, its wrist (joint 6) is near the middle of its range.
 BOTH_HOLE = np.array([0.22, 0.0, 0.30])  # m: the nut's hole entrance
 R_BOLT_SIDE = rot_x(-np.pi / 2) @ rot_z(-np.pi / 2)  # tool A along +y (to the nut), N up
 R_NUT_SIDE = rot_x(np.pi / 2) @ rot_z(np.pi / 2)  # tool A along -y (to the bolt), N up
@@ -200,7 +200,7 @@ def build_screw_both(client: int, arms: dict[str, SimArm], unc: Uncertainties,
     n_r = arms["nut_hand"].tool_pose()[1] @ rot_z(-NUT_WRIST_START)
     shift = n_r @ np.array([unc.block_offset[0], unc.block_offset[1], 0.0])
     hole = np.array(nut_g.hole_position)
-    # the nut's frame: the hole's axis along the nut-hand's A, into the nut; its x up
+    # the nut's frame: +z (out of the hole's entrance) along the nut-hand's A, to the bolt; x up
     nut_center = BOTH_HOLE + shift - n_r @ hole
     nut = create_block(client, nut_g, nut_center.tolist(), matrix_to_quat(n_r).tolist())
     bolt = _grasped_bolt(client, arms["bolt_hand"], unc, bolt_g, grip_z)
