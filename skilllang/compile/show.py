@@ -1,10 +1,12 @@
-"""`skilllang show`: a compiled program's controllers as text (terms, rule table, vertices)."""
+"""`skilllang show`: a compiled program as text: controllers (terms, rule table, vertices),
+then each task's phases, grouped under the `do` that inlined them."""
 
 from __future__ import annotations
 
 import itertools
+from collections.abc import Sequence
 
-from skilllang.compile.program import ControllerSpec, InputVar, Program
+from skilllang.compile.program import ControllerSpec, InputVar, Phase, Program, Via
 from skilllang.compile.units import parse_unit
 from skilllang.fuzzy import LearningRule, Partition
 
@@ -118,6 +120,33 @@ def show_controller(spec: ControllerSpec) -> list[str]:
     return lines
 
 
+def _common(a: tuple[Via, ...], b: tuple[Via, ...]) -> int:
+    """How many leading `do`s two phases share (a `do` is known by where it is written)."""
+    n = 0
+    while n < min(len(a), len(b)) and a[n] == b[n]:
+        n += 1
+    return n
+
+
+def phase_list(phases: Sequence[Phase]) -> str:
+    """`do find_hole [move, approach], hold`: the phases in order, each run of phases one `do`
+    inlined grouped under it, nested as the steps blocks nest."""
+    groups: list[list[str]] = [[]]  # the open groups, outermost first
+    at: tuple[Via, ...] = ()  # the `do`s of the open groups
+    for phase in [*phases, None]:  # None closes every group still open
+        via = phase.via if phase is not None else ()
+        while len(at) > _common(at, via):
+            inner = groups.pop()
+            groups[-1].append(f"do {at[-1].steps} [{', '.join(inner)}]")
+            at = at[:-1]
+        for do in via[len(at):]:
+            groups.append([])
+            at = (*at, do)
+        if phase is not None:
+            groups[-1].append(phase.name)
+    return ", ".join(groups[0])
+
+
 def show_program(program: Program, only: tuple[str, ...] = ()) -> str:
     """The whole program, or only the controllers named in `only` (unknown names: KeyError)."""
     for name in only:
@@ -132,7 +161,7 @@ def show_program(program: Program, only: tuple[str, ...] = ()) -> str:
         lines.extend(show_controller(spec))
     lines.append("")
     for task in program.tasks.values():
-        phases = ", ".join(p.name for p in task.phases)
+        phases = phase_list(task.phases)
         term = f"; terminate on {', '.join(g.label for g in task.terminate)}" if task.terminate \
             else ""
         lines.append(f"task {task.name}: {phases}{term}")

@@ -292,9 +292,29 @@ class Terminate:
 
 
 @dataclass(frozen=True)
+class DoStep:
+    """`do NAME`: the phases of the steps block NAME, written out at this place."""
+
+    name: Ident
+    span: Span
+
+
+Step = PhaseDecl | Terminate | DoStep
+
+
+@dataclass(frozen=True)
 class TaskDecl:
     name: Ident
-    steps: tuple[PhaseDecl | Terminate, ...]
+    steps: tuple[Step, ...]
+    span: Span
+
+
+@dataclass(frozen=True)
+class StepsDecl:
+    """`steps NAME` and its steps: a sequence that tasks and other steps blocks `do`."""
+
+    name: Ident
+    steps: tuple[Step, ...]  # a Terminate here is parsed, and refused by the compiler
     span: Span
 
 
@@ -325,7 +345,8 @@ class NameDecl:
     span: Span
 
 
-Item = NameDecl | InputDecl | OutputDecl | ControllerDecl | TaskDecl | CurriculumDecl
+Item = (NameDecl | InputDecl | OutputDecl | ControllerDecl | TaskDecl | StepsDecl
+        | CurriculumDecl)
 
 
 @dataclass(frozen=True)

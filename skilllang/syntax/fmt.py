@@ -153,6 +153,22 @@ def _at(span: ast.Span, end_line: int | None = None) -> tuple[int, int, int]:
     return (span.line, span.column, span.end_line if end_line is None else end_line)
 
 
+def _step(b: Block, step: ast.Step) -> None:
+    """One step of a task or steps block: a subtask with its guards, a `do` or a terminate."""
+    match step:
+        case ast.Terminate():
+            b.add(guard_lines(step, INDENT), _at(step.span))
+        case ast.DoStep():
+            b.add([" " * INDENT + f"do {step.name.text}"], _at(step.span))
+        case ast.PhaseDecl():
+            head = step.kind.text + (f" {step.arm.text}" if step.arm else "")
+            end = max(x.span.end_line for x in (step.kind, step.arm, *step.options) if x)
+            b.add(wrap(head, [phase_option(o) for o in step.options], INDENT, 2 * INDENT),
+                  _at(step.span, end))
+            for g in step.guards:
+                b.add(guard_lines(g, 2 * INDENT), _at(g.span))
+
+
 def _block(item: ast.Item) -> Block:
     b = Block()
     match item:
@@ -197,18 +213,11 @@ def _block(item: ast.Item) -> Block:
                 b.add(wrap(f"learn rule {lc.kind.text}",
                            [learn_option(o) for o in lc.options], INDENT, 2 * INDENT),
                       _at(lc.span))
-        case ast.TaskDecl():
-            b.add([f"task {item.name.text}"], _at(item.span, item.name.span.end_line))
+        case ast.TaskDecl() | ast.StepsDecl():
+            word = "task" if isinstance(item, ast.TaskDecl) else "steps"
+            b.add([f"{word} {item.name.text}"], _at(item.span, item.name.span.end_line))
             for step in item.steps:
-                if isinstance(step, ast.Terminate):
-                    b.add(guard_lines(step, INDENT), _at(step.span))
-                    continue
-                head = step.kind.text + (f" {step.arm.text}" if step.arm else "")
-                end = max(x.span.end_line for x in (step.kind, step.arm, *step.options) if x)
-                b.add(wrap(head, [phase_option(o) for o in step.options], INDENT, 2 * INDENT),
-                      _at(step.span, end))
-                for g in step.guards:
-                    b.add(guard_lines(g, 2 * INDENT), _at(g.span))
+                _step(b, step)
         case ast.CurriculumDecl():
             b.add(["curriculum"], _at(item.span, item.span.line))
             for s in item.stages:

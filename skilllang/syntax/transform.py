@@ -224,8 +224,14 @@ class ToAst(Transformer):
     def terminate(self, meta, cond, label=None):
         return ast.Terminate(cond, label, span_of(meta))
 
+    def do_step(self, meta, name):
+        return ast.DoStep(ident(name), span_of(meta))
+
     def task_decl(self, meta, name, *steps):
         return ast.TaskDecl(ident(name), tuple(steps), span_of(meta))
+
+    def steps_decl(self, meta, name, *steps):
+        return ast.StepsDecl(ident(name), tuple(steps), span_of(meta))
 
     # ---- curriculum ----------------------------------------------------------------------
     def stage_learn(self, meta, *names):
