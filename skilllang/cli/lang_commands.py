@@ -34,8 +34,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                        description="Print each controller of a skill: its inputs with their "
                        "terms and knot intervals, its output's singletons and the full rule "
                        "table (written, core and generated marginal rules) with the initial "
-                       "vertices; then each task's phases, grouped under the `do` that inlined "
-                       "them.")
+                       "vertices; then each task's phases, those a sequence gave grouped under "
+                       "its `do`.")
     p.add_argument("file", metavar="FILE")
     p.add_argument("-c", "--controller", action="append", default=[], metavar="NAME",
                    help="show only this controller (repeatable)")

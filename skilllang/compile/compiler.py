@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 from skilllang.compile import program as P
 from skilllang.compile.digest import digest
-from skilllang.compile.inline import StepsTable, cycles, inline, inlined_count, steps_table
+from skilllang.compile.inline import SequenceTable, cycles, inline, inlined_count, sequence_table
 from skilllang.compile.show import virtual_term_names
 from skilllang.compile.units import (
     ANGLE,
@@ -40,7 +40,7 @@ MAX_ORDER = 6  # order k means k^q active vertices per cycle; beyond 6 nobody ga
 MAX_TERMS = 64  # per input
 MAX_VERTICES = 200_000  # per controller, so that a typo cannot allocate gigabytes
 MAX_COUNT = 100_000  # repeat counts, windows, halving periods
-MAX_PHASES = 10_000  # per task after inlining: steps blocks doing each other twice grow fast
+MAX_PHASES = 10_000  # per task after inlining: sequences doing each other twice grow fast
 
 # signal name -> (dimension, needs an arm, needs an axis)
 SIGNALS: dict[str, tuple[Dim, bool, bool]] = {
@@ -169,7 +169,7 @@ class Compiler:
     file: ast.SkillFile
     diags: list[Diagnostic] = field(default_factory=list)
     output_of: dict[str, P.OutputVar] = field(default_factory=dict)  # controller -> its output
-    # each phase declaration compiled once, so an error in a steps block is reported once
+    # each phase declaration compiled once, so an error in a sequence is reported once
     # however many tasks do it
     compiled: dict[ast.PhaseDecl, P.Phase | None] = field(default_factory=dict)
 
@@ -878,43 +878,43 @@ class Compiler:
             self.compiled[decl] = self.phase(decl, decl.kind.text, controllers)
         return self.compiled[decl]
 
-    def do_step(self, do: ast.DoStep, table: StepsTable, tasks: set[str]) -> bool:
-        """Whether `do NAME` names a steps block; if not, the error at NAME."""
+    def do_step(self, do: ast.DoStep, table: SequenceTable, tasks: set[str]) -> bool:
+        """Whether `do NAME` names a sequence; if not, the error at NAME."""
         name = do.name.text
         if name in table:
             return True
         if name in tasks:
-            self.error(do.name.span, f"{name!r} is a task; 'do' takes a steps block",
-                       "write the subtasks the tasks share as 'steps NAME' and 'do NAME' in "
-                       "each task")
+            self.error(do.name.span, f"{name!r} is a task; 'do' takes a sequence",
+                       "write the subtasks the tasks share as 'sequence NAME' and 'do NAME' "
+                       "in each task")
             return False
         hint = did_you_mean(name, table)
-        self.error(do.name.span, f"undefined steps block {name!r}{hint}",
-                   "" if hint else f"declare it: 'steps {name}' followed by its subtasks")
+        self.error(do.name.span, f"undefined sequence {name!r}{hint}",
+                   "" if hint else f"declare it: 'sequence {name}' followed by its subtasks")
         return False
 
-    def steps_block(self, decl: ast.StepsDecl, table: StepsTable, tasks: set[str],
-                    controllers: set[str]) -> None:
-        """Every check of a steps block, once, whether or not a task does it: its phases are
+    def sequence(self, decl: ast.SequenceDecl, table: SequenceTable, tasks: set[str],
+                 controllers: set[str]) -> None:
+        """Every check of a sequence, once, whether or not a task does it: its phases are
         compiled here, and inlining only renames them."""
         name = decl.name.text
         if not any(isinstance(s, ast.PhaseDecl | ast.DoStep) for s in decl.steps):
-            self.error(decl.name.span, f"steps {name} has no subtasks")
+            self.error(decl.name.span, f"sequence {name} has no subtasks")
         for step in decl.steps:
             match step:
                 case ast.Terminate():
                     self.error(step.span, f"'terminate on' is task-level: it cannot be in "
-                               f"steps {name}", "it is watched during the whole task: write "
+                               f"sequence {name}", "it is watched during the whole task: write "
                                f"it in the task that does {name}")
                 case ast.DoStep():
                     self.do_step(step, table, tasks)
                 case ast.PhaseDecl():
                     self.compiled_phase(step, controllers)
 
-    def task(self, decl: ast.TaskDecl, controllers: set[str], table: StepsTable | None = None,
+    def task(self, decl: ast.TaskDecl, controllers: set[str], table: SequenceTable | None = None,
              skip: frozenset[ast.DoStep] = frozenset(),
              tasks: set[str] | None = None) -> P.Task | None:
-        """`table`: the steps blocks a `do` may name; `skip`: the `do`s that close a cycle
+        """`table`: the sequences a `do` may name; `skip`: the `do`s that close a cycle
         (reported where they are written)."""
         table = table or {}
         terminate: list[P.Guard] = []
@@ -932,13 +932,13 @@ class Compiler:
             ok = False
         n = inlined_count(decl.steps, table, skip)
         if n > MAX_PHASES:
-            self.error(decl.name.span, f"task {decl.name.text} has {n} subtasks with its steps "
-                       f"blocks written out (at most {MAX_PHASES})")
+            self.error(decl.name.span, f"task {decl.name.text} has {n} subtasks with its "
+                       f"sequences written out (at most {MAX_PHASES})")
             return None
         phases: list[P.Phase] = []
         counts: dict[str, int] = {}
         for item in inline(decl.steps, table, skip):
-            # named over the inlined sequence, as if written out: the same Program either way
+            # named over the task with its sequences inlined: the Program of the task written out
             kind = item.decl.kind.text
             counts[kind] = counts.get(kind, 0) + 1
             name = kind if counts[kind] == 1 else f"{kind}_{counts[kind]}"
@@ -952,36 +952,37 @@ class Compiler:
         return P.Task(decl.name.text, tuple(phases), tuple(terminate),
                       self.source_span(decl.span))
 
-    def name_clashes(self, tasks: Sequence[ast.TaskDecl], steps: Sequence[ast.StepsDecl]) -> None:
-        """A task and a steps block of one name: an error at the later of the two. `do` names
-        a block, `main` and a stage a task, and the reader should not have to know which."""
+    def name_clashes(self, tasks: Sequence[ast.TaskDecl],
+                     sequences: Sequence[ast.SequenceDecl]) -> None:
+        """A task and a sequence of one name: an error at the later of the two. `do` names
+        a sequence, `main` and a stage a task, and the reader should not have to know which."""
         first_task = {d.name.text: d.name for d in reversed(tasks)}
-        first_steps = {d.name.text: d.name for d in reversed(steps)}
-        for name in sorted(first_task.keys() & first_steps.keys()):
-            pair = sorted([(first_task[name], "task"), (first_steps[name], "steps block")],
+        first_sequence = {d.name.text: d.name for d in reversed(sequences)}
+        for name in sorted(first_task.keys() & first_sequence.keys()):
+            pair = sorted([(first_task[name], "task"), (first_sequence[name], "sequence")],
                           key=lambda p: (p[0].span.line, p[0].span.column))
             (earlier, earlier_kind), (later, later_kind) = pair
             self.error(later.span, f"{later_kind} {name!r} has the name of the {earlier_kind} "
                        f"at line {earlier.span.line}",
-                       "a task and a steps block cannot share a name: rename one")
+                       "a task and a sequence cannot share a name: rename one")
 
-    def not_a_steps_block(self, name: ast.Ident, table: StepsTable, what: str,
-                          runs: str) -> bool:
-        """True (after the error) when `main` or a stage names a steps block, not a task."""
+    def not_a_sequence(self, name: ast.Ident, table: SequenceTable, what: str,
+                       runs: str) -> bool:
+        """True (after the error) when `main` or a stage names a sequence, not a task."""
         if name.text not in table:
             return False
-        self.error(name.span, f"{what}: {name.text!r} is a steps block, not a task",
+        self.error(name.span, f"{what}: {name.text!r} is a sequence, not a task",
                    f"{runs} a task: write a task with 'do {name.text}' in it and name that")
         return True
 
     # ---- curriculum ----------------------------------------------------------------------
     def stage(self, decl: ast.StageDecl, tasks: set[str],
               specs: dict[str, ast.ControllerDecl],
-              table: StepsTable | None = None) -> P.Stage | None:
+              table: SequenceTable | None = None) -> P.Stage | None:
         ok = True
         if decl.task.text not in tasks:
-            if not self.not_a_steps_block(decl.task, table or {}, f"stage {decl.name.text}",
-                                          "a stage practises"):
+            if not self.not_a_sequence(decl.task, table or {}, f"stage {decl.name.text}",
+                                       "a stage practises"):
                 self.error(decl.task.span, f"stage {decl.name.text}: undefined task "
                            f"{decl.task.text!r}{did_you_mean(decl.task.text, tasks)}")
             ok = False
@@ -1019,7 +1020,7 @@ class Compiler:
         out_decls = [it for it in items if isinstance(it, ast.OutputDecl)]
         ctl_decls = [it for it in items if isinstance(it, ast.ControllerDecl)]
         task_decls = [it for it in items if isinstance(it, ast.TaskDecl)]
-        steps_decls = [it for it in items if isinstance(it, ast.StepsDecl)]
+        sequence_decls = [it for it in items if isinstance(it, ast.SequenceDecl)]
         stages = [s for it in items if isinstance(it, ast.CurriculumDecl) for s in it.stages]
         curricula = [it for it in items if isinstance(it, ast.CurriculumDecl)]
         for extra in curricula[1:]:
@@ -1027,8 +1028,8 @@ class Compiler:
         self.unique([d.name for d in in_decls + out_decls], "variable")  # type: ignore[operator]
         self.unique([d.name for d in ctl_decls], "controller")
         self.unique([d.name for d in task_decls], "task")
-        self.unique([d.name for d in steps_decls], "steps block")
-        self.name_clashes(task_decls, steps_decls)
+        self.unique([d.name for d in sequence_decls], "sequence")
+        self.name_clashes(task_decls, sequence_decls)
         self.unique([s.name for s in stages], "stage")
 
         inputs: dict[str, _Input | None] = {}
@@ -1054,16 +1055,16 @@ class Compiler:
             spec = self.controller(d, inputs, outputs, set(inputs), declared)
             specs.setdefault(d.name.text, spec)
         self.output_of = {n: s.output for n, s in specs.items() if s is not None}
-        # steps blocks first: each is checked once, where it is written, before tasks do it
-        table = steps_table(steps_decls)
+        # sequences first: each is checked once, where it is written, before tasks do it
+        table = sequence_table(sequence_decls)
         task_names = {d.name.text for d in task_decls}
-        for d in steps_decls:  # a duplicate too, for its own errors; the first one counts
-            self.steps_block(d, table, task_names, set(ctl_by_name))
+        for d in sequence_decls:  # a duplicate too, for its own errors; the first one counts
+            self.sequence(d, table, task_names, set(ctl_by_name))
         loops = cycles(table)
         for loop in loops:
             self.error(loop.do.name.span, f"'do {loop.do.name.text}' makes a cycle: "
                        + " -> ".join(loop.names),
-                       "a steps block cannot do itself, directly or through another")
+                       "a sequence cannot do itself, directly or through another")
         skip = frozenset(loop.do for loop in loops)
         tasks: dict[str, P.Task | None] = {}
         for d in task_decls:
@@ -1079,8 +1080,8 @@ class Compiler:
         main_task = ""
         if main is not None:
             main_task = main.name.text
-            if main_task not in tasks and not self.not_a_steps_block(main.name, table, "main",
-                                                                      "main runs"):
+            if main_task not in tasks and not self.not_a_sequence(main.name, table, "main",
+                                                                   "main runs"):
                 self.error(main.name.span, f"main: undefined task {main_task!r}"
                            f"{did_you_mean(main_task, tasks)}")
         elif len({d.name.text for d in task_decls}) == 1:  # one task (maybe duplicated: that

@@ -9,7 +9,7 @@ import numpy as np
 from skilllang.fuzzy import Controller
 
 # Where things are written, not what they do: `via` (the `do`s that inlined a phase) too, so
-# a task using `steps` hashes as the same task written out.
+# a task using sequences hashes as the same task written out.
 IGNORED = frozenset({"span", "unit_span", "source_path", "source_hash", "via"})
 # Left out while empty, so that a skill written before they existed keeps its hash (and the
 # vertex files saved from it stay loadable).

@@ -1,4 +1,4 @@
-"""Inlining of `steps` blocks: every `do NAME` of a task replaced by that block's phases, in order.
+"""Inlining of sequences: every `do NAME` of a task replaced by that sequence's phases, in order.
 
 Pure functions over the syntax tree. They never report: the compiler checks each `do` once,
 where it is written, and these functions skip what it refuses (an undefined name, a `do` that
@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 from skilllang.syntax import ast
 
-StepsTable = Mapping[str, ast.StepsDecl]
+SequenceTable = Mapping[str, ast.SequenceDecl]
 
 
 @dataclass(frozen=True)
@@ -32,9 +32,9 @@ class Cycle:
     names: tuple[str, ...]
 
 
-def steps_table(decls: Sequence[ast.StepsDecl]) -> dict[str, ast.StepsDecl]:
-    """Steps blocks by name; of two with one name the first counts (the second is an error)."""
-    table: dict[str, ast.StepsDecl] = {}
+def sequence_table(decls: Sequence[ast.SequenceDecl]) -> dict[str, ast.SequenceDecl]:
+    """Sequences by name; of two with one name the first counts (the second is an error)."""
+    table: dict[str, ast.SequenceDecl] = {}
     for decl in decls:
         table.setdefault(decl.name.text, decl)
     return table
@@ -44,9 +44,9 @@ def dos(steps: Sequence[ast.Step]) -> Iterator[ast.DoStep]:
     return (s for s in steps if isinstance(s, ast.DoStep))
 
 
-def cycles(table: StepsTable) -> list[Cycle]:
+def cycles(table: SequenceTable) -> list[Cycle]:
     """Every `do` that closes a cycle, each once: the back edges of one depth-first walk over
-    the blocks in the order written. Without them the blocks form a DAG."""
+    the sequences in the order written. Without them the sequences form a DAG."""
     found: list[Cycle] = []
     done: set[str] = set()
 
@@ -65,11 +65,11 @@ def cycles(table: StepsTable) -> list[Cycle]:
     return found
 
 
-def inline(steps: Sequence[ast.Step], table: StepsTable,
+def inline(steps: Sequence[ast.Step], table: SequenceTable,
            skip: frozenset[ast.DoStep] = frozenset(),
            via: tuple[ast.DoStep, ...] = ()) -> Iterator[Inlined]:
     """The phases of `steps` with every `do` expanded, in order; a `terminate` is not a phase
-    (a task keeps its own; one in a steps block is refused). `skip`: the `do`s that close a
+    (a task keeps its own; one in a sequence is refused). `skip`: the `do`s that close a
     cycle; an undefined name is skipped too."""
     for step in steps:
         if isinstance(step, ast.PhaseDecl):
@@ -78,11 +78,12 @@ def inline(steps: Sequence[ast.Step], table: StepsTable,
             yield from inline(table[step.name.text].steps, table, skip, (*via, step))
 
 
-def inlined_count(steps: Sequence[ast.Step], table: StepsTable,
+def inlined_count(steps: Sequence[ast.Step], table: SequenceTable,
                   skip: frozenset[ast.DoStep] = frozenset(),
                   memo: dict[str, int] | None = None) -> int:
-    """How many phases `inline` gives, counted without listing them: blocks doing blocks
-    twice over grow exponentially, and the compiler refuses that before it allocates it."""
+    """How many phases `inline` gives, counted without listing them: sequences doing
+    sequences twice over grow exponentially, and the compiler refuses that before it
+    allocates it."""
     memo = {} if memo is None else memo
     total = 0
     for step in steps:

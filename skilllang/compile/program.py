@@ -148,9 +148,9 @@ PhaseKind = Literal[
 
 @dataclass(frozen=True)
 class Via:
-    """A `do` a phase was inlined through: the steps block it names and where it is written."""
+    """A `do` a phase was inlined through: the sequence it names and where it is written."""
 
-    steps: str
+    sequence: str
     span: SourceSpan
 
 
@@ -171,7 +171,7 @@ class Phase:
     params: dict[str, float]
     guards: tuple[Guard, ...]
     frame: Literal["tool", "world"] = "tool"
-    span: SourceSpan | None = None  # where it is written: in its steps block if inlined
+    span: SourceSpan | None = None  # where it is written: in its sequence if inlined
     # the `do`s that inlined it, outermost first (empty: written in the task); provenance for
     # `show` and messages, left out of the digest, so inlining keeps the hash of writing out
     via: tuple[Via, ...] = ()

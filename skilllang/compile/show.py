@@ -130,14 +130,14 @@ def _common(a: tuple[Via, ...], b: tuple[Via, ...]) -> int:
 
 def phase_list(phases: Sequence[Phase]) -> str:
     """`do find_hole [move, approach], hold`: the phases in order, each run of phases one `do`
-    inlined grouped under it, nested as the steps blocks nest."""
+    inlined grouped under it, nested as the sequences nest."""
     groups: list[list[str]] = [[]]  # the open groups, outermost first
     at: tuple[Via, ...] = ()  # the `do`s of the open groups
     for phase in [*phases, None]:  # None closes every group still open
         via = phase.via if phase is not None else ()
         while len(at) > _common(at, via):
             inner = groups.pop()
-            groups[-1].append(f"do {at[-1].steps} [{', '.join(inner)}]")
+            groups[-1].append(f"do {at[-1].sequence} [{', '.join(inner)}]")
             at = at[:-1]
         for do in via[len(at):]:
             groups.append([])

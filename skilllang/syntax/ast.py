@@ -293,7 +293,7 @@ class Terminate:
 
 @dataclass(frozen=True)
 class DoStep:
-    """`do NAME`: the phases of the steps block NAME, written out at this place."""
+    """`do NAME`: the phases of the sequence NAME, written out at this place."""
 
     name: Ident
     span: Span
@@ -310,8 +310,8 @@ class TaskDecl:
 
 
 @dataclass(frozen=True)
-class StepsDecl:
-    """`steps NAME` and its steps: a sequence that tasks and other steps blocks `do`."""
+class SequenceDecl:
+    """`sequence NAME` and its steps: what tasks and other sequences `do`."""
 
     name: Ident
     steps: tuple[Step, ...]  # a Terminate here is parsed, and refused by the compiler
@@ -345,7 +345,7 @@ class NameDecl:
     span: Span
 
 
-Item = (NameDecl | InputDecl | OutputDecl | ControllerDecl | TaskDecl | StepsDecl
+Item = (NameDecl | InputDecl | OutputDecl | ControllerDecl | TaskDecl | SequenceDecl
         | CurriculumDecl)
 
 

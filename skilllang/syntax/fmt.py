@@ -154,7 +154,7 @@ def _at(span: ast.Span, end_line: int | None = None) -> tuple[int, int, int]:
 
 
 def _step(b: Block, step: ast.Step) -> None:
-    """One step of a task or steps block: a subtask with its guards, a `do` or a terminate."""
+    """One step of a task or sequence: a subtask with its guards, a `do` or a terminate."""
     match step:
         case ast.Terminate():
             b.add(guard_lines(step, INDENT), _at(step.span))
@@ -213,8 +213,8 @@ def _block(item: ast.Item) -> Block:
                 b.add(wrap(f"learn rule {lc.kind.text}",
                            [learn_option(o) for o in lc.options], INDENT, 2 * INDENT),
                       _at(lc.span))
-        case ast.TaskDecl() | ast.StepsDecl():
-            word = "task" if isinstance(item, ast.TaskDecl) else "steps"
+        case ast.TaskDecl() | ast.SequenceDecl():
+            word = "task" if isinstance(item, ast.TaskDecl) else "sequence"
             b.add([f"{word} {item.name.text}"], _at(item.span, item.name.span.end_line))
             for step in item.steps:
                 _step(b, step)

@@ -78,7 +78,7 @@ def _describe(name: str, parser: Lark) -> str:
 # Keyword families that are summarised in one phrase when several of them are expected.
 GROUPS: tuple[tuple[str, frozenset[str]], ...] = (
     ("a new declaration", frozenset({"skill", "scenario", "input", "output", "controller",
-                                     "task", "steps", "curriculum", "main"})),
+                                     "task", "sequence", "curriculum", "main"})),
     ("another subtask", frozenset({"approach", "spiral_search", "notch_find", "screw_in",
                                    "move", "rotate", "hold", "open", "close", "wait",
                                    "terminate", "do"})),
@@ -196,22 +196,6 @@ def _axis_read_as_unit(text: str, tok: Token) -> tuple[str, str] | None:
     return (match.group(1), match.group(2)) if match else None
 
 
-_GAP = r"(?:\s|#[^\n]*)+"  # blanks and comments between two words
-# `halve every N`, then a line that starts with `steps`, up to the name after it
-_HALVE_STEPS = re.compile(rf"\bhalve{_GAP}every{_GAP}(\S+)[^\S\n]*(?:#[^\n]*)?\n(?:{_GAP})?"
-                          rf"^[^\S\n]*steps{_GAP}\Z", re.M)
-
-
-def _halving_took_steps(text: str, tok: Token) -> str | None:
-    """The count N when `tok` is a name after `halve every N` and a line starting `steps`:
-    the `steps` meant to start a steps block was read as the halving's (it is optional there,
-    and LALR shifts)."""
-    if tok.type != "NAME" or tok.start_pos is None:
-        return None
-    match = _HALVE_STEPS.search(text[: tok.start_pos])
-    return match.group(1) if match else None
-
-
 def _token_text(tok: Token) -> str:
     if tok.type == "$END":
         return "end of file"
@@ -261,10 +245,6 @@ def _syntax_diagnostic(err: UnexpectedInput, path: str, parser: Lark) -> Diagnos
                 note = (f"'{before[0]}' was read as a name of the line before, which ends with "
                         f"'{swallowed}': a term or singleton named like a rule keyword (If, "
                         "And, Then, Is) must be renamed")
-            halving = _halving_took_steps(text, tok)
-            if halving is not None:
-                note = (f"this line's 'steps' was read as the end of 'halve every {halving}' "
-                        f"before it: write 'halve every {halving} steps' in full there")
             axis = _axis_read_as_unit(err.__dict__.get("_source_text", ""), tok)
             if axis is not None:
                 number, name = axis

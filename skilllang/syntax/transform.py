@@ -230,8 +230,8 @@ class ToAst(Transformer):
     def task_decl(self, meta, name, *steps):
         return ast.TaskDecl(ident(name), tuple(steps), span_of(meta))
 
-    def steps_decl(self, meta, name, *steps):
-        return ast.StepsDecl(ident(name), tuple(steps), span_of(meta))
+    def sequence_decl(self, meta, name, *steps):
+        return ast.SequenceDecl(ident(name), tuple(steps), span_of(meta))
 
     # ---- curriculum ----------------------------------------------------------------------
     def stage_learn(self, meta, *names):
