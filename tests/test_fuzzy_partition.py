@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.interpolate import BSpline
 
-from skilllang.fuzzy import Partition
+from skilllang.fuzzy import Controller, Partition
 from skilllang.fuzzy.bspline import basis_in_span
 from skilllang.fuzzy.partition import MIN_RELATIVE_WIDTH
 
@@ -75,6 +75,18 @@ def test_uniform_rejects_bad_arguments(args, message):
 def test_from_knots_rejects_bad_knots(knots):
     with pytest.raises(ValueError, match="knots"):
         Partition.from_knots(knots, 3)
+
+
+@pytest.mark.parametrize("order", [2, 3, 6])
+def test_knots_too_large_for_the_basis_arithmetic_are_refused(order):
+    # found by the language's mutation test: `in [-1e308 mm, 5 mm]` overflowed in the kernel
+    with pytest.raises(ValueError, match="within"):
+        Partition.uniform(-1e305, 5e-3, 3, order)
+    with pytest.raises(ValueError, match="within"):
+        Partition.from_knots([0.0, 1.0, 2e30], order)
+    wide = Partition.uniform(-1e30, 1e30, 7, order)  # at the bound, every basis stays finite
+    c = Controller("c", [wide], np.ones(wide.n_basis))
+    assert c.evaluate(np.array([1e29])) == pytest.approx(1.0)  # a partition of unity
 
 
 def test_an_interval_too_narrow_to_divide_by_is_refused():

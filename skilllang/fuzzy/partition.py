@@ -16,6 +16,7 @@ from skilllang.fuzzy.bspline import (
 )
 
 MIN_RELATIVE_WIDTH = 1e-12  # narrowest knot interval, relative to the universe
+MAX_MAGNITUDE = 1e30  # |knot| bound (SI values): the widest width^5 stays a finite float
 
 
 def virtual_spacings(spacings: Sequence[float], count: int) -> list[float]:
@@ -63,6 +64,10 @@ class Partition:
             raise ValueError(f"a partition needs at least 2 knots (lo and hi), got {len(inner)}")
         if not all(np.isfinite(inner)):
             raise ValueError(f"partition knots must be finite, got {inner}")
+        # the basis multiplies up to five interval widths: beyond this they overflow a float
+        if max(abs(inner[0]), abs(inner[-1])) > MAX_MAGNITUDE:
+            raise ValueError(f"partition knots must lie within ±{MAX_MAGNITUDE:g} (SI), got "
+                             f"{inner[0]:g} … {inner[-1]:g}")
         if any(b <= a for a, b in zip(inner, inner[1:], strict=False)):
             raise ValueError(f"partition knots must be strictly increasing, got {inner}")
         # the basis divides by interval widths: one below 1e-12 of the universe is a typo, and
