@@ -29,6 +29,10 @@ class SourceSpan:
     line: int
     column: int
 
+    def where(self) -> str:
+        """`path:line:col`, as the compiler's diagnostics write a position."""
+        return f"{self.path}:{self.line}:{self.column}"
+
 
 # What an input variable or a guard reads. `axis` is None for scalar signals.
 SignalKind = Literal[
@@ -175,6 +179,22 @@ class Phase:
     # the `do`s that inlined it, outermost first (empty: written in the task); provenance for
     # `show` and messages, left out of the digest, so inlining keeps the hash of writing out
     via: tuple[Via, ...] = ()
+
+
+def describe_phase(phase: Phase) -> str:
+    """The phase as every run-time message names it: its name, kind and where it is written,
+    then the chain of `do`s that inlined it, innermost first (the way to read back to the
+    task), e.g. `phase 'approach' (approach at s.skill:12:5 in sequence find_hole, done by
+    `do find_hole` at s.skill:30:5)`. Phase names are generated over the inlined task, so
+    without the position a reader cannot tell which line ran. Without a span (a phase built
+    in code): `phase 'approach' (approach)`."""
+    if phase.span is None:
+        return f"phase {phase.name!r} ({phase.kind})"
+    parts = [f"{phase.kind} at {phase.span.where()}"]
+    for via in reversed(phase.via):
+        parts[-1] += f" in sequence {via.sequence}"
+        parts.append(f"done by `do {via.sequence}` at {via.span.where()}")
+    return f"phase {phase.name!r} ({', '.join(parts)})"
 
 
 @dataclass(frozen=True)

@@ -19,7 +19,14 @@ from typing import Protocol
 import numpy as np
 
 from skilllang.cell.api import CLOCKWISE, ArmState, BodyPose, Cell, Scenario, VisualShape
-from skilllang.compile.program import ControllerSpec, Guard, Phase, Program, Task
+from skilllang.compile.program import (
+    ControllerSpec,
+    Guard,
+    Phase,
+    Program,
+    Task,
+    describe_phase,
+)
 from skilllang.record.frames import ArmFrame, CycleFrame, Surface
 from skilllang.runtime.guards import GuardMonitor, stalled
 from skilllang.runtime.laws import ControlLaw, FuzzyLaw, learned_vertices
@@ -187,6 +194,7 @@ class PracticeStep:
         self.input_sums: dict[str, np.ndarray] = {}
         self.input_counts: dict[str, int] = {}
         self.experience: dict[str, int] = {}
+        self.phase: Phase | None = None  # the phase running (None before the first, after the last)
 
     # -- helpers -----------------------------------------------------------------------------
 
@@ -195,6 +203,13 @@ class PracticeStep:
         self.result.events.append(Event(t, label, message, arm))
         if self.recorder is not None:
             self.recorder.log_event(t, self.planned.index, label, message, arm)
+
+    def _abort(self, phase: Phase, event: str, cause: str, arm: str | None = None) -> RunAborted:
+        """Log the `abort` event and make the step's cause, both naming the phase and where it
+        is written (describe_phase): the caller raises it."""
+        where = describe_phase(phase)
+        self._event("abort", f"{where}: {event}", arm)
+        return RunAborted(f"{where}: {cause}")
 
     def _begin_laws(self, phase: Phase) -> None:
         for name in phase.controllers:
@@ -260,8 +275,9 @@ class PracticeStep:
             # recording and the vertices of the steps completed before it
             cell.stop()
             self.result.interrupted = True
-            self.result.cause = (f"phase {self.result.phase!r}: interrupted (Ctrl-C or a "
-                                 "termination signal)")
+            where = (describe_phase(self.phase) if self.phase is not None
+                     else f"phase {self.result.phase!r}")
+            self.result.cause = f"{where}: interrupted (Ctrl-C or a termination signal)"
             self._event("abort", self.result.cause)
         self.result.sim_time_s = cell.time()
         self.result.diagnostics = {k: float(v) for k, v in cell.diagnostics().items()}
@@ -269,10 +285,13 @@ class PracticeStep:
 
     def _run_phases(self) -> None:
         for index, phase in enumerate(self.task.phases):
+            self.phase = phase
             self.result.phase = phase.name
+            self.result.phase_source = phase.span.where() if phase.span is not None else None
             if self._run_phase(index, phase):
                 return  # a terminate guard ended the task with success
-        self.result.phase = "end"
+        self.phase = None
+        self.result.phase, self.result.phase_source = "end", None
 
     def _run_phase(self, index: int, phase: Phase) -> bool:
         """Run one phase; True when a task terminate guard fired (success)."""
@@ -320,8 +339,7 @@ class PracticeStep:
             readings = self._readings(phase, states)
             cause = self._safety(phase, states, readings)
             if cause is not None:
-                self._event("abort", f"{phase.name}: {cause}")
-                raise RunAborted(f"phase {phase.name!r} ({phase.kind}): {cause}")
+                raise self._abort(phase, cause, cause)
 
             def read(ref, readings=readings, t=t):
                 return read_signal(ref, readings, t)
@@ -345,17 +363,15 @@ class PracticeStep:
                 if fired is not None:
                     return self._guard_fired(phase, fired, terminal=False)
             if not has_timeout and t >= opts.max_phase_time:
-                self._event("abort", f"{phase.name}: time-out after {t:.1f} s")
-                raise RunAborted(f"phase {phase.name!r} ({phase.kind}): time-out after {t:.1f} s "
-                                 "without its guard firing")
+                raise self._abort(phase, f"time-out after {t:.1f} s",
+                                  f"time-out after {t:.1f} s without its guard firing")
             if duration is not None and phase.kind in ("hold", "wait", "open", "close") \
                     and t >= duration:
                 if phase.kind == "close":
                     for arm in phase.arms:
                         if not states[arm].holding:
-                            self._event("abort", f"{phase.name}: {arm} did not grasp its part")
-                            raise RunAborted(f"phase {phase.name!r} (close): {arm} did not "
-                                             "grasp its part")
+                            missed = f"{arm} did not grasp its part"
+                            raise self._abort(phase, missed, missed)
                         self.track[arm].expect_holding = True
                 return False
 
@@ -377,10 +393,9 @@ class PracticeStep:
                     tr_n[2] = p["speed"] * dt
                 elif kind == "spiral_search":
                     if spiral_radius(t, p["speed"], p["pitch"]) > p["radius"]:
-                        self._event("abort", f"{phase.name}: spiral exhausted", arm)
-                        raise RunAborted(f"phase {phase.name!r} (spiral_search): the spiral "
-                                         f"reached its radius {p['radius'] * 1e3:.1f} mm "
-                                         "without its guard firing")
+                        raise self._abort(phase, "spiral exhausted", "the spiral reached "
+                                          f"its radius {p['radius'] * 1e3:.1f} mm without its "
+                                          "guard firing", arm)
                     tr_n = spiral_increment(t, dt, p["speed"], p["pitch"])
                 elif kind == "notch_find":
                     rot_n[2] = -CLOCKWISE * p["angular_speed"] * dt
@@ -409,12 +424,12 @@ class PracticeStep:
                 direction = math.copysign(1.0, step)
             wrist[arm] = (st.wrist_angle, direction)
             if near_wrist_limit(st.wrist_angle, direction, st.wrist_limits, math.radians(1.0)):
-                self._event("abort", f"{phase.name}: wrist limit", arm)
-                raise RunAborted(
-                    f"phase {phase.name!r} ({phase.kind}): {arm} reached its wrist limit at "
+                raise self._abort(
+                    phase, "wrist limit",
+                    f"{arm} reached its wrist limit at "
                     f"{math.degrees(st.wrist_angle):.0f} deg after turning "
                     f"{math.degrees(abs(self.track[arm].rotation)):.0f} deg without its guard "
-                    "firing")
+                    "firing", arm)
 
     def _screw(self, phase: Phase, arm: str, states: dict[str, ArmState], rg: _Regrasp,
                jam: tuple[deque[float], deque[float]],
@@ -441,10 +456,9 @@ class PracticeStep:
             commanded, achieved = jam
             if len(commanded) == commanded.maxlen and stalled(commanded, achieved,
                                                               self.options.jam_ratio):
-                self._event("abort", f"{phase.name}: jam", arm)
-                raise RunAborted(f"phase {phase.name!r} (screw_in): jam, {arm} turned "
-                                 f"{abs(sum(achieved)):.3f} rad of {abs(sum(commanded)):.3f} rad "
-                                 f"commanded in {self.options.jam_window:.1f} s")
+                raise self._abort(phase, "jam", f"jam, {arm} turned "
+                                  f"{abs(sum(achieved)):.3f} rad of {abs(sum(commanded)):.3f} "
+                                  f"rad commanded in {self.options.jam_window:.1f} s", arm)
             tr = self.track[arm]
             velocity = 0.0 if tr.turn_wrist is None else st.wrist_angle - tr.turn_wrist
             if near_wrist_limit(st.wrist_angle, velocity, st.wrist_limits, margin):
@@ -503,9 +517,8 @@ class PracticeStep:
         # close: wait for the fingers, then expect the part again and carry on turning
         if rg.cycles >= settle:
             if not st.holding:
-                self._event("abort", f"{phase.name}: re-grasp failed", arm)
-                raise RunAborted(f"phase {phase.name!r} (screw_in): {arm} did not re-grasp "
-                                 "the part")
+                raise self._abort(phase, "re-grasp failed",
+                                  f"{arm} did not re-grasp the part", arm)
             rg.mode, rg.cycles, rg.quiet = "turn", 0, settle
             rg.count += 1
             self.result.regrasps += 1
@@ -542,12 +555,12 @@ class PracticeStep:
         """Abort on an AdvanceCheck verdict that fell short."""
         if short is not None:
             turned, advanced, want = short
-            self._event("abort", f"{phase.name}: not advancing", arm)
-            raise RunAborted(
-                f"phase {phase.name!r} (screw_in): not advancing, {arm} turned "
+            raise self._abort(
+                phase, "not advancing",
+                f"not advancing, {arm} turned "
                 f"{math.degrees(turned):.0f} deg and advanced {advanced * 1e3:.2f} mm "
                 f"(a thread of pitch {pitch * 1e3:g} mm needs at least {want * 1e3:.2f} mm): "
-                "the part does not follow its thread (not in it, jammed or slipping)")
+                "the part does not follow its thread (not in it, jammed or slipping)", arm)
 
     def _act(self, phase: Phase, index: int, readings: dict[str, ArmReading],
              nominal: dict[str, tuple[np.ndarray, np.ndarray, str]],
@@ -571,9 +584,8 @@ class PracticeStep:
                 error, drift = output_error(spec, r)
                 u = law.correction(x, error)
                 if not math.isfinite(u):
-                    self._event("abort", f"{phase.name}: controller {name} non-finite")
-                    raise RunAborted(f"phase {phase.name!r} ({phase.kind}): non-finite output "
-                                     f"of controller {name}")
+                    raise self._abort(phase, f"controller {name} non-finite",
+                                      f"non-finite output of controller {name}")
                 if spec.output.motion == "rotate":
                     corr_r[arm][2] += u
                     self.track[arm].drift_rotation += u
@@ -633,12 +645,12 @@ class PracticeStep:
 
     def _guard_fired(self, phase: Phase, guard: Guard, terminal: bool) -> bool:
         label = guard.label or ("terminate" if terminal else f"{phase.name}_done")
-        where = f"phase {phase.name!r} ({phase.kind})"
+        where = describe_phase(phase)
         if guard.outcome == "fail":
-            self._event(label, f"{phase.name}: fail guard {describe_guard(guard)}")
-            self._event("abort", f"{phase.name}: {label}")
-            raise RunAborted(f"{where}: fail guard {label!r} fired ({describe_guard(guard)})")
-        self._event(label, f"{phase.name}: {describe_guard(guard)}")
+            self._event(label, f"{where}: fail guard {describe_guard(guard)}")
+            raise self._abort(phase, label,
+                              f"fail guard {label!r} fired ({describe_guard(guard)})")
+        self._event(label, f"{where}: {describe_guard(guard)}")
         return terminal
 
     def surface_inputs(self, name: str, law: FuzzyLaw) -> np.ndarray:

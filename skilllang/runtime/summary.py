@@ -63,6 +63,7 @@ class PracticeResult:
     cause: str | None = None  # why it failed or was aborted, naming the phase
     interrupted: bool = False  # stopped by the user (Ctrl-C), not by the task or the cell
     phase: str = ""  # the phase it ended in
+    phase_source: str | None = None  # where that phase is written, `path:line:col` (if known)
     regrasps: int = 0
     regrasp_cycles: int = 0  # cycles of an arm re-grasping (per arm): not in the force statistics
     sim_time_s: float = 0.0
@@ -91,6 +92,7 @@ class PracticeResult:
             "cause": self.cause,
             "interrupted": self.interrupted,
             "phase": self.phase,
+            "phase_source": self.phase_source,
             "regrasps": self.regrasps,
             "sim_time_s": round(self.sim_time_s, 6),
             "cycles": self.cycles,
