@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from test_run_cli import TINY  # the tiny learning skill of the CLI tests
+from test_sequences import line_of
 
 from skilllang.cli import main, run_commands
 from skilllang.cli.run_commands import new_cell
@@ -76,6 +77,11 @@ def stopping_cell(stops: list[float]):
     return make
 
 
+def written_at(skill: Path, text: str, subtask: str) -> str:
+    """`path:line:col` of the subtask line of `text` that starts with `subtask`."""
+    return f"{skill}:{line_of(text, '    ' + subtask + ' ')}:5"
+
+
 def run_json(argv: list[str], capsys) -> tuple[int, dict, str]:
     code = main([*argv, "--json"])
     out, err = capsys.readouterr()
@@ -108,7 +114,8 @@ def test_pushing_into_the_block_stops_at_a_safety_limit(tmp_path, capsys, monkey
     assert code == 1
     assert "Traceback" not in err
     cause = doc["practice"][0]["cause"]
-    assert re.search(r"phase 'move' \(move\): (force|torque) limit: (bolt|nut)_hand ", cause), cause
+    move = f"phase 'move' (move at {written_at(skill, PUSH, 'move')})"
+    assert re.match(re.escape(move) + r": (force|torque) limit: (bolt|nut)_hand ", cause), cause
     assert cause in err
     assert len(stops) == 1 and stops[0] == pytest.approx(doc["practice"][0]["sim_time_s"])
     assert_complete_recording(rrd, doc)
@@ -124,7 +131,8 @@ def test_a_slipping_grasp_stops_as_a_lost_part(tmp_path, capsys, monkeypatch) ->
                               capsys)
     assert code == 1
     cause = doc["practice"][0]["cause"]
-    assert cause == "phase 'move' (move): lost part: bolt_hand no longer holds its part"
+    assert cause == (f"phase 'move' (move at {written_at(skill, PUSH, 'move')}): lost part: "
+                     "bolt_hand no longer holds its part")
     assert len(stops) == 1
     assert_complete_recording(rrd, doc)
 
@@ -170,8 +178,8 @@ def test_a_non_finite_reading_stops_the_step_and_keeps_the_completed_ones(
     assert code == 1
     assert "Traceback" not in err
     assert [p["success"] for p in doc["practice"]] == [True, False]
-    assert doc["practice"][1]["cause"] == ("phase 'hold' (hold): non-finite value in the "
-                                           "bolt_hand wrench")
+    hold = f"phase 'hold' (hold at {written_at(skill, HOLD, 'hold')})"
+    assert doc["practice"][1]["cause"] == f"{hold}: non-finite value in the bolt_hand wrench"
     assert len(stops) == 1
     program = compile_file(skill)
     saved = load_vertices(vertices, program.source_hash)
@@ -193,8 +201,10 @@ def test_a_bolt_turned_on_the_block_face_stops_as_not_advancing(tmp_path, capsys
     code, doc, err = run_json(["run", str(skill), "--record", str(rrd)], capsys)
     assert code == 1
     step = doc["practice"][0]
-    assert step["cause"].startswith("phase 'screw_in' (screw_in): not advancing, bolt_hand "
-                                    "turned 180 deg"), step["cause"]
+    screw_in = f"phase 'screw_in' (screw_in at {written_at(skill, FACE, 'screw_in')})"
+    assert step["cause"].startswith(f"{screw_in}: not advancing, bolt_hand turned 180 deg"), \
+        step["cause"]
+    assert step["phase_source"] == written_at(skill, FACE, "screw_in")
     assert step["regrasps"] == 0
     assert step["diagnostics"]["thread.state_code"] == 0.0  # free: never in the thread
     assert len(stops) == 1
@@ -216,7 +226,8 @@ def test_a_bolt_pushed_hard_on_the_block_face_is_stopped_before_the_hand_lets_go
     assert code == 1
     step = doc["practice"][0]
     # seen at the first half turn (in the world frame that one passed, at 1.4 mm)
-    assert "(screw_in): not advancing, bolt_hand turned 180 deg" in step["cause"], step["cause"]
+    assert f"(screw_in at {written_at(skill, face, 'screw_in')}): not advancing, bolt_hand " \
+        "turned 180 deg" in step["cause"], step["cause"]
     assert step["regrasps"] == 0  # stopped while the hand still held the bolt
     assert step["diagnostics"]["thread.state_code"] == 0.0
     assert step["diagnostics"]["bolt_hand.holding"] == 1.0
@@ -231,7 +242,8 @@ def test_a_turn_past_the_wrist_limit_stops_there_not_at_the_time_out(tmp_path, c
     code, doc, err = run_json(["run", str(skill), "--record", str(rrd)], capsys)
     assert code == 1
     step = doc["practice"][0]
-    assert re.fullmatch(r"phase 'rotate' \(rotate\): bolt_hand reached its wrist limit at "
+    rotate = re.escape(f"phase 'rotate' (rotate at {skill}:3:5)")
+    assert re.fullmatch(rotate + r": bolt_hand reached its wrist limit at "
                         r"-?\d+ deg after turning \d+ deg without its guard firing",
                         step["cause"]), step["cause"]
     turned = int(re.search(r"after turning (\d+) deg", step["cause"]).group(1))

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from test_sequences import line_of
 
 from skilllang.cell.thread import STATE_CODE
 from skilllang.cli import main
@@ -28,6 +29,7 @@ pytestmark = pytest.mark.slow  # end-to-end runs on the real cell: -m 'not slow'
 
 ROOT = Path(__file__).resolve().parent.parent
 SCREW = ROOT / "skills" / "screw.skill"
+SCREW_TEXT = SCREW.read_text(encoding="utf-8")
 
 
 def cli_json(argv: list[str]) -> tuple[int, dict]:
@@ -278,8 +280,9 @@ def test_a_bolt_that_jams_early_is_a_failure_not_a_seating() -> None:
         cell.close()
     step = res.practice[0]
     assert not step.success
-    assert step.cause is not None and "phase 'screw_in' (screw_in): fail guard 'jammed'" in \
-        step.cause and "impulse torque.bolt_hand.z" in step.cause, step.cause
+    thread_in = f"phase 'screw_in' (screw_in at {SCREW}:{line_of(SCREW_TEXT, '    screw_in ')}:5)"
+    assert step.cause is not None and f"{thread_in}: fail guard 'jammed'" in step.cause \
+        and "impulse torque.bolt_hand.z" in step.cause, step.cause
     assert truth["thread.state_code"] == STATE_CODE["jammed"]
     assert truth["thread.engaged_turns"] < 2.0  # far from the 5.5 turns of a seated bolt
 
@@ -294,7 +297,12 @@ def test_abort_names_the_phase_keeps_the_recording_and_saves_nothing(tmp_path, c
                  str(rrd), "--save", str(vertices)])
     out, err = capsys.readouterr()
     assert code == 1
-    assert "phase 'approach' (approach)" in err and "no_contact" in err
+    # stage 1's task into_thread does find_notch, which does find_hole, where the approach is
+    at = [f"{SCREW}:{line_of(SCREW_TEXT, f'    {written}', nth)}:5" for written, nth in
+          (("approach ", 1), ("do find_hole", 1), ("do find_notch", 2))]
+    assert (f"phase 'approach' (approach at {at[0]} in sequence find_hole, done by `do find_hole`"
+            f" at {at[1]} in sequence find_notch, done by `do find_notch` at {at[2]}): fail guard "
+            "'no_contact' fired") in err, err
     assert "Traceback" not in err
     assert f"recording: {rrd}" in out
     assert not vertices.exists()  # no practice step completed

@@ -1,8 +1,11 @@
 """Reusable sequences of steps (`sequence NAME` ... `do NAME`): parse, inlining, phase names,
-the digest of the written-out skill, every error (once, where it is written), fmt and show."""
+the digest of the written-out skill, every error (once, where it is written), fmt and show, and
+run-time messages that say where an inlined phase is written and which `do`s brought it."""
 
 from __future__ import annotations
 
+import dataclasses
+import json
 import logging
 import re
 from pathlib import Path
@@ -14,8 +17,9 @@ from lark import logger as lark_logger
 from skilllang.cli import main
 from skilllang.compile import SkillErrors, compile_file, compile_source
 from skilllang.compile.digest import digest
-from skilllang.compile.program import Program
+from skilllang.compile.program import Program, describe_phase
 from skilllang.compile.show import show_program
+from skilllang.record import load_recording
 from skilllang.syntax import ast, parse
 from skilllang.syntax.fmt import format_skill
 from skilllang.syntax.resources import data_path
@@ -458,3 +462,80 @@ def test_show_groups_the_inlined_phases_under_their_do(
     skill.write_text(text)
     assert main(["show", str(skill)]) == 0
     assert "do wiggle [rotate_3, rotate_4]" in capsys.readouterr().out
+
+
+# ---- run-time messages -----------------------------------------------------------------------
+
+
+def test_describe_phase_gives_where_the_phase_is_written_and_the_dos_that_inlined_it() -> None:
+    program = compile_source(SEQUENCES, "s.skill")
+    screw = program.tasks["screw"].phases
+    notch = line_of(SEQUENCES, "    notch_find ")
+    assert describe_phase(screw[3]) == f"phase 'notch_find' (notch_find at s.skill:{notch}:5)"
+    approach, do = line_of(SEQUENCES, "    approach "), line_of(SEQUENCES, "    do find_hole")
+    assert describe_phase(screw[1]) == (
+        f"phase 'approach' (approach at s.skill:{approach}:5 in sequence find_hole, "
+        f"done by `do find_hole` at s.skill:{do}:5)")
+    # rotate_3 is the first rotation of wiggle again: the second `do wiggle` tells them apart
+    rotate, second = line_of(SEQUENCES, "    rotate "), line_of(SEQUENCES, "    do wiggle", 2)
+    assert describe_phase(screw[6]) == (
+        f"phase 'rotate_3' (rotate at s.skill:{rotate}:5 in sequence wiggle, "
+        f"done by `do wiggle` at s.skill:{second}:5)")
+    # a phase built in code has no position: the name and kind alone, as before positions
+    assert describe_phase(dataclasses.replace(screw[1], span=None)) == (
+        "phase 'approach' (approach)")
+
+
+def test_describe_phase_follows_nested_dos_from_the_phase_out_to_the_task() -> None:
+    text = (HEAD + "\nsequence hole\n" + FIND_HOLE + "\nsequence notch\n    do hole\n" + NOTCH
+            + "\ntask screw\n    do notch\n")
+    spiral = compile_source(text, "n.skill").tasks["screw"].phases[2]
+    assert spiral.name == "spiral_search"
+    assert describe_phase(spiral) == (
+        f"phase 'spiral_search' (spiral_search at n.skill:{line_of(text, '    spiral_search')}:5"
+        f" in sequence hole, done by `do hole` at n.skill:{line_of(text, '    do hole')}:5"
+        f" in sequence notch, done by `do notch` at n.skill:{line_of(text, '    do notch')}:5)")
+
+
+# An approach in a sequence done by a sequence, which gives up after 0.2 s: far above the block,
+# it fails at once on the real cell.
+GIVES_UP = """skill gives_up
+
+sequence reach
+    approach bolt_hand speed 5 mm/s
+        until force(bolt_hand, z) < -2 N as contact
+        fail after 0.2 s as too_slow
+
+sequence start
+    wait for 0.1 s
+    do reach
+
+task t
+    do start
+main t
+"""
+
+
+def test_a_failure_inside_a_sequence_names_its_line_and_the_dos_on_the_real_cell(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    skill, rrd = tmp_path / "gives_up.skill", tmp_path / "gives_up.rrd"
+    skill.write_text(GIVES_UP)
+    code = main(["run", str(skill), "--record", str(rrd), "--json"])
+    out, err = capsys.readouterr()
+    assert code == 1
+    at, reach, start = (f"{skill}:{line_of(GIVES_UP, f'    {written}')}:5"
+                        for written in ("approach ", "do reach", "do start"))
+    where = (f"phase 'approach' (approach at {at} in sequence reach, done by `do reach` at "
+             f"{reach} in sequence start, done by `do start` at {start})")
+    cause = f"{where}: fail guard 'too_slow' fired (time-out 0.2 s)"
+    doc = json.loads(out)
+    step = doc["practice"][0]
+    assert (doc["cause"], step["cause"]) == (cause, cause)
+    assert (step["phase"], step["phase_source"]) == ("approach", at)
+    assert err.strip() == f"skilllang run: failed: {cause}"
+    assert "\n" not in cause
+    # the recording: the fail guard's event and the abort name the phase the same way
+    rec = load_recording(rrd)
+    assert [(e.label, e.message) for e in rec.events()] == [
+        ("too_slow", f"{where}: fail guard time-out 0.2 s"), ("abort", f"{where}: too_slow")]
+    assert rec.practice_summaries()[0]["phase_source"] == at
