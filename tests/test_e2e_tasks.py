@@ -100,8 +100,7 @@ def test_screwing_with_both_hands_seats_the_bolt_with_both_wrists_turning(tmp_pa
         truth = step.diagnostics
         assert truth["thread_state"] == 4.0  # seated (cell ground truth)
         assert truth["thread.depth"] == pytest.approx(0.0185, abs=0.001)
-        # the pair stays near the rendezvous: the two hands' controllers share one internal
-        # force, whose common mode nothing holds
+        # the pair stays near the rendezvous (cell ground truth)
         drift = np.hypot(truth["hole.x"] - truth["scene.hole_x"],
                          truth["hole.z"] - truth["scene.hole_z"])
         assert drift < 0.010
@@ -130,6 +129,13 @@ def test_screwing_with_both_hands_seats_the_bolt_with_both_wrists_turning(tmp_pa
               f"{truth['thread.turns']:.2f}, pair drift {drift * 1e3:.1f} mm")
         assert turned["nut_hand"] > 1.5
         assert sum(turned.values()) == pytest.approx(truth["thread.turns"], abs=0.3)
+        # while both turn the bolt-hand keeps its path across the axis and the nut-hand
+        # follows: the common mode of the one internal force stays put (with both hands'
+        # cross-force controllers on, the bolt-hand's tool went 7-9 mm across it)
+        tool = rec.scalars("arms/bolt_hand/tool_position").in_practice(index)
+        moved = tool.values[tool.sim_time >= both]
+        across = np.hypot(*(moved[-1] - moved[0])[[0, 2]])  # the thread axis is world y
+        assert across < 0.002, across
         # while both turn, each hand's cross force stays within a tolerance
         for arm in ("bolt_hand", "nut_hand"):
             for axis in "xy":
