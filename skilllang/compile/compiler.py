@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 from skilllang.compile import program as P
 from skilllang.compile.digest import digest
 from skilllang.compile.inline import SequenceTable, cycles, inline, inlined_count, sequence_table
-from skilllang.compile.show import virtual_term_names
+from skilllang.compile.names import virtual_term_names
 from skilllang.compile.units import (
     ANGLE,
     ANGULAR_SPEED,

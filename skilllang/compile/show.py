@@ -6,6 +6,7 @@ from __future__ import annotations
 import itertools
 from collections.abc import Sequence
 
+from skilllang.compile.names import virtual_term_names
 from skilllang.compile.program import ControllerSpec, InputVar, Phase, Program, Via
 from skilllang.compile.units import parse_unit
 from skilllang.fuzzy import LearningRule, Partition
@@ -19,14 +20,6 @@ def num(v: float) -> str:
 
 def scale_of(unit: str) -> float:
     return parse_unit(unit).scale if unit else 1.0
-
-
-def virtual_term_names(n_virtual: int) -> tuple[tuple[str, ...], tuple[str, ...]]:
-    """The virtual end terms' names, in basis order: `<lo>` / `<hi>`, or with two per side
-    `<lo2>, <lo1>` / `<hi1>, <hi2>` (numbered outwards). Rules name them so too."""
-    lo = tuple(f"<lo{n_virtual - j}>" if n_virtual > 1 else "<lo>" for j in range(n_virtual))
-    hi = tuple(f"<hi{j + 1}>" if n_virtual > 1 else "<hi>" for j in range(n_virtual))
-    return lo, hi
 
 
 def term_names(var: InputVar, part: Partition) -> list[str]:
