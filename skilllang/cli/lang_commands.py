@@ -9,7 +9,7 @@ import tempfile
 from pathlib import Path
 from typing import TextIO
 
-from skilllang.compile import SkillErrors, compile_file, compile_source, read_source
+from skilllang.compile import Program, SkillErrors, compile_file, compile_source, read_source
 from skilllang.compile.export import DECIMALS, export_skill
 from skilllang.compile.show import show_program
 from skilllang.fuzzy import VertexFileError, load_vertices
@@ -22,12 +22,16 @@ EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 def register(sub: argparse._SubParsersAction) -> None:
     """Add this module's subcommands; each sets `func(args) -> exit code`."""
     p = sub.add_parser("check", help="report every error in skill files (exit 1 if any)",
-                       description="Report every error in skill files as file:line:col with "
-                       "the source line and a caret. Exit 0 when all are fine, 1 when any has "
-                       "errors, 2 for usage errors.")
+                       description="Report every error and warning in skill files as "
+                       "file:line:col with the source line and a caret. Exit 0 when all are "
+                       "fine (warnings alone do not fail a file), 1 when any has errors (or, "
+                       "with --strict, warnings), 2 for usage errors.")
     p.add_argument("files", nargs="+", metavar="FILE",
                    help="a .skill file, or a directory: every .skill file below it")
-    p.add_argument("-q", "--quiet", action="store_true", help="print errors only")
+    p.add_argument("-q", "--quiet", action="store_true",
+                   help="print errors and warnings only")
+    p.add_argument("--strict", action="store_true",
+                   help="a file with warnings fails as a file with errors does (exit 1)")
     p.set_defaults(func=cmd_check)
 
     p = sub.add_parser("show", help="print a skill's controllers: terms, rule table, vertices",
@@ -68,8 +72,16 @@ def _errors(err: SkillErrors, stream: TextIO) -> None:
     print(err.render(), file=stream)
 
 
-def check_files(paths: list[str], out: TextIO, err: TextIO, quiet: bool = False) -> int:
-    """Compile every file; print its errors (or `path: ok`); 0 if all are fine, else 1."""
+def _warnings(program: Program, stream: TextIO) -> None:
+    """The program's warnings, if any, as its errors would be printed."""
+    if program.warnings:
+        print(program.warnings.render(), file=stream)
+
+
+def check_files(paths: list[str], out: TextIO, err: TextIO, quiet: bool = False,
+                strict: bool = False) -> int:
+    """Compile every file; print its errors and warnings (and `path: ok`); 0 if all are fine
+    (warnings alone are fine unless `strict`), else 1."""
     status = EXIT_OK
     for path in paths:
         try:
@@ -78,12 +90,18 @@ def check_files(paths: list[str], out: TextIO, err: TextIO, quiet: bool = False)
             _errors(exc, err)
             status = EXIT_FAILED
             continue
+        _warnings(program, err)
+        if strict and program.warnings:
+            status = EXIT_FAILED
+            continue  # not ok: --strict counts its warnings as errors
         if not quiet:
             n_rules = sum(len(c.written) for c in program.controllers.values())
             counts = [count(len(program.controllers), "controller"),
                       count(n_rules, "vertex", "vertices") + " set by rules",
                       count(len(program.tasks), "task"),
                       count(len(program.curriculum), "curriculum stage")]
+            if program.warnings:
+                counts.append(count(len(program.warnings), "warning"))
             print(f"{path}: ok ({', '.join(counts)})", file=out)
     return status
 
@@ -112,7 +130,9 @@ def expand_dirs(paths: list[str]) -> list[str] | None:
 
 def cmd_check(args: argparse.Namespace) -> int:
     files = expand_dirs(args.files)
-    return EXIT_USAGE if files is None else check_files(files, sys.stdout, sys.stderr, args.quiet)
+    if files is None:
+        return EXIT_USAGE
+    return check_files(files, sys.stdout, sys.stderr, args.quiet, args.strict)
 
 
 def cmd_show(args: argparse.Namespace) -> int:
@@ -121,6 +141,7 @@ def cmd_show(args: argparse.Namespace) -> int:
     except SkillErrors as exc:
         _errors(exc, sys.stderr)
         return EXIT_FAILED
+    _warnings(program, sys.stderr)
     try:
         text = show_program(program, tuple(args.controller))
     except KeyError as exc:
@@ -184,6 +205,7 @@ def cmd_export(args: argparse.Namespace) -> int:
     except SkillErrors as exc:
         _errors(exc, sys.stderr)
         return EXIT_FAILED
+    _warnings(program, sys.stderr)
     shapes = {n: c.controller.vertices.shape for n, c in program.controllers.items()}
     try:
         vertices = load_vertices(args.vertices, program.source_hash)

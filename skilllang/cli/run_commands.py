@@ -109,7 +109,8 @@ def _err(prog: str, message: str) -> None:
 
 
 def load_program(path: Path) -> Any:
-    """Compile the skill or raise CommandError with the compiler's diagnostics."""
+    """Compile the skill, printing its warnings on stderr (once, before anything runs), or
+    raise CommandError with the compiler's diagnostics."""
     from skilllang.compile import compile_file
     from skilllang.syntax.diagnostics import SkillErrors
 
@@ -118,11 +119,14 @@ def load_program(path: Path) -> Any:
     if not path.is_file():
         raise CommandError(f"{path}: no such skill file")
     try:
-        return compile_file(path)
+        program = compile_file(path)
     except SkillErrors as exc:
         raise CommandError(exc.render(), prefixed=False) from None
     except (OSError, UnicodeDecodeError) as exc:
         raise CommandError(f"{path}: cannot read: {exc}") from None
+    if program.warnings:
+        print(program.warnings.render(), file=sys.stderr)
+    return program
 
 
 def writable_file(path: Path, flag: str, example: str) -> None:
@@ -433,7 +437,7 @@ def _run(args: argparse.Namespace) -> int:
         else:
             result.notes.append("no practice step completed: vertices not saved")
     if args.json:
-        print(json.dumps(result.to_dict()))
+        print(json.dumps({**result.to_dict(), "warnings": program.warnings.headlines()}))
     else:
         print(summary_table(result))
         print(f"recording: {result.recording}")
@@ -483,7 +487,8 @@ def _compare(args: argparse.Namespace) -> int:
         """An interruption: the steps done so far are still shown (or printed as JSON with no
         baseline), then the cause."""
         if args.json:
-            print(json.dumps({"skill": skill.to_dict(), "baseline": None, "interrupted": True}))
+            print(json.dumps({"skill": skill.to_dict(), "baseline": None, "interrupted": True,
+                              "warnings": program.warnings.headlines()}))
         else:
             print(summary_table(skill))
         return CommandError(what, EXIT_INTERRUPTED)
@@ -498,7 +503,8 @@ def _compare(args: argparse.Namespace) -> int:
     if base.interrupted:
         raise stopped(f"baseline run, {base.cause}")
     if args.json:
-        out: dict[str, object] = {"skill": skill.to_dict(), "baseline": base.to_dict()}
+        out: dict[str, object] = {"skill": skill.to_dict(), "baseline": base.to_dict(),
+                                  "warnings": program.warnings.headlines()}
         if tuning is not None:
             out["pid_tuning"] = {
                 "trials": tuning.trials, "cost": tuning.cost,

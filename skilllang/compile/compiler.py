@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 from skilllang.compile import program as P
 from skilllang.compile.digest import digest
 from skilllang.compile.inline import SequenceTable, cycles, inline, inlined_count, sequence_table
+from skilllang.compile.lint import lint
 from skilllang.compile.names import virtual_term_names
 from skilllang.compile.units import (
     ANGLE,
@@ -32,7 +33,7 @@ from skilllang.compile.units import (
 from skilllang.fuzzy import Controller, LearningRule, Partition, vertices_from_rules
 from skilllang.fuzzy.partition import virtual_per_end
 from skilllang.syntax import ast
-from skilllang.syntax.diagnostics import Diagnostic, SkillErrors
+from skilllang.syntax.diagnostics import Diagnostic, Diagnostics, SkillErrors
 from skilllang.syntax.fmt import quantity as quantity_text  # as written: `-10 N`
 
 ARM_CHOICES = ("bolt_hand", "nut_hand", "both")
@@ -1129,10 +1130,12 @@ def _stem(path: str) -> str:
 
 
 def compile_ast(file: ast.SkillFile) -> P.Program:
-    """Check and compile a parsed file; raises SkillErrors with every problem found."""
+    """Check and compile a parsed file; raises SkillErrors with every problem found (and the
+    warnings). The warnings of a file that compiles are `Program.warnings`."""
     compiler = Compiler(file)
     prog = compiler.program()
+    warnings = lint(file)
     if prog is None:
-        raise SkillErrors(compiler.diags, file.source)
-    return prog
+        raise SkillErrors(compiler.diags, file.source, warnings)
+    return dataclasses.replace(prog, warnings=Diagnostics.of(warnings, file.source))
 

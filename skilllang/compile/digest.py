@@ -9,8 +9,9 @@ import numpy as np
 from skilllang.fuzzy import Controller
 
 # Where things are written, not what they do: `via` (the `do`s that inlined a phase) too, so
-# a task using sequences hashes as the same task written out.
-IGNORED = frozenset({"span", "unit_span", "source_path", "source_hash", "via"})
+# a task using sequences hashes as the same task written out; and the warnings, which are
+# about the source, never about what it compiles to.
+IGNORED = frozenset({"span", "unit_span", "source_path", "source_hash", "via", "warnings"})
 # Left out while empty, so that a skill written before they existed keeps its hash (and the
 # vertex files saved from it stay loadable).
 OMITTED_WHEN_EMPTY = frozenset({"also", "marginal_rules"})

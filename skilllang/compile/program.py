@@ -1,10 +1,11 @@
 """The compiled program: plain data the compiler hands to the runtime (all quantities in SI).
 
 This module is the contract between `skilllang.compile` and `skilllang.runtime`. Everything in
-it is a frozen dataclass of numbers, strings and `skilllang.fuzzy` objects; nothing here knows
-the syntax tree or the simulator. Units are SI throughout: m, rad, N, N*m, s, m/s, rad/s. A
-controller output is a correction per control cycle (m or rad); learning rates are in m/N
-(translation) or rad/(N*m) (rotation). The source units are kept only for display and export.
+it is a frozen dataclass of numbers, strings and `skilllang.fuzzy` objects (and the program's
+warnings, `skilllang.syntax.diagnostics`); nothing here knows the syntax tree or the simulator.
+Units are SI throughout: m, rad, N, N*m, s, m/s, rad/s. A controller output is a correction per
+control cycle (m or rad); learning rates are in m/N (translation) or rad/(N*m) (rotation). The
+source units are kept only for display and export.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 from skilllang.fuzzy import Controller, LearningRule
+from skilllang.syntax.diagnostics import Diagnostics
 
 ARMS: tuple[str, ...] = ("bolt_hand", "nut_hand")
 AXES: tuple[str, ...] = ("x", "y", "z")  # sensor axes X, Y, Z = tool N, O, A
@@ -148,6 +150,9 @@ PhaseKind = Literal[
     "close",  # close the gripper(s)
     "wait",  # do nothing for `duration`
 ]
+# In free flight (approach) the force error is not the consequence of the last correction,
+# which every learning rule assumes: controllers act there but don't learn.
+NON_LEARNING_PHASES: frozenset[str] = frozenset({"approach"})
 
 
 @dataclass(frozen=True)
@@ -228,3 +233,6 @@ class Program:
     main_task: str  # the task run after the curriculum (and by `skilllang run` without one)
     curriculum: tuple[Stage, ...] = field(default_factory=tuple)
     scenario: str | None = None  # default scenario name the skill asks for, if any
+    # what is legal but almost certainly a mistake (skilllang.compile.lint); about the source,
+    # not what it compiles to: left out of equality and of the digest
+    warnings: Diagnostics = field(default_factory=Diagnostics, compare=False, repr=False)

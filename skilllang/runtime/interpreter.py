@@ -20,6 +20,7 @@ import numpy as np
 
 from skilllang.cell.api import CLOCKWISE, ArmState, BodyPose, Cell, Scenario, VisualShape
 from skilllang.compile.program import (
+    NON_LEARNING_PHASES,
     ControllerSpec,
     Guard,
     Phase,
@@ -592,9 +593,8 @@ class PracticeStep:
                 else:
                     corr_t[arm][AXIS[spec.output.axis]] += u
                     self.track[arm].drift[AXIS[spec.output.axis]] += u
-                # In free flight (approach) the force error is not the consequence of the last
-                # correction, which every learning rule assumes: controllers act but don't learn.
-                if name in self.learning and phase.kind != "approach":
+                # free flight (approach): controllers act but don't learn (NON_LEARNING_PHASES)
+                if name in self.learning and phase.kind not in NON_LEARNING_PHASES:
                     law.learn(x, error, drift)
                     self.input_sums[name] = self.input_sums.get(name, 0.0) + x
                     self.input_counts[name] = self.input_counts.get(name, 0) + 1

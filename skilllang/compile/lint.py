@@ -1,0 +1,192 @@
+"""Warnings: what a skill declares that is legal but almost certainly a mistake, because it can
+never run, act, learn or be read.
+
+Pure functions over the syntax tree, so that a file with errors gets its warnings too, and
+what a skill compiles to never depends on them. Something counts as used when what uses it
+runs: a sequence is used when a task does it (directly or through other sequences; one done
+only by sequences no task does is unused too, and its warning names them), a controller when
+a subtask of a task (or of a sequence a task does) names it in `using`; every task counts,
+one that never runs too: that task gets the one warning, not what only it uses. Variables
+count as used when any controller names them: an idle controller gets its own warning, not
+one per variable. Each name is warned about at its first declaration (a second is an error).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+
+from skilllang.compile.inline import SequenceTable, dos, sequence_table
+from skilllang.compile.program import NON_LEARNING_PHASES
+from skilllang.syntax import ast
+from skilllang.syntax.diagnostics import Diagnostic
+
+
+@dataclass(frozen=True)
+class Reach:
+    """What running some steps reaches: the sequences their `do`s bring in (through other
+    sequences too) and every subtask among the steps and those sequences, each once."""
+
+    sequences: frozenset[str]
+    phases: tuple[ast.PhaseDecl, ...]
+
+
+def reach(steps: Sequence[ast.Step], table: SequenceTable) -> Reach:
+    """A walk over `do`s that ends in a file with cycles or undefined names too."""
+    seen: dict[str, None] = {}
+    phases: list[ast.PhaseDecl] = [s for s in steps if isinstance(s, ast.PhaseDecl)]
+    todo = [d.name.text for d in dos(steps)]
+    while todo:
+        name = todo.pop()
+        if name in seen or name not in table:
+            continue
+        seen[name] = None
+        body = table[name].steps
+        phases += [s for s in body if isinstance(s, ast.PhaseDecl)]
+        todo += [d.name.text for d in dos(body)]
+    return Reach(frozenset(seen), tuple(phases))
+
+
+def using(phases: Iterable[ast.PhaseDecl]) -> set[str]:
+    """The controllers these subtasks activate."""
+    return {c.text for p in phases for o in p.options if isinstance(o, ast.Using)
+            for c in o.controllers}
+
+
+def first(decls: Iterable[ast.InputDecl | ast.OutputDecl | ast.ControllerDecl | ast.TaskDecl
+                          | ast.SequenceDecl]) -> dict[str, ast.Ident]:
+    """The name of each first declaration, by name (a second is an error of its own)."""
+    names: dict[str, ast.Ident] = {}
+    for d in decls:
+        names.setdefault(d.name.text, d.name)
+    return names
+
+
+def listing(kind: str, names: Sequence[str]) -> str:
+    """`sequence a` or `sequences a, b`."""
+    return f"{kind}{'s' if len(names) > 1 else ''} {', '.join(names)}"
+
+
+@dataclass
+class Linter:
+    """The warnings of one file; `found` collects them."""
+
+    file: ast.SkillFile
+    found: list[Diagnostic]
+
+    def warn(self, at: ast.Ident, message: str, note: str = "") -> None:
+        self.found.append(Diagnostic(self.file.path, at.span.line, at.span.column, message,
+                                     note, "warning"))
+
+    def sequences(self, seqs: Sequence[ast.SequenceDecl], table: SequenceTable,
+                  live: frozenset[str]) -> None:
+        """A sequence no task does, directly or through other sequences."""
+        for name, ident in first(seqs).items():
+            if name in live:
+                continue
+            doers = sorted({s.name.text for s in seqs
+                            if any(d.name.text == name for d in dos(s.steps))} - {name})
+            note = (f"only {listing('sequence', doers)} {'does' if len(doers) == 1 else 'do'} "
+                    f"it, and no task does {'that' if len(doers) == 1 else 'those'}"
+                    if doers else f"no task does it: write 'do {name}' where its subtasks go, "
+                    "or remove it")
+            self.warn(ident, f"sequence {name} is never done", note)
+
+    def controllers(self, ctls: Sequence[ast.ControllerDecl], active: set[str],
+                    table: SequenceTable) -> None:
+        """A controller no subtask of a task activates: it can never act or learn."""
+        for name, ident in first(ctls).items():
+            if name in active:
+                continue
+            idle = sorted(n for n, s in table.items()
+                          if name in using(p for p in s.steps if isinstance(p, ast.PhaseDecl)))
+            note = (f"only {listing('sequence', idle)} {'uses' if len(idle) == 1 else 'use'} "
+                    "it, and no task does " + ("that" if len(idle) == 1 else "those")
+                    if idle else f"it can never act or learn: add 'using {name}' to a subtask, "
+                    "or remove it")
+            self.warn(ident, f"controller {name} is active in no subtask of any task", note)
+
+    def variables(self, ins: Sequence[ast.InputDecl], outs: Sequence[ast.OutputDecl],
+                  ctls: Sequence[ast.ControllerDecl]) -> None:
+        """An input no controller reads, an output no controller drives."""
+        read = {i.text for c in ctls for i in c.inputs}
+        driven = {c.output.text for c in ctls}
+        for name, ident in first(ins).items():
+            if name not in read:
+                self.warn(ident, f"input {name} is read by no controller",
+                          "name it after 'from' in a controller, or remove it")
+        for name, ident in first(outs).items():
+            if name not in driven:
+                self.warn(ident, f"output {name} is driven by no controller",
+                          f"write 'controller NAME: {name} from ...', or remove it")
+
+    def tasks(self, tasks: Sequence[ast.TaskDecl], main: str | None,
+              stages: Sequence[ast.StageDecl]) -> None:
+        """A task that is not main and that no stage practises: nothing can run it."""
+        if main is None:
+            return  # no main task is an error, which asks for one
+        practised = {s.task.text for s in stages}
+        for name, ident in first(tasks).items():
+            if name != main and name not in practised:
+                self.warn(ident, f"task {name} never runs: it is not main and no stage "
+                          "practises it",
+                          "name it in 'main' or in a stage, or make it a sequence that a "
+                          "task does")
+
+    def stages(self, stages: Sequence[ast.StageDecl], tasks: dict[str, ast.TaskDecl],
+               table: SequenceTable, active: set[str],
+               learns: dict[str, ast.LearnClause]) -> None:
+        """A stage learning a controller its task never activates where controllers learn:
+        the stage teaches it nothing (and may still halve its rate)."""
+        for stage in stages:
+            task = tasks.get(stage.task.text)
+            if task is None:
+                continue  # an undefined task is an error of its own
+            phases = reach(task.steps, table).phases
+            learning = using(p for p in phases if p.kind.text not in NON_LEARNING_PHASES)
+            acting = using(phases)
+            seen: set[str] = set()  # a name listed twice is an error of its own
+            for c in stage.learn:
+                # one active in no task at all has a warning of its own, one that cannot learn
+                # an error
+                if (c.text in seen or c.text not in active or c.text not in learns
+                        or c.text in learning):
+                    continue
+                seen.add(c.text)
+                where = ("activates it only in " + ", ".join(sorted(
+                    NON_LEARNING_PHASES)) + ", where no controller learns"
+                    if c.text in acting else "never activates it")
+                halves = any(o.key == "halve_every" for o in learns[c.text].options)
+                self.warn(c, f"stage {stage.name.text} learns {c.text}, but task "
+                          f"{task.name.text} {where}", "so this stage teaches it nothing"
+                          + (", yet counts toward halving its rate" if halves else ""))
+
+
+def lint(file: ast.SkillFile) -> list[Diagnostic]:
+    """Every warning of a parsed file, in no particular order."""
+    items = file.items
+    ins = [it for it in items if isinstance(it, ast.InputDecl)]
+    outs = [it for it in items if isinstance(it, ast.OutputDecl)]
+    ctls = [it for it in items if isinstance(it, ast.ControllerDecl)]
+    tasks = [it for it in items if isinstance(it, ast.TaskDecl)]
+    seqs = [it for it in items if isinstance(it, ast.SequenceDecl)]
+    stages = [s for it in items if isinstance(it, ast.CurriculumDecl) for s in it.stages]
+    mains = [it for it in items if isinstance(it, ast.NameDecl) and it.keyword == "main"]
+    table = sequence_table(seqs)
+    reached = [reach(t.steps, table) for t in tasks]
+    live = frozenset().union(*(r.sequences for r in reached))
+    active = using(p for r in reached for p in r.phases)
+    main = mains[0].name.text if mains else (
+        tasks[0].name.text if len({t.name.text for t in tasks}) == 1 else None)
+    linter = Linter(file, [])
+    linter.sequences(seqs, table, live)
+    linter.controllers(ctls, active, table)
+    linter.variables(ins, outs, ctls)
+    linter.tasks(tasks, main, stages)
+    by_name: dict[str, ast.TaskDecl] = {}
+    for t in tasks:
+        by_name.setdefault(t.name.text, t)
+    firsts = {c.name.text: c for c in reversed(ctls)}  # the first declaration of each name
+    learns = {n: c.learn for n, c in firsts.items() if c.learn is not None}
+    linter.stages(stages, by_name, table, active, learns)
+    return linter.found
