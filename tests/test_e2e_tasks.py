@@ -20,7 +20,8 @@ ROOT = Path(__file__).resolve().parent.parent
 
 
 def run_skill(name: str, practice: int | None, scenario: str | Path | None = None,
-              rrd: Path | None = None, learn: bool = True, main_only: bool = False):
+              rrd: Path | None = None, learn: bool = True, main_only: bool = False,
+              seed: int = 0):
     program = compile_file(ROOT / "skills" / f"{name}.skill")
     if main_only:
         program = dataclasses.replace(program, curriculum=())
@@ -28,7 +29,8 @@ def run_skill(name: str, practice: int | None, scenario: str | Path | None = Non
     recorder = Recorder(rrd, {"skill": name}, arms=tuple(cell.arms)) if rrd else None
     try:
         return run_program(program, cell, load_scenario(scenario or program.scenario or name),
-                           RunOptions(practice=practice, learn=learn), fuzzy_laws(program),
+                           RunOptions(practice=practice, learn=learn, seed=seed),
+                           fuzzy_laws(program),
                            recorder)
     finally:
         if recorder is not None:
@@ -36,15 +38,27 @@ def run_skill(name: str, practice: int | None, scenario: str | Path | None = Non
         cell.close()
 
 
-def test_hole_search_finds_the_hole_in_every_practice_step() -> None:
-    result = run_skill("hole_search", None)
+# seed 5 puts the bolt where the hole's corner rides over its edge: the search used to take
+# that for the hole, with the bolt 4 mm off and the ledge still on its top
+@pytest.mark.parametrize("seed", [0, 5])
+def test_hole_search_puts_the_hole_over_the_bolt_in_every_practice_step(tmp_path, seed) -> None:
+    rrd = tmp_path / "hole.rrd"
+    result = run_skill("hole_search", None, rrd=rrd, seed=seed)
     assert result.success, result.cause
+    bolt = load_recording(rrd).transforms("parts/peg")[0].values[0]  # a static body
     for step in result.practice:
         labels = [e.label for e in step.events]
         assert labels[-2:] == ["contact", "hole_found"], labels
         t_contact, t_found = (e.time for e in step.events[-2:])
-        # the ledge starts ~5 mm off the peg: the spiral needs seconds, not a contact bounce
-        assert t_found - t_contact > 2.0
+        # the ledge starts ~5 mm off the bolt: the spiral needs a while, not a contact bounce
+        assert t_found - t_contact > 0.5
+        # cell ground truth: the hole (the ledge's middle) round the bolt, within the clearance,
+        # and the ledge 5 mm down over it (resting on the bolt's top it would be 10 mm above it)
+        truth = step.diagnostics
+        clearance = truth["scene.hole_half_side"] - truth["scene.peg_radius"]
+        assert abs(truth["ledge.x"] - bolt[0]) < clearance + 1e-4
+        assert abs(truth["ledge.y"] - bolt[1]) < clearance + 1e-4
+        assert truth["ledge.z"] - truth["scene.peg_top"] < 0.006
 
 
 def test_slot_insertion_finds_the_slot_and_pushes_the_block_along_it(tmp_path) -> None:

@@ -303,7 +303,7 @@ def build_hole_search(client: int, arms: dict[str, SimArm], unc: Uncertainties,
     peg = pb.createMultiBody(0.0, col, -1, peg_pos.tolist(), physicsClientId=client)
     scene.parts["peg"] = peg
     scene.add_shapes(peg, [VisualShape("parts/peg", "cylinder", (peg_r, peg_h), WOOD)])
-    scene.nominal.update(peg_top=top, hole_half_side=h)
+    scene.nominal.update(peg_top=top, hole_half_side=h, peg_radius=peg_r)
     return scene
 
 
