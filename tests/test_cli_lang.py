@@ -215,3 +215,56 @@ def test_a_utf16_file_is_named_as_such_not_echoed_with_nul_bytes(
         err = capsys.readouterr().err
         assert err.startswith(f"{path}:1:") and "NUL bytes; UTF-16?" in err, err
         assert "\x00" not in err and "save it as UTF-8" in err
+
+
+UGLY = "task   t\n    wait for 1 s\n"  # not canonical: fmt rewrites it
+
+
+def test_fmt_keeps_the_files_permissions(tmp_path: Path) -> None:
+    """The rewrite is a new file renamed over the old one; it must not come out private (0600,
+    what a temp file gets) or lose the bits the file had."""
+    shared = tmp_path / "shared.skill"
+    shared.write_text(UGLY)
+    shared.chmod(0o664)
+    assert main(["fmt", str(shared)]) == 0
+    assert shared.read_text() == "task t\n    wait for 1 s\n"
+    assert shared.stat().st_mode & 0o777 == 0o664
+
+
+def test_export_writes_a_new_file_with_the_umasks_permissions(tmp_path: Path) -> None:
+    from skilllang.cli.lang_commands import write_atomic
+
+    plain = tmp_path / "plain.txt"
+    plain.write_text("x")  # what open() makes under this process's umask
+    new = tmp_path / "new.skill"
+    write_atomic(new, "task t\n    wait for 1 s\n")
+    assert new.stat().st_mode & 0o777 == plain.stat().st_mode & 0o777
+
+
+def test_fmt_of_a_symlink_formats_the_file_it_names(tmp_path: Path) -> None:
+    target = tmp_path / "real.skill"
+    target.write_text(UGLY)
+    link = tmp_path / "link.skill"
+    link.symlink_to(target.name)
+    assert main(["fmt", str(link)]) == 0
+    assert link.is_symlink()  # not replaced by a copy, leaving the real file unformatted
+    assert target.read_text() == "task t\n    wait for 1 s\n"
+
+
+def test_an_output_that_is_not_a_regular_file_is_written_in_place(tmp_path: Path) -> None:
+    """`export -o /dev/stdout` or a pipe: renaming over it would replace the device (as root,
+    `-o /dev/null` would leave a regular file where /dev/null was)."""
+    import os
+    import threading
+
+    from skilllang.cli.lang_commands import write_atomic
+
+    fifo = tmp_path / "pipe"
+    os.mkfifo(fifo)
+    got: list[str] = []
+    reader = threading.Thread(target=lambda: got.append(fifo.read_text()), daemon=True)
+    reader.start()
+    write_atomic(fifo, "task t\n")
+    reader.join(timeout=10)
+    assert got == ["task t\n"]
+    assert fifo.is_fifo()

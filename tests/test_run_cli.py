@@ -260,3 +260,42 @@ def test_a_run_refused_after_its_default_recording_was_reserved_leaves_no_empty_
     assert main(["run", str(skill), "--gui"]) == 2
     assert "no display" in capsys.readouterr().err
     assert list((tmp_path / "runs").glob("*.rrd")) == []  # reserved, then dropped
+
+
+def test_a_save_that_is_not_a_regular_file_is_refused_before_the_run(tmp_path, capsys) -> None:
+    """The vertex file is written by renaming a new file over it: over a device or a pipe that
+    would put a regular file where the device was (as root, `--save /dev/null` replaced
+    /dev/null); a pipe also blocked the check, waiting for a reader. (A pipe stands in for
+    /dev/null here, which the test must not risk.)"""
+    import os
+    import threading
+
+    skill = tmp_path / "tiny.skill"
+    skill.write_text(TINY)
+    pipe = tmp_path / "vertices.json"
+    os.mkfifo(pipe)
+    codes: list[int] = []
+    command = threading.Thread(daemon=True, target=lambda: codes.append(main(
+        ["run", str(skill), "--save", str(pipe), "--record", str(tmp_path / "t.rrd")])))
+    command.start()
+    command.join(timeout=30)
+    assert codes == [2], "the command blocked on the pipe or ran"
+    err = capsys.readouterr().err
+    assert f"skilllang run: --save {pipe} is not a regular file" in err
+    assert pipe.is_fifo() and not (tmp_path / "t.rrd").exists()
+
+
+def test_a_save_through_a_symlink_writes_the_file_it_names(tmp_path, capsys) -> None:
+    import json
+
+    skill = tmp_path / "tiny.skill"
+    skill.write_text(TINY)
+    real = tmp_path / "real.json"
+    link = tmp_path / "link.json"
+    link.symlink_to(real.name)  # dangling until the save makes the file it names
+    code = main(["run", str(skill), "--practice", "1", "--save", str(link),
+                 "--record", str(tmp_path / "t.rrd")])
+    assert code == 0
+    assert f"vertices saved: {link}" in capsys.readouterr().out
+    assert link.is_symlink() and real.is_file()  # the link kept, its file written
+    assert "ZCtl" in json.loads(real.read_text())["controllers"]

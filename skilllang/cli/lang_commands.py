@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import argparse
 import os
+import secrets
+import stat
 import sys
-import tempfile
 from pathlib import Path
 from typing import TextIO
 
@@ -152,15 +153,38 @@ def cmd_show(args: argparse.Namespace) -> int:
 
 
 def write_atomic(path: Path, text: str) -> None:
-    """Replace `path` with `text` in one rename, so an interrupted write leaves the old file."""
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent or ".")
+    """Replace `path` with `text` in one rename, so an interrupted write leaves the old file.
+
+    A symlink is followed (the file it names is replaced, the link stays); the file keeps its
+    permissions, and a new one gets the umask's; what is not a regular file (/dev/stdout, a
+    pipe) is written in place, since a rename would put a regular file where the device was."""
+    if path.exists() and not path.is_file():  # asked through the link: /dev/stdout is one
+        with path.open("w", encoding="utf-8") as fh:
+            fh.write(text)
+        return
+    target = path.resolve() if path.is_symlink() else path
+    mode = stat.S_IMODE(target.stat().st_mode) if target.exists() else None
+    fd, tmp = _new_temp(target)
     try:
+        if mode is not None:
+            os.fchmod(fd, mode)
         with os.fdopen(fd, "w", encoding="utf-8") as fh:
             fh.write(text)
-        os.replace(tmp, path)
+        os.replace(tmp, target)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+def _new_temp(target: Path) -> tuple[int, Path]:
+    """An exclusively created temp file beside `target`, with the mode a new file gets under
+    the umask (mkstemp's would be private, 0600)."""
+    while True:
+        tmp = target.parent / f".{target.name}.{secrets.token_hex(6)}.tmp"
+        try:
+            return os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666), tmp
+        except FileExistsError:
+            continue  # 48 random bits taken: try another name
 
 
 def fmt_files(paths: list[str], check: bool, out: TextIO, err: TextIO) -> int:

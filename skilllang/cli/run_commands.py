@@ -129,14 +129,20 @@ def load_program(path: Path) -> Any:
     return program
 
 
-def writable_file(path: Path, flag: str, example: str) -> None:
+def writable_file(path: Path, flag: str, example: str, replaced: bool = False) -> None:
     """Check before a run that `path` can be written (a usage error otherwise, exit 2): not a
-    directory, its directory made if missing, and a file can really be created there."""
+    directory, its directory made if missing, and a file can really be created there. A file
+    that is `replaced` (a new one renamed over it) must be a regular file if it exists: a rename
+    over /dev/null would put a regular file in its place."""
     import tempfile
 
     if path.is_dir():
         raise CommandError(f"{flag} {path} is a directory; give a file, e.g. "
                            f"{path / example}", EXIT_USAGE)
+    if replaced and path.exists() and not path.is_file():
+        raise CommandError(f"{flag} {path} is not a regular file: the file is written anew "
+                           "and renamed into place, which would replace the device or pipe",
+                           EXIT_USAGE)
     blocked = next((d for d in path.parents if d.exists() and not d.is_dir()), None)
     if blocked is not None:
         raise CommandError(f"{flag} {path}: cannot write there: {blocked} is a file, not a "
@@ -405,7 +411,7 @@ def _run(args: argparse.Namespace) -> int:
     check_outputs(args.skill, args.record, args.save)
     if args.save is not None:
         # checked before the run, so that a long practice run does not end in a lost save
-        writable_file(args.save, "--save", "vertices.json")
+        writable_file(args.save, "--save", "vertices.json", replaced=True)
     record = args.record or default_recording(args.skill)
     params = {
         "skill": str(args.skill), "source_hash": program.source_hash,
@@ -426,8 +432,10 @@ def _run(args: argparse.Namespace) -> int:
     save_error = None
     if args.save is not None:
         if result.completed_vertices:
+            # through a symlink to the file it names: the rename would replace the link itself
+            target = args.save.resolve() if args.save.is_symlink() else args.save
             try:
-                save_vertices(args.save, program.source_hash, result.completed_vertices,
+                save_vertices(target, program.source_hash, result.completed_vertices,
                               meta={"skill": str(args.skill), "practice_steps":
                                     sum(p.success for p in result.practice)})
                 result.vertices_saved = str(args.save)
