@@ -229,3 +229,99 @@ def test_or_in_a_guard_points_to_two_guards() -> None:
     d = info.value.diagnostics[0]
     assert (d.line, d.column, d.message) == (4, 42, "unexpected 'or'")
     assert "a guard has no 'or'" in d.note and "rule" not in d.note
+
+
+def test_a_file_with_old_mac_line_endings_has_its_lines() -> None:
+    """Lines that end in a lone CR (classic Mac OS) are lines: without that the first comment
+    ran to the end of the file (`the skill has no task`), and every error was at line 1 with
+    the whole file shown as its source line."""
+    from skilllang.compile import compile_source
+
+    text = "# header\nskill m\ntask t\n    wait for 1 mm\nmain t\n".replace("\n", "\r")
+    file = parse(text, "mac.skill")
+    assert [(c.line, c.text) for c in file.comments] == [(1, "# header")]
+    task = next(it for it in file.items if isinstance(it, ast.TaskDecl))
+    assert task.name.span.line == 3
+    with pytest.raises(SkillErrors) as info:
+        compile_source(text, "mac.skill")
+    lines = info.value.render().splitlines()
+    assert lines[0].startswith("mac.skill:4:16: wait duration: mm is a length")
+    assert lines[1] == "        wait for 1 mm"
+
+
+def test_a_word_in_a_comment_is_not_taken_for_the_word_before_a_mistake() -> None:
+    """The hedge hint (and the others) look at the word before the unexpected token: a comment
+    between them is not code (here 'very' ends a comment, and the mistake is the second Down)."""
+    text = ("output M: translate(bolt_hand, z) in mm singletons Down = -1 mm\n"
+            "controller C: M from E\n    IF E IS Neg THEN M Down  # pushes very\n"
+            "        Down\n")
+    with pytest.raises(SkillErrors) as info:
+        parse(text, "c.skill")
+    d = info.value.diagnostics[0]
+    assert (d.line, d.column, d.message) == (4, 9, "unexpected 'Down'")
+    assert "hedges" not in d.note
+
+
+RULES = """\
+output MoveZ: translate(bolt_hand, z) in mm
+    singletons Down = -0.1 mm, Stay = 0 mm, Up = 0.1 mm
+controller ZCtl: MoveZ from FzErr
+    IF FzErr IS Neg THEN MoveZ Down
+    IF FzErr IS Pos THEN MoveZ Up
+    learn rule a rate 0.01 mm/N
+task t
+    hold bolt_hand for 1 s using ZCtl
+"""
+
+
+@pytest.mark.parametrize(("old", "new", "message"), [
+    ("THEN MoveZ Down", "THEN MoveZ", "the rule has no singleton after 'THEN MoveZ'"),
+    ("THEN MoveZ Up", "THEN MoveZ", "the rule has no singleton after 'THEN MoveZ'"),
+    ("THEN MoveZ Down", "THEN Down", "the rule has no output after THEN: write 'THEN MoveZ Down'"),
+    ("THEN MoveZ Down", "THEN", "the rule ends at THEN: write its output and singleton after it"),
+    ("THEN MoveZ Down", "THEN MoveZ IS", "the rule has no singleton after 'THEN MoveZ'"),
+])
+def test_a_rule_short_of_a_name_is_reported_at_its_then(old: str, new: str, message: str) -> None:
+    """Without its singleton (or output) a rule takes the next line's first word for it (IF,
+    learn) and the parser trips on the word after: a line that is fine."""
+    text = RULES.replace(old, new)
+    with pytest.raises(SkillErrors) as info:
+        parse(text, "r.skill")
+    d = info.value.diagnostics[0]
+    line = next(i for i, ln in enumerate(text.splitlines(), 1) if ln.strip().endswith(new))
+    assert (d.line, d.column, d.message) == (line, 21, message), d  # at its THEN
+    word = text.splitlines()[line].split()[0]
+    assert f"'{word}' on line {line + 1} was read as part of it" in d.note
+
+
+@pytest.mark.parametrize(("old", "new", "word"), [
+    ("Up = 0.1 mm\n", "Up = 0.1 mm,\n", "controller"),
+    ("MoveZ from FzErr\n", "MoveZ from FzErr,\n", "IF"),
+    ("using ZCtl\n", "using ZCtl,  # and?\n\n", "until"),
+])
+def test_a_list_that_ends_in_a_comma_is_reported_at_the_comma(old: str, new: str,
+                                                              word: str) -> None:
+    """`using A,` at the end of a line takes the next line's keyword for the next item; the
+    parser tripped on the word after that, with a list of what it expected that included the
+    keyword it had just swallowed."""
+    text = RULES.replace(old, new)
+    if word == "until":
+        text += "        until force(bolt_hand, z) < -1 N\n"
+    with pytest.raises(SkillErrors) as info:
+        parse(text, "l.skill")
+    d = info.value.diagnostics[0]
+    line = next(i for i, ln in enumerate(text.splitlines(), 1) if "," in ln and
+                ln.split("#")[0].rstrip().endswith(","))
+    column = text.splitlines()[line - 1].split("#")[0].rstrip().rindex(",") + 1
+    assert (d.line, d.column, d.message) == (line, column, "the item after ',' is missing"), d
+    assert f"'{word}' on line" in d.note and "was read as that item" in d.note
+
+
+def test_a_name_with_a_letter_outside_ascii_is_explained() -> None:
+    message = syntax_error("input Förce: force(bolt_hand, z) in [-1 N, 1 N]\n")
+    first, _, _, note = message.splitlines()
+    assert first == "bad.skill:1:8: unexpected character 'ö'"
+    assert note.strip() == "names and units are ASCII (letters, digits, '_'): 'ö' cannot be in one"
+    assert "cannot be in one" in syntax_error("task t\n    approach bolt_hand speed 5 µm/s\n")
+    # not for a character that cannot be part of a word anyway
+    assert "ASCII" not in syntax_error("skill x $")

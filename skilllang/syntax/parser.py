@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import difflib
 import re
 from collections.abc import Iterator
@@ -135,16 +136,84 @@ def _accepts_before(text: str, pos: int | None, parser: Lark) -> set[str] | None
         return None
 
 
+def _code(text: str) -> str:
+    """`text` with every comment blanked: same length, so offsets, lines and columns hold, and
+    a word in a comment is never taken for code."""
+    return re.sub(r"#[^\n]*", lambda m: " " * len(m.group()), text)
+
+
+def _position(text: str, offset: int) -> tuple[int, int]:
+    """1-based line and column of `offset`."""
+    return text.count("\n", 0, offset) + 1, offset - (text.rfind("\n", 0, offset) + 1) + 1
+
+
 def _word_before(text: str, tok: Token) -> tuple[str, int, int] | None:
-    """The word just before `tok` and its 1-based line and column, if any."""
+    """The word of code just before `tok` and its 1-based line and column, if any."""
     if tok.start_pos is None:
         return None
-    match = re.search(r"([A-Za-z_]\w*)\s*$", text[: tok.start_pos])
+    match = re.search(r"([A-Za-z_]\w*)\s*$", _code(text[: tok.start_pos]))
     if match is None:
         return None
-    start = match.start(1)
-    line = text.count("\n", 0, start) + 1
-    return match.group(1), line, start - (text.rfind("\n", 0, start) + 1) + 1
+    return match.group(1), *_position(text, match.start(1))
+
+
+def _keywords(parser: Lark) -> frozenset[str]:
+    """Every keyword of the grammar (`task`, `learn`, `until`, ...) and the rule keywords."""
+    words = {t.pattern.value for t in parser.terminals
+             if isinstance(t.pattern, PatternStr) and t.pattern.value.isidentifier()}
+    return frozenset(words | ast.RULE_KEYWORDS)
+
+
+def _is_keyword(word: str, parser: Lark) -> bool:
+    return word in _keywords(parser) or word.upper() in ast.RULE_KEYWORDS
+
+
+def _comma_before(text: str, tok: Token, parser: Lark) -> Diagnostic | None:
+    """A line that ends in ',' takes the first word of the next line for the list's next item;
+    when that word is a keyword (`using A,` then `until ...`), the mistake is the ',' and the
+    parser only trips on the word after it. (path is filled in by the caller.)"""
+    head = _code(text[: tok.start_pos or 0])
+    comma = head.rfind(",")
+    match = re.compile(r",(\s*)([A-Za-z_]\w*)").match(head, comma) if comma >= 0 else None
+    if (match is None or "\n" not in match.group(1) or not _is_keyword(match.group(2), parser)
+            or head.count("\n", match.end()) > 1):  # the parser trips soon after the word
+        return None
+    word_line = _position(text, match.start(2))[0]
+    return Diagnostic("", *_position(text, match.start()), "the item after ',' is missing",
+                      f"'{match.group(2)}' on line {word_line} was read as that item: remove the "
+                      "',', or write the missing item after it")
+
+
+def _short_rule(text: str, tok: Token, parser: Lark) -> Diagnostic | None:
+    """A rule with fewer than two names after THEN takes the next line's first words for them
+    (`THEN MoveZ` then `IF ...` or `learn ...`); the mistake is at that THEN."""
+    head = _code(text[: tok.start_pos or 0])
+    thens = list(re.finditer(r"(?<!\w)THEN(?!\w)", head, re.I))
+    if not thens:
+        return None
+    then = thens[-1]  # the rule the unexpected token is in
+    rest = head[then.end():]
+    if re.fullmatch(r"(\s+[A-Za-z_]\w*){1,3}\s*", rest) is None or "\n" not in rest:
+        return None  # not the names of one rule's THEN part, spread over lines
+    same_line, later = rest.split("\n", 1)
+    names = [w for w in same_line.split() if w.upper() != "IS"]
+    if len(names) >= 2 or not later.split() or not _is_keyword(later.split()[0], parser):
+        return None  # the rule was whole on its line, or the next line's word is a plain name
+    swallowed = later.split()[0]
+    outputs = re.findall(r"(?<!\w)controller\s+[A-Za-z_]\w*\s*:\s*([A-Za-z_]\w*)",
+                         head[: then.start()])
+    output = outputs[-1] if outputs else None
+    if not names:
+        message = "the rule ends at THEN: write its output and singleton after it"
+    elif output is None:
+        message = "the rule needs an output and a singleton after THEN"
+    elif names[0] == output:
+        message = f"the rule has no singleton after 'THEN {output}'"
+    else:
+        message = f"the rule has no output after THEN: write 'THEN {output} {names[0]}'"
+    word_line = _position(text, then.end() + len(same_line) + 1 + later.index(swallowed))[0]
+    return Diagnostic("", *_position(text, then.start()), message,
+                      f"'{swallowed}' on line {word_line} was read as part of it")
 
 
 def _keyword_name_before(text: str, before: tuple[str, int, int] | None) -> str | None:
@@ -161,6 +230,13 @@ def _keyword_name_before(text: str, before: tuple[str, int, int] | None) -> str 
     if code and code[-1].upper() in ast.RULE_KEYWORDS:
         return code[-1]
     return None
+
+
+def _declared(text: str, word: str) -> bool:
+    """Whether `word` is declared as a singleton (`Is = 0 mm`) or named in a `terms` list."""
+    code, name = _code(text), re.escape(word)
+    return (re.search(rf"(?<!\w){name}\s*=", code) is not None
+            or re.search(rf"(?<!\w)terms\s[^\n]*(?<!\w){name}(?!\w)", code) is not None)
 
 
 GUARD_WORDS = frozenset({"until", "fail", "terminate", "and"})  # a guard line starts so
@@ -192,7 +268,7 @@ def _axis_read_as_unit(text: str, tok: Token) -> tuple[str, str] | None:
     unit, because a unit or a comma was left out (`by x 60 y 20 mm`)."""
     if tok.type != "NUMBER" or tok.start_pos is None:
         return None
-    match = re.search(r"(?<![\w.])(-?\d[\d.eE+-]*)\s+([xyz])\s*$", text[: tok.start_pos])
+    match = re.search(r"(?<![\w.])(-?\d[\d.eE+-]*)\s+([xyz])\s*$", _code(text[: tok.start_pos]))
     return (match.group(1), match.group(2)) if match else None
 
 
@@ -212,8 +288,10 @@ def _syntax_diagnostic(err: UnexpectedInput, path: str, parser: Lark) -> Diagnos
                                   parser)
         if accepts is None:  # fall back on the lexer's view (it always includes NAME)
             accepts = set(err.allowed or ()) - ({"NAME"} if len(err.allowed or ()) > 1 else set())
-        return Diagnostic(path, line, column, f"unexpected character {shown}",
-                          expected_words(accepts, parser))
+        note = expected_words(accepts, parser)
+        if not char.isascii() and ("a" + char).isidentifier():  # `Förce`, `µm`
+            note = f"names and units are ASCII (letters, digits, '_'): {shown} cannot be in one"
+        return Diagnostic(path, line, column, f"unexpected character {shown}", note)
     if isinstance(err, UnexpectedToken):
         tok = err.token
         if tok.type == "$END":
@@ -241,6 +319,12 @@ def _syntax_diagnostic(err: UnexpectedInput, path: str, parser: Lark) -> Diagnos
                 note = ("a guard has no 'or': write each alternative as a guard of its own "
                         "(two 'until' lines end the phase on either)")
             swallowed = _keyword_name_before(text, before)
+            # the line before is unfinished and took a keyword of this one for a name; unless
+            # it ends with a name declared like a rule keyword (`Is = 0 mm`), which is that
+            unfinished = (None if swallowed is not None and _declared(text, swallowed)
+                          else _comma_before(text, tok, parser) or _short_rule(text, tok, parser))
+            if unfinished is not None:
+                return dataclasses.replace(unfinished, path=path)
             if swallowed is not None:
                 note = (f"'{before[0]}' was read as a name of the line before, which ends with "
                         f"'{swallowed}': a term or singleton named like a rule keyword (If, "
@@ -301,6 +385,8 @@ def parse(text: str | bytes, path: str = "<string>") -> ast.SkillFile:
     if isinstance(text, bytes):
         text = decode(text, path)
     text = text.removeprefix("\ufeff")  # a byte-order mark some editors write is not content
+    if "\r" in text and "\n" not in text:  # classic Mac OS line ends: a lone CR ends each line
+        text = text.replace("\r", "\n")
     parser = _lark()
     try:
         tree = parser.parse(text)
