@@ -268,3 +268,20 @@ def test_an_output_that_is_not_a_regular_file_is_written_in_place(tmp_path: Path
     reader.join(timeout=10)
     assert got == ["task t\n"]
     assert fifo.is_fifo()
+
+
+def test_check_reports_a_scenario_no_robots_scenarios_file_has(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """`scenario grnd` compiled, and `check` said ok; `run` then refused it as a usage error
+    with no position in the file."""
+    skill = tmp_path / "typo.skill"
+    skill.write_text("skill typo\nscenario grnd\ntask t\n    wait for 1 s\n")
+    assert main(["check", str(skill)]) == 1
+    captured = capsys.readouterr()
+    assert ": ok" not in captured.out
+    lines = captured.err.splitlines()
+    assert lines[:3] == [f"{skill}:2:10: unknown scenario 'grnd' (did you mean 'grind'?)",
+                         "    scenario grnd", "             ^"]
+    assert "default" in lines[3] and "robots/scenarios" in lines[3]
+    skill.write_text("skill typo\nscenario grind\ntask t\n    wait for 1 s\n")
+    assert main(["check", str(skill)]) == 0

@@ -299,3 +299,17 @@ def test_a_save_through_a_symlink_writes_the_file_it_names(tmp_path, capsys) -> 
     assert f"vertices saved: {link}" in capsys.readouterr().out
     assert link.is_symlink() and real.is_file()  # the link kept, its file written
     assert "ZCtl" in json.loads(real.read_text())["controllers"]
+
+
+def test_an_unknown_scenario_in_the_skill_is_an_error_of_the_file(tmp_path, capsys) -> None:
+    skill = tmp_path / "tiny.skill"
+    skill.write_text(TINY.replace("skill tiny\n", "skill tiny\nscenario defualt\n"))
+    code = main(["run", str(skill), "--record", str(tmp_path / "t.rrd")])
+    err = capsys.readouterr().err
+    assert code == 1  # the file's mistake, at its line; a --scenario typo is a usage error
+    assert err.startswith(f"{skill}:2:10: unknown scenario 'defualt' (did you mean 'default'?)")
+    assert "^" in err and "Traceback" not in err
+    # --scenario chooses another scene: the skill's own name is not needed then
+    code = main(["run", str(skill), "--practice", "1", "--scenario", "default",
+                 "--record", str(tmp_path / "t.rrd")])
+    assert code == 0

@@ -11,10 +11,12 @@ from pathlib import Path
 from typing import TextIO
 
 from skilllang.compile import Program, SkillErrors, compile_file, compile_source, read_source
+from skilllang.compile.compiler import did_you_mean
 from skilllang.compile.export import DECIMALS, export_skill
 from skilllang.compile.show import show_program
 from skilllang.fuzzy import VertexFileError, load_vertices
-from skilllang.syntax import parse
+from skilllang.syntax import ast, parse
+from skilllang.syntax.diagnostics import Diagnostic
 from skilllang.syntax.fmt import format_skill
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
@@ -73,6 +75,26 @@ def _errors(err: SkillErrors, stream: TextIO) -> None:
     print(err.render(), file=stream)
 
 
+def unknown_scenario(program: Program) -> SkillErrors | None:
+    """The skill's `scenario NAME` as an error of the file (at the name) when no scenario of
+    robots/scenarios has that name: `run` could only refuse it. The compiler cannot tell, as
+    it knows nothing of the cell."""
+    from skilllang.cell.scenario import scenario_names
+
+    known = scenario_names()
+    if program.scenario is None or program.scenario in known:
+        return None
+    text = read_source(program.source_path)
+    decl = next(it for it in parse(text, program.source_path).items
+                if isinstance(it, ast.NameDecl) and it.keyword == "scenario")
+    where = decl.name.span
+    return SkillErrors([Diagnostic(
+        program.source_path, where.line, where.column,
+        f"unknown scenario {program.scenario!r}{did_you_mean(program.scenario, known)}",
+        f"known: {', '.join(known)} (robots/scenarios/*.toml; run --scenario also takes a file)",
+    )], text)
+
+
 def _warnings(program: Program, stream: TextIO) -> None:
     """The program's warnings, if any, as its errors would be printed."""
     if program.warnings:
@@ -89,6 +111,12 @@ def check_files(paths: list[str], out: TextIO, err: TextIO, quiet: bool = False,
             program = compile_file(path)
         except SkillErrors as exc:
             _errors(exc, err)
+            status = EXIT_FAILED
+            continue
+        scenario = unknown_scenario(program)
+        if scenario is not None:
+            # with the warnings, in the order of the file
+            _errors(SkillErrors(scenario.diagnostics, scenario.source, program.warnings), err)
             status = EXIT_FAILED
             continue
         _warnings(program, err)

@@ -162,7 +162,12 @@ def writable_file(path: Path, flag: str, example: str, replaced: bool = False) -
 
 def load_scene(name: str | None, program: Any) -> Any:
     from skilllang.cell import load_scenario
+    from skilllang.cli.lang_commands import unknown_scenario
 
+    if name is None:  # the skill's own scenario: a name it got wrong is an error of the file
+        wrong = unknown_scenario(program)
+        if wrong is not None:
+            raise CommandError(wrong.render(), prefixed=False)
     chosen = name or program.scenario or "default"
     try:
         scenario = load_scenario(chosen)
