@@ -285,3 +285,13 @@ def test_check_reports_a_scenario_no_robots_scenarios_file_has(
     assert "default" in lines[3] and "robots/scenarios" in lines[3]
     skill.write_text("skill typo\nscenario grind\ntask t\n    wait for 1 s\n")
     assert main(["check", str(skill)]) == 0
+
+
+def test_check_reports_an_unknown_scenario_with_the_files_other_errors(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    skill = tmp_path / "typo.skill"
+    skill.write_text("skill typo\nscenario grnd\ntask t\n    wait for 1 mm\n")
+    assert main(["check", str(skill)]) == 1
+    heads = [ln for ln in capsys.readouterr().err.splitlines() if not ln.startswith(" ")]
+    assert heads == [f"{skill}:2:10: unknown scenario 'grnd' (did you mean 'grind'?)",
+                     f"{skill}:4:16: wait duration: mm is a length (mm), expected a time (s)"]

@@ -75,24 +75,26 @@ def _errors(err: SkillErrors, stream: TextIO) -> None:
     print(err.render(), file=stream)
 
 
-def unknown_scenario(program: Program) -> SkillErrors | None:
+def unknown_scenario(text: str, path: str) -> SkillErrors | None:
     """The skill's `scenario NAME` as an error of the file (at the name) when no scenario of
     robots/scenarios has that name: `run` could only refuse it. The compiler cannot tell, as
-    it knows nothing of the cell."""
+    it knows nothing of the cell. None for a file that does not parse (its error says why)."""
     from skilllang.cell.scenario import scenario_names
 
-    known = scenario_names()
-    if program.scenario is None or program.scenario in known:
+    try:
+        file = parse(text, path)
+    except SkillErrors:
         return None
-    text = read_source(program.source_path)
-    decl = next(it for it in parse(text, program.source_path).items
-                if isinstance(it, ast.NameDecl) and it.keyword == "scenario")
-    where = decl.name.span
+    decl = next((it for it in file.items if isinstance(it, ast.NameDecl)
+                 and it.keyword == "scenario"), None)
+    known = scenario_names()
+    if decl is None or decl.name.text in known:
+        return None
+    name, where = decl.name.text, decl.name.span
     return SkillErrors([Diagnostic(
-        program.source_path, where.line, where.column,
-        f"unknown scenario {program.scenario!r}{did_you_mean(program.scenario, known)}",
+        path, where.line, where.column, f"unknown scenario {name!r}{did_you_mean(name, known)}",
         f"known: {', '.join(known)} (robots/scenarios/*.toml; run --scenario also takes a file)",
-    )], text)
+    )], file.source)
 
 
 def _warnings(program: Program, stream: TextIO) -> None:
@@ -110,12 +112,15 @@ def check_files(paths: list[str], out: TextIO, err: TextIO, quiet: bool = False,
         try:
             program = compile_file(path)
         except SkillErrors as exc:
+            scenario = unknown_scenario(exc.source, path) if exc.source else None
+            if scenario is not None:  # with the compiler's errors, in the order of the file
+                exc = SkillErrors([*exc.diagnostics, *scenario.diagnostics], exc.source,
+                                  exc.warnings)
             _errors(exc, err)
             status = EXIT_FAILED
             continue
-        scenario = unknown_scenario(program)
+        scenario = unknown_scenario(program.warnings.source or read_source(path), path)
         if scenario is not None:
-            # with the warnings, in the order of the file
             _errors(SkillErrors(scenario.diagnostics, scenario.source, program.warnings), err)
             status = EXIT_FAILED
             continue

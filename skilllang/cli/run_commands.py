@@ -165,7 +165,9 @@ def load_scene(name: str | None, program: Any) -> Any:
     from skilllang.cli.lang_commands import unknown_scenario
 
     if name is None:  # the skill's own scenario: a name it got wrong is an error of the file
-        wrong = unknown_scenario(program)
+        from skilllang.compile import read_source
+
+        wrong = unknown_scenario(read_source(program.source_path), program.source_path)
         if wrong is not None:
             raise CommandError(wrong.render(), prefixed=False)
     chosen = name or program.scenario or "default"
