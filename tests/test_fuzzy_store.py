@@ -151,3 +151,36 @@ def test_a_saved_file_has_the_permissions_of_any_new_file(tmp_path):
     path = tmp_path / "v.json"
     save_vertices(path, HASH, sample())
     assert (path.stat().st_mode & 0o777) == (plain.stat().st_mode & 0o777)
+
+
+@pytest.mark.parametrize("leaf", ["0", True, None, {"v": 0.0}])
+def test_a_vertex_that_is_not_a_number_is_corrupt(tmp_path, leaf):
+    # np.array(..., dtype=float64) would read "0" as 0.0 and true as 1.0
+    path = tmp_path / "v.json"
+    save_vertices(path, HASH, {"c": np.zeros((2, 2))})
+    doc = json.loads(path.read_text())
+    doc["controllers"]["c"]["vertices"] = [[0.0, leaf], [2.0, 3]]  # an int is a number
+    path.write_text(json.dumps(doc))
+    with pytest.raises(VertexFileError, match="corrupt vertices for controller 'c'"):
+        load_vertices(path, HASH)
+    doc["controllers"]["c"]["vertices"] = [[0.0, 1], [2.0, 3]]
+    path.write_text(json.dumps(doc))
+    assert load_vertices(path, HASH)["c"].tolist() == [[0.0, 1.0], [2.0, 3.0]]
+
+
+def test_a_save_through_a_symlink_replaces_the_file_it_names(tmp_path):
+    real = tmp_path / "real.json"
+    link = tmp_path / "link.json"
+    link.symlink_to(real)
+    save_vertices(link, HASH, sample())
+    assert link.is_symlink() and real.is_file()
+    assert load_vertices(real, HASH).keys() == sample().keys()
+
+
+def test_a_save_over_a_pipe_is_refused_and_leaves_it(tmp_path):
+    fifo = tmp_path / "fifo"
+    os.mkfifo(fifo)
+    with pytest.raises(ValueError, match="not a regular file"):
+        save_vertices(fifo, HASH, sample())
+    assert fifo.exists() and not fifo.is_file()
+    assert not list(tmp_path.glob(".fifo.*"))  # no temp file left behind

@@ -439,10 +439,8 @@ def _run(args: argparse.Namespace) -> int:
     save_error = None
     if args.save is not None:
         if result.completed_vertices:
-            # through a symlink to the file it names: the rename would replace the link itself
-            target = args.save.resolve() if args.save.is_symlink() else args.save
-            try:
-                save_vertices(target, program.source_hash, result.completed_vertices,
+            try:  # save_vertices follows a symlink and refuses a device or a pipe
+                save_vertices(args.save, program.source_hash, result.completed_vertices,
                               meta={"skill": str(args.skill), "practice_steps":
                                     sum(p.success for p in result.practice)})
                 result.vertices_saved = str(args.save)

@@ -41,9 +41,16 @@ def save_vertices(path: str | os.PathLike[str], source_hash: str,
                   vertices: Mapping[str, np.ndarray], meta: dict | None = None) -> None:
     """Write the vertices atomically: a temp file in the same directory, fsync, os.replace.
 
-    A failure at any point leaves an existing file at `path` as it was.
+    A failure at any point leaves an existing file at `path` as it was. A symlink is followed
+    (the file it names is replaced, the link stays); a path that is not a regular file (a
+    device, a pipe) is refused with ValueError, since the rename would put a file in its place.
     """
     target = Path(path)
+    if target.is_symlink():
+        target = target.resolve()
+    if target.exists() and not target.is_file():
+        raise ValueError(f"{path} is not a regular file (a vertex file is written anew and "
+                         "renamed into place)")
     text = _encode(source_hash, vertices, meta)  # fails before touching the disk
     directory = target.parent if str(target.parent) else Path(".")
     fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=directory)
@@ -108,6 +115,13 @@ def read_vertex_file(path: str | os.PathLike[str]) -> dict:
     return doc
 
 
+def _numbers_only(nested: object) -> bool:
+    """Whether a JSON value is a number or nested lists of numbers (a bool is not one)."""
+    if isinstance(nested, list):
+        return all(_numbers_only(item) for item in nested)
+    return isinstance(nested, int | float) and not isinstance(nested, bool)
+
+
 def load_vertices(path: str | os.PathLike[str], expected_hash: str,
                   expected_shapes: Mapping[str, tuple[int, ...]] | None = None
                   ) -> dict[str, np.ndarray]:
@@ -129,6 +143,8 @@ def load_vertices(path: str | os.PathLike[str], expected_hash: str,
     for name, entry in doc["controllers"].items():
         try:
             shape = tuple(int(n) for n in entry["shape"])
+            if not _numbers_only(entry["vertices"]):
+                raise ValueError("not numbers")  # np.array would take "0" and true for 0 and 1
             values = np.array(entry["vertices"], dtype=np.float64)
         except (TypeError, KeyError, ValueError):
             raise VertexFileError(f"{target}: corrupt vertices for controller {name!r}") from None
