@@ -253,11 +253,14 @@ def test_a_turn_past_the_wrist_limit_stops_there_not_at_the_time_out(tmp_path, c
     assert_complete_recording(rrd, doc)
 
 
-@pytest.mark.parametrize("guard", ["fail after 0.5 s and force(bolt_hand, z) > 100 N as never",
-                                   "fail if force(bolt_hand, z) > 100 N and after 0.5 s as never"])
-def test_a_time_out_inside_and_does_not_replace_the_phase_time_out(guard: str) -> None:
+@pytest.mark.parametrize(("guard", "ends"), [
+    ("fail after 0.5 s and force(bolt_hand, z) > 100 N as never", "without a guard firing"),
+    ("fail if force(bolt_hand, z) > 100 N and after 0.5 s as never", "without a guard firing"),
+    ("", "with nothing to end it (no 'for' and no guard)"),  # a hold without `for`
+])
+def test_a_time_out_inside_and_does_not_replace_the_phase_time_out(guard: str, ends: str) -> None:
     """`after 0.5 s and <never>` can never fire: the phase still times out (max_phase_time),
-    whichever part the time-out is."""
+    whichever part the time-out is; a hold with no guard and no `for` times out so too."""
     from skilllang.cell import load_scenario
     from skilllang.compile import compile_source
     from skilllang.runtime import RunOptions, fuzzy_laws, run_program
@@ -277,5 +280,5 @@ def test_a_time_out_inside_and_does_not_replace_the_phase_time_out(guard: str) -
         cell.close()
     step = res.practice[0]
     assert not step.success
-    assert "time-out after 1.0 s without its guard firing" in (step.cause or ""), step.cause
+    assert f"time-out after 1.0 s {ends}" in (step.cause or ""), step.cause
     assert step.sim_time_s == pytest.approx(1.0, abs=0.05)

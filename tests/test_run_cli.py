@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import sys
 from pathlib import Path
 
@@ -313,3 +314,15 @@ def test_an_unknown_scenario_in_the_skill_is_an_error_of_the_file(tmp_path, caps
     code = main(["run", str(skill), "--practice", "1", "--scenario", "default",
                  "--record", str(tmp_path / "t.rrd")])
     assert code == 0
+
+
+def test_compare_with_pid_on_a_skill_without_controllers_tunes_nothing(tmp_path, capsys) -> None:
+    # each trial would run the same task: no trials, and the output says why there are no gains
+    skill = tmp_path / "idle.skill"
+    skill.write_text("skill idle\ntask t\n    wait for 0.1 s\nmain t\n")
+    argv = ["compare", str(skill), "--baseline", "pid", "--record", str(tmp_path / "i.rrd")]
+    assert main(argv) == 0
+    assert "no gains to tune" in capsys.readouterr().out
+    assert main([*argv, "--json"]) == 0
+    tuning = json.loads(capsys.readouterr().out)["pid_tuning"]
+    assert tuning["trials"] == 0 and tuning["gains"] == {}

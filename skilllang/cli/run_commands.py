@@ -527,7 +527,9 @@ def _compare(args: argparse.Namespace) -> int:
     else:
         columns = shutil.get_terminal_size((200, 24)).columns  # not a terminal: side by side
         print(side_by_side(summary_table(skill), summary_table(base), columns=columns))
-        if tuning is not None:
+        if tuning is not None and not tuning.gains:
+            print("PID: the skill has no controllers, so there were no gains to tune")
+        elif tuning is not None:
             trials = f"{tuning.trials} trial" + ("s" if tuning.trials != 1 else "")
             print(f"PID gains tuned in {trials} (cost {tuning.cost:.3f} N^2): "
                   + ", ".join(f"{n} kp={g.kp:.3g} ki={g.ki:.3g} kd={g.kd:.3g}"

@@ -68,6 +68,8 @@ def tune_pid(
     interrupted (`stop_requested`) raises RunInterrupted."""
     # kd's multiplier starts at 0 (off); when switched on, kd is a share of kp
     base = {n: replace(g, kd=g.kp * 0.5) for n, g in initial_gains(program).items()}
+    if not base:  # no controller slot: every trial would run the same task, nothing to tune
+        return Tuning({}, 0, 0.0, [])
     opts = RunOptions(practice=1, seed=seed, learn=False, stop_requested=stop_requested)
 
     def cost(m: tuple[float, float, float]) -> float:

@@ -364,8 +364,10 @@ class PracticeStep:
                 if fired is not None:
                     return self._guard_fired(phase, fired, terminal=False)
             if not has_timeout and t >= opts.max_phase_time:
+                ends = ("without a guard firing" if phase.guards else
+                        "with nothing to end it (no 'for' and no guard)")
                 raise self._abort(phase, f"time-out after {t:.1f} s",
-                                  f"time-out after {t:.1f} s without its guard firing")
+                                  f"time-out after {t:.1f} s {ends}")
             if duration is not None and phase.kind in ("hold", "wait", "open", "close") \
                     and t >= duration:
                 if phase.kind == "close":
