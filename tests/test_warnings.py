@@ -197,6 +197,57 @@ def test_a_stage_learning_an_idle_controller_adds_no_second_warning() -> None:
     assert messages(text) == ["controller C2 is active in no subtask of any task"]
 
 
+# ---- 6. a guard condition that holds always or never -----------------------------------------
+
+
+def with_guard(guard: str) -> str:
+    return BASE.replace("using C\n", f"using C\n        {guard}\n")
+
+
+@pytest.mark.parametrize(("guard", "message"), [
+    ("fail if |force(bolt_hand, x)| < -2 N as never",
+     "|force(bolt_hand, x)| < -2 N never holds, so this guard never fires"),
+    ("until |torque(bolt_hand, z)| <= -0.1 N*m", "never holds"),
+    ("until |force(bolt_hand, x)| < 0 N", "never holds"),  # |x| < 0: nothing is
+    ("until travel(bolt_hand) < -1 mm", "travel(bolt_hand) < -1 mm never holds"),
+    ("until |force(bolt_hand, x)| > -2 N", "always holds, so this guard fires at once"),
+    ("until |force(bolt_hand, x)| >= 0 N for 0.1 s",
+     "always holds, so this guard fires as soon as its 'for' has passed"),
+    ("until time >= 0 s and force(bolt_hand, z) < -1 N",
+     "time >= 0 s always holds, so it adds nothing to this guard"),
+])
+def test_a_guard_condition_that_cannot_depend_on_the_cell_warns(guard: str, message: str) -> None:
+    text = with_guard(guard)
+    found = warned(text)
+    assert len(found) == 1, found
+    line, column, got, note = found[0]
+    assert line == line_of(text, "        " + guard.split()[0]) and message in got
+    assert column == 9 + guard.index(next(w for w in ("|", "travel", "time") if w in guard))
+    assert "never negative" in note
+
+
+@pytest.mark.parametrize("guard", [
+    "until |force(bolt_hand, x)| > 2 N",  # the usual ones
+    "until force(bolt_hand, z) < -2 N",  # a signed signal may be negative
+    "until |force(bolt_hand, x)| < 0.5 N",
+    "until |force(bolt_hand, x)| >= 0.1 N",
+    "until time > 0 s",  # false in the phase's first cycle
+    "until travel(bolt_hand) > 0 mm",
+])
+def test_a_guard_condition_the_cell_decides_does_not_warn(guard: str) -> None:
+    assert warned(with_guard(guard)) == []
+
+
+def test_a_terminate_guard_and_one_in_a_sequence_are_checked_too() -> None:
+    text = (BASE.replace("task t\n", "sequence s\n    hold bolt_hand for 0.1 s\n"
+                         "        until |force(bolt_hand, x)| < -1 N\ntask t\n    do s\n")
+            .replace("main t", "    terminate on time < 0 s\nmain t"))
+    assert [(ln, m.split(" never")[0]) for ln, _, m, _ in warned(text)] == [
+        (line_of(text, "        until |force"), "|force(bolt_hand, x)| < -1 N"),
+        (line_of(text, "    terminate"), "time < 0 s"),
+    ]
+
+
 # ---- rendering and order ---------------------------------------------------------------------
 
 def test_a_warning_renders_with_warning_before_its_message_and_an_error_as_before() -> None:

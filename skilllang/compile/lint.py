@@ -9,11 +9,13 @@ a subtask of a task (or of a sequence a task does) names it in `using`; every ta
 one that never runs too: that task gets the one warning, not what only it uses. Variables
 count as used when any controller names them: an idle controller gets its own warning, not
 one per variable. Each name is warned about at its first declaration (a second is an error).
+A guard condition that holds always or never whatever the cell does (`|force| < -2 N`) is
+warned about where it is written.
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
 
 from skilllang.compile.inline import SequenceTable, dos, sequence_table
@@ -75,8 +77,11 @@ class Linter:
     found: list[Diagnostic]
 
     def warn(self, at: ast.Ident, message: str, note: str = "") -> None:
-        self.found.append(Diagnostic(self.file.path, at.span.line, at.span.column, message,
-                                     note, "warning"))
+        self.warn_at(at.span, message, note)
+
+    def warn_at(self, span: ast.Span, message: str, note: str = "") -> None:
+        self.found.append(Diagnostic(self.file.path, span.line, span.column, message, note,
+                                     "warning"))
 
     def sequences(self, seqs: Sequence[ast.SequenceDecl], table: SequenceTable,
                   live: frozenset[str]) -> None:
@@ -133,6 +138,25 @@ class Linter:
                           "name it in 'main' or in a stage, or make it a sequence that a "
                           "task does")
 
+    def guards(self, conds: Iterable[ast.Cond]) -> None:
+        """A comparison that holds always or never, whatever the cell does."""
+        for cond in conds:
+            parts = cond.conds if isinstance(cond, ast.AllOf) else (cond,)
+            for part in parts:
+                if not isinstance(part, ast.Threshold):
+                    continue
+                truth = constant_truth(part)
+                if truth is False:
+                    self.warn_at(part.span, f"{written(part)} never holds, so this guard never "
+                                 "fires", "the value is never negative: check the sign and "
+                                 "the comparison")
+                elif truth is True:
+                    self.warn_at(part.span, f"{written(part)} always holds, so "
+                                 + ("it adds nothing to this guard" if len(parts) > 1 else
+                                    "this guard fires as soon as its 'for' has passed"
+                                    if part.held is not None else "this guard fires at once"),
+                                 "the value is never negative: check the sign and the comparison")
+
     def stages(self, stages: Sequence[ast.StageDecl], tasks: dict[str, ast.TaskDecl],
                table: SequenceTable, active: set[str],
                learns: dict[str, ast.LearnClause]) -> None:
@@ -162,6 +186,39 @@ class Linter:
                           + (", yet counts toward halving its rate" if halves else ""))
 
 
+# signals that are never below zero, whatever the cell does
+NONNEGATIVE_SIGNALS = frozenset({"travel", "time", "distance"})
+
+
+def constant_truth(cond: ast.Threshold) -> bool | None:
+    """True if `cond` holds whatever the signal, False if it never does, else None: a value
+    that is never negative (`|signal|`, travel, time, distance) against a bound at or below
+    zero. The unit cannot change the sign: no unit of the language has an offset."""
+    if not (cond.absolute or cond.signal.name.text in NONNEGATIVE_SIGNALS):
+        return None
+    v = cond.value.value
+    if cond.op in ("<", "<="):
+        return False if v < 0 or (v == 0 and cond.op == "<") else None
+    return True if v < 0 or (v == 0 and cond.op == ">=") else None
+
+
+def written(cond: ast.Threshold) -> str:
+    """The condition as written: `|force(bolt_hand, x)| < -2 N`."""
+    sig = cond.signal
+    text = sig.name.text + (f"({', '.join(a.text for a in sig.args)})" if sig.args else "")
+    value = cond.value.text + (f" {cond.value.unit}" if cond.value.unit else "")
+    return f"{'|' + text + '|' if cond.absolute else text} {cond.op} {value}"
+
+
+def conditions(steps: Iterable[ast.Step]) -> Iterator[ast.Cond]:
+    """Every guard condition of these steps: the subtasks' guards and the terminate guards."""
+    for step in steps:
+        if isinstance(step, ast.PhaseDecl):
+            yield from (g.cond for g in step.guards)
+        elif isinstance(step, ast.Terminate):
+            yield step.cond
+
+
 def lint(file: ast.SkillFile) -> list[Diagnostic]:
     """Every warning of a parsed file, in no particular order."""
     items = file.items
@@ -189,4 +246,5 @@ def lint(file: ast.SkillFile) -> list[Diagnostic]:
     firsts = {c.name.text: c for c in reversed(ctls)}  # the first declaration of each name
     learns = {n: c.learn for n, c in firsts.items() if c.learn is not None}
     linter.stages(stages, by_name, table, active, learns)
+    linter.guards(c for body in (*tasks, *seqs) for c in conditions(body.steps))
     return linter.found
