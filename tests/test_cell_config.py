@@ -63,7 +63,11 @@ def test_scenario_files_and_their_errors(tmp_path: Path) -> None:
     sc = load_scenario(f)
     assert (sc.name, sc.task, sc.params) == ("mine", "grind", {"bar_friction": 0.5})
     f.write_text('task = "grind"\n[params]\nbar_fricton = 0.5\n')
-    with pytest.raises(CellConfigError, match="unknown parameter.*bar_fricton"):
+    with pytest.raises(CellConfigError, match=r"unknown parameter\(s\) bar_fricton \(did you "
+                       r"mean bar_friction\?\); known: "):
+        load_scenario(f)
+    f.write_text('task = "grind"\n[params]\nzzz = 0.5\n')  # nothing near it: no guess
+    with pytest.raises(CellConfigError, match=r"unknown parameter\(s\) zzz; known: "):
         load_scenario(f)
     f.write_text('task = "paint"\n')
     with pytest.raises(CellConfigError, match="unknown task 'paint'"):

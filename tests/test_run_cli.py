@@ -326,3 +326,16 @@ def test_compare_with_pid_on_a_skill_without_controllers_tunes_nothing(tmp_path,
     assert main([*argv, "--json"]) == 0
     tuning = json.loads(capsys.readouterr().out)["pid_tuning"]
     assert tuning["trials"] == 0 and tuning["gains"] == {}
+
+
+def test_a_scenario_file_with_a_misspelt_parameter_is_named_once_with_a_guess(tmp_path,
+                                                                              capsys) -> None:
+    toml = tmp_path / "s_typo.toml"
+    toml.write_text('name = "s_typo"\ntask = "screw"\n\n[params]\nsensor_noise_nn = 0.1\n')
+    skill = tmp_path / "tiny.skill"
+    skill.write_text(TINY)
+    assert main(["run", str(skill), "--scenario", str(toml)]) == 2
+    err = capsys.readouterr().err
+    assert f"skilllang run: scenario '{toml}': unknown parameter(s) sensor_noise_nn (did you " \
+           "mean sensor_noise_n?)" in err
+    assert "s_typo':" not in err.replace(f"{toml}'", "")  # not also by the name inside it

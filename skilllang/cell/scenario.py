@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import difflib
 import math
 import tomllib
 from dataclasses import dataclass
@@ -97,8 +98,11 @@ def scenario_params(scenario: Scenario) -> dict[str, float]:
     """Defaults overlaid with the scenario's values; unknown names are an error."""
     unknown = sorted(set(scenario.params) - set(PARAMS))
     if unknown:
+        near = {u: difflib.get_close_matches(u, list(PARAMS), n=1, cutoff=0.7) for u in unknown}
+        named = ", ".join(u + (f" (did you mean {near[u][0]}?)" if near[u] else "")
+                          for u in unknown)
         raise CellConfigError(
-            f"scenario {scenario.name!r}: unknown parameter(s) {', '.join(unknown)}; "
+            f"scenario {scenario.name!r}: unknown parameter(s) {named}; "
             f"known: {', '.join(sorted(PARAMS))}"
         )
     if scenario.task not in TASKS:

@@ -8,6 +8,7 @@ import ctypes
 import datetime as dt
 import json
 import os
+import re
 import shutil
 import signal
 import sys
@@ -177,8 +178,9 @@ def load_scene(name: str | None, program: Any) -> Any:
         msg = str(exc.args[0] if exc.args else exc)
         # a message about the file names it already
         named = msg.startswith((f"{chosen}:", f"{Path(chosen)}:"))
-        where = "" if named else f"scenario {chosen!r}: "
-        raise CommandError(f"{where}{msg}", EXIT_USAGE) from None
+        if not named:  # said once: `scenario 'x.toml': ...`, not also by the name inside it
+            msg = f"scenario {chosen!r}: " + re.sub(r"^scenario '[^']*': ", "", msg)
+        raise CommandError(msg, EXIT_USAGE) from None
     if name and program.scenario and name != program.scenario:
         # another scene than the skill's own is allowed (a variant of it), but say so
         with contextlib.suppress(KeyError, ValueError, OSError):
