@@ -123,3 +123,22 @@ def test_unknown_singletons_never_name_a_learned_vertex(tmp_path: Path,
     rules = [line.strip() for line in text.splitlines() if "THEN MoveX" in line]
     assert len(rules) == 5 and all(r.endswith("THEN MoveX Stay") for r in rules), rules
     assert "Back = ?" not in text  # unknown singletons no rule uses any more are dropped
+
+
+def test_export_refuses_to_write_over_the_skill_or_the_vertex_file_it_reads(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    src = tmp_path / "grind.skill"
+    shutil.copy(REPO / "skills" / "grind.skill", src)
+    program = compile_file(src)
+    vfile = tmp_path / "v.json"
+    save_vertices(vfile, program.source_hash, learned_like(program, 1))
+    before = (src.read_bytes(), vfile.read_bytes())
+    link = tmp_path / "link.skill"
+    link.symlink_to(src)
+    for out, what in ((src, "the skill it exports"), (link, "the skill it exports"),
+                      (vfile, "the vertex file")):
+        assert main(["export", str(src), "--vertices", str(vfile), "-o", str(out)]) == 2
+        assert f"is {what}; write the learned skill to another file" in capsys.readouterr().err
+    assert (src.read_bytes(), vfile.read_bytes()) == before  # nothing lost
+    assert main(["export", str(src), "--vertices", str(vfile), "-o",
+                 str(tmp_path / "learned.skill")]) == 0

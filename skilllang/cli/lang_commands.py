@@ -251,10 +251,25 @@ def cmd_fmt(args: argparse.Namespace) -> int:
     return EXIT_USAGE if files is None else fmt_files(files, args.check, sys.stdout, sys.stderr)
 
 
+def same_file(a: Path, b: Path) -> bool:
+    """Whether two paths name one file (through links too; a hard link is the same file)."""
+    if a.exists() and b.exists():
+        return os.path.samefile(a, b)
+    return a.resolve() == b.resolve()
+
+
 def cmd_export(args: argparse.Namespace) -> int:
     if not args.tolerance >= 0:
         print("skilllang export: --tolerance must be a number >= 0", file=sys.stderr)
         return EXIT_USAGE
+    if args.output:
+        # the file it reads would be lost: the skill's rules, or the vertices learned
+        for what, other in (("the skill it exports", args.file),
+                            ("the vertex file", args.vertices)):
+            if same_file(Path(args.output), Path(other)):
+                print(f"skilllang export: -o {args.output} is {what}; write the learned skill "
+                      "to another file", file=sys.stderr)
+                return EXIT_USAGE
     try:
         text = read_source(args.file)
         file = parse(text, args.file)

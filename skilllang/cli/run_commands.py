@@ -256,10 +256,7 @@ def default_recording(skill: Path, folder: Path = Path("runs")) -> Path:
 def check_outputs(skill: Path, record: Path | None, save: Path | None = None) -> None:
     """Outputs must not overwrite the skill or each other, and a recording is a .rrd (so that a
     slip such as `--record my.skill` does not turn a source file into a binary recording)."""
-    def same(a: Path, b: Path) -> bool:
-        if a.exists() and b.exists():  # hard links too
-            return os.path.samefile(a, b)
-        return a.resolve() == b.resolve()
+    from skilllang.cli.lang_commands import same_file as same
 
     if record is not None:
         # a directory is writable_file's to report; a device such as /dev/null is a choice
