@@ -85,8 +85,7 @@ def unknown_scenario(text: str, path: str) -> SkillErrors | None:
         file = parse(text, path)
     except SkillErrors:
         return None
-    decl = next((it for it in file.items if isinstance(it, ast.NameDecl)
-                 and it.keyword == "scenario"), None)
+    decl = next((it for it in file.of(ast.NameDecl) if it.keyword == "scenario"), None)
     known = scenario_names()
     if decl is None or decl.name.text in known:
         return None

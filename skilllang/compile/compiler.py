@@ -1008,22 +1008,18 @@ class Compiler:
 
     # ---- the file ------------------------------------------------------------------------
     def program(self) -> P.Program | None:
-        items = self.file.items
         heads: dict[str, list[ast.NameDecl]] = {"skill": [], "scenario": [], "main": []}
-        for it in items:
-            if isinstance(it, ast.NameDecl):
-                heads[it.keyword].append(it)
+        for it in self.file.of(ast.NameDecl):
+            heads[it.keyword].append(it)
         for word, decls in heads.items():
             for extra in decls[1:]:
                 self.error(extra.span, f"'{word}' given twice (first at line "
                            f"{decls[0].span.line})")
-        in_decls = [it for it in items if isinstance(it, ast.InputDecl)]
-        out_decls = [it for it in items if isinstance(it, ast.OutputDecl)]
-        ctl_decls = [it for it in items if isinstance(it, ast.ControllerDecl)]
-        task_decls = [it for it in items if isinstance(it, ast.TaskDecl)]
-        sequence_decls = [it for it in items if isinstance(it, ast.SequenceDecl)]
-        stages = [s for it in items if isinstance(it, ast.CurriculumDecl) for s in it.stages]
-        curricula = [it for it in items if isinstance(it, ast.CurriculumDecl)]
+        in_decls, out_decls = self.file.of(ast.InputDecl), self.file.of(ast.OutputDecl)
+        ctl_decls, task_decls = self.file.of(ast.ControllerDecl), self.file.of(ast.TaskDecl)
+        sequence_decls = self.file.of(ast.SequenceDecl)
+        curricula = self.file.of(ast.CurriculumDecl)
+        stages = [s for it in curricula for s in it.stages]
         for extra in curricula[1:]:
             self.error(extra.span, "only one curriculum per skill")
         self.unique([d.name for d in in_decls + out_decls], "variable")  # type: ignore[operator]

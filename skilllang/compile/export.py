@@ -98,7 +98,7 @@ def rule_of(spec: ControllerSpec, index: tuple[int, ...], singleton: str,
 def export_skill(file: ast.SkillFile, program: Program, vertices: dict[str, np.ndarray],
                  tolerance: float = 0.5 * 10.0**-DECIMALS) -> ExportReport:
     """A new skill text whose rules carry `vertices` (SI, full shape) for every controller."""
-    outputs = {it.name.text: it for it in file.items if isinstance(it, ast.OutputDecl)}
+    outputs = {it.name.text: it for it in file.of(ast.OutputDecl)}
     namers: dict[str, Namer] = {}
     new_rules: dict[str, tuple[ast.Rule, ...]] = {}
     marginal: dict[str, int] = {}
@@ -109,8 +109,7 @@ def export_skill(file: ast.SkillFile, program: Program, vertices: dict[str, np.n
         learned = np.asarray(vertices[name], dtype=float)
         out = spec.output
         oscale = scale_of(out.unit)
-        decl = next(it for it in file.items
-                    if isinstance(it, ast.ControllerDecl) and it.name.text == name)
+        decl = next(it for it in file.of(ast.ControllerDecl) if it.name.text == name)
         # an unknown (`?`) singleton has no value to name a vertex by: `Back = ?` must not
         # read as 0, or a learned 0 would be exported as "move back"
         namer = namers.setdefault(out.name, Namer(

@@ -221,14 +221,11 @@ def conditions(steps: Iterable[ast.Step]) -> Iterator[ast.Cond]:
 
 def lint(file: ast.SkillFile) -> list[Diagnostic]:
     """Every warning of a parsed file, in no particular order."""
-    items = file.items
-    ins = [it for it in items if isinstance(it, ast.InputDecl)]
-    outs = [it for it in items if isinstance(it, ast.OutputDecl)]
-    ctls = [it for it in items if isinstance(it, ast.ControllerDecl)]
-    tasks = [it for it in items if isinstance(it, ast.TaskDecl)]
-    seqs = [it for it in items if isinstance(it, ast.SequenceDecl)]
-    stages = [s for it in items if isinstance(it, ast.CurriculumDecl) for s in it.stages]
-    mains = [it for it in items if isinstance(it, ast.NameDecl) and it.keyword == "main"]
+    ins, outs = file.of(ast.InputDecl), file.of(ast.OutputDecl)
+    ctls, tasks = file.of(ast.ControllerDecl), file.of(ast.TaskDecl)
+    seqs = file.of(ast.SequenceDecl)
+    stages = [s for it in file.of(ast.CurriculumDecl) for s in it.stages]
+    mains = [it for it in file.of(ast.NameDecl) if it.keyword == "main"]
     table = sequence_table(seqs)
     reached = [reach(t.steps, table) for t in tasks]
     live = frozenset().union(*(r.sequences for r in reached))

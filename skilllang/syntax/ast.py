@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
+from typing import Literal, TypeVar
 
 # The words of a rule (`IF E IS Neg AND D IS Far THEN M Back`), matched in any case: no term or
 # singleton may be named like one, since a rule naming it would be read wrongly.
@@ -356,9 +356,16 @@ class Comment:
     column: int
 
 
+ItemT = TypeVar("ItemT")
+
+
 @dataclass(frozen=True)
 class SkillFile:
     path: str
     source: str
     items: tuple[Item, ...]
     comments: tuple[Comment, ...]
+
+    def of(self, kind: type[ItemT]) -> list[ItemT]:
+        """The items of one kind (`InputDecl`, `TaskDecl`, ...), in the order of the file."""
+        return [it for it in self.items if isinstance(it, kind)]
