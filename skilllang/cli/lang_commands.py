@@ -96,6 +96,17 @@ def unknown_scenario(text: str, path: str) -> SkillErrors | None:
     )], file.source)
 
 
+def program_scenario_error(program: Program) -> SkillErrors | None:
+    """unknown_scenario for a file that compiled: it parses the file again (for the name's
+    position) only when the scenario the program names is not a known one."""
+    from skilllang.cell.scenario import scenario_names
+
+    if program.scenario is None or program.scenario in scenario_names():
+        return None
+    source = program.warnings.source or read_source(program.source_path)
+    return unknown_scenario(source, program.source_path)
+
+
 def _warnings(program: Program, stream: TextIO) -> None:
     """The program's warnings, if any, as its errors would be printed."""
     if program.warnings:
@@ -118,7 +129,7 @@ def check_files(paths: list[str], out: TextIO, err: TextIO, quiet: bool = False,
             _errors(exc, err)
             status = EXIT_FAILED
             continue
-        scenario = unknown_scenario(program.warnings.source or read_source(path), path)
+        scenario = program_scenario_error(program)
         if scenario is not None:
             _errors(SkillErrors(scenario.diagnostics, scenario.source, program.warnings), err)
             status = EXIT_FAILED

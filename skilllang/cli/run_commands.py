@@ -163,12 +163,10 @@ def writable_file(path: Path, flag: str, example: str, replaced: bool = False) -
 
 def load_scene(name: str | None, program: Any) -> Any:
     from skilllang.cell import load_scenario
-    from skilllang.cli.lang_commands import unknown_scenario
+    from skilllang.cli.lang_commands import program_scenario_error
 
     if name is None:  # the skill's own scenario: a name it got wrong is an error of the file
-        from skilllang.compile import read_source
-
-        wrong = unknown_scenario(read_source(program.source_path), program.source_path)
+        wrong = program_scenario_error(program)
         if wrong is not None:
             raise CommandError(wrong.render(), prefixed=False)
     chosen = name or program.scenario or "default"
