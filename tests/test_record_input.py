@@ -123,7 +123,8 @@ def test_documents_and_json() -> None:
 
 
 def test_a_file_without_footer_is_still_read(tmp_path: Path) -> None:
-    """A writer killed before close leaves no manifest; the reader falls back to a scan."""
+    """A writer killed before close leaves no manifest; the reader falls back to a scan, and
+    keeps rerun's warning about it to itself (`inspect` prints no noise for it)."""
     import rerun as rr
 
     path = tmp_path / "nofooter.rrd"
@@ -139,8 +140,13 @@ def test_a_file_without_footer_is_still_read(tmp_path: Path) -> None:
     )
     stream.flush()
     stream.disconnect()
-    with pytest.warns(Warning, match="no footer"):
-        fz = load_recording(path).scalars("arms/bolt_hand/force/z")
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        rec = load_recording(path)
+    assert rec.salvaged is None  # whole frames: nothing to cut
+    fz = rec.scalars("arms/bolt_hand/force/z")
     np.testing.assert_array_equal(fz.values, [1.5, -2.5])
     np.testing.assert_allclose(fz.sim_time, [0.0, 0.02])
 

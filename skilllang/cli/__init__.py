@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections.abc import Sequence
 
@@ -30,10 +31,11 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     # imported here, inside main's Ctrl-C handling: they load numpy and the compiler (0.5 s)
-    from skilllang.cli import lang_commands, run_commands
+    from skilllang.cli import lang_commands, record_commands, run_commands
 
     lang_commands.register(sub)
     run_commands.register(sub)
+    record_commands.register(sub)
     return parser
 
 
@@ -43,6 +45,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:  # run and compare close out their own runs; this is the rest
         print("skilllang: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # stdout's reader quit (`| head`): stop quietly, as cat does
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no error at exit
+        return 141  # 128 + SIGPIPE, what shells report for it
 
 
 def _main(argv: Sequence[str] | None) -> int:

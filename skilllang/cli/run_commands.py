@@ -366,13 +366,13 @@ def _guarded(prog: str, fn: Any, args: argparse.Namespace) -> int:
     received: list[int] = []
     args.stop_requested = lambda: bool(received)
     with deferred_interrupts(received):
-        code = _run_guarded(prog, fn, args)  # a signal after the last cycle changes nothing
+        code = run_guarded(prog, fn, args)  # a signal after the last cycle changes nothing
     if code == EXIT_INTERRUPTED and received and received[0] == signal.SIGTERM:
         return EXIT_TERMINATED
     return code
 
 
-def _run_guarded(prog: str, fn: Any, args: argparse.Namespace) -> int:
+def run_guarded(prog: str, fn: Any, args: argparse.Namespace) -> int:
     try:
         return int(fn(args))
     except CommandError as exc:
@@ -384,6 +384,8 @@ def _run_guarded(prog: str, fn: Any, args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         _err(prog, "interrupted")
         return EXIT_INTERRUPTED
+    except BrokenPipeError:  # e.g. `| head`: the reader has gone, which is no error of ours
+        raise
     except Exception as exc:  # noqa: BLE001 - the promise is: no traceback for users
         if os.environ.get("SKILLLANG_DEBUG"):
             raise

@@ -72,6 +72,9 @@ def signal_kinds(quantity: str) -> tuple[str, str, str]:
 
 
 RECORDED_SIGNALS: tuple[str, ...] = ("force", "torque", "force_error", "torque_error")
+# Every per-axis signal of an arm in a recording: <kind>.<arm>.<axis> (arm_signal's kinds).
+ARM_SIGNAL_KINDS: tuple[str, ...] = ("force", "torque", "desired_force", "desired_torque",
+                                     "force_error", "torque_error")
 
 
 def signal_entity(label: str) -> str:

@@ -6,6 +6,9 @@
 from __future__ import annotations
 
 import json
+import struct
+import tempfile
+import warnings
 from collections import defaultdict
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -162,8 +165,17 @@ class Recording:
         self.path = Path(path)
         if not self.path.is_file():
             raise FileNotFoundError(f"no recording at {self.path}")
-        reader = RrdReader(self.path)
-        recordings = reader.recordings()
+        # A writer killed mid-message (kill -9, out of memory) leaves a cut-off last frame,
+        # which the reader refuses: then the whole frames before it are read.
+        self.salvaged: tuple[int, int] | None = None  # (bytes read, file size) if cut off
+        try:
+            with warnings.catch_warnings():  # a file with no footer is read by a plain scan
+                warnings.filterwarnings("ignore", message=".*no footer")
+                reader = RrdReader(self.path)
+            recordings = reader.recordings()
+        except RuntimeError as exc:
+            reader = self._salvage(exc)
+            recordings = reader.recordings()
         if not recordings:
             raise ValueError(f"{self.path} holds no recording")
         self.application_id = recordings[0].application_id
@@ -216,6 +228,24 @@ class Recording:
             run_time=table.timeline(paths.RUN_TIME),
             practice=table.timeline(paths.PRACTICE),
         )
+
+    def signal_names(self) -> dict[str, str]:
+        """Every recorded signal by name -> its entity: the language's labels
+        (`force_error.bolt_hand.z`, `wrist_angle.nut_hand`), `tool_position.<arm>`, `phase`
+        (the phase index) and each controller's name (its output)."""
+        out: dict[str, str] = {}
+        for entity in sorted(self.entity_paths()):
+            parts = [_unescape(p) for p in _split_path(entity)]
+            if parts[0] == "arms" and len(parts) == 4 and parts[2] in paths.ARM_SIGNAL_KINDS:
+                out[f"{parts[2]}.{parts[1]}.{parts[3]}"] = entity
+            elif parts[0] == "arms" and len(parts) == 3 and parts[2] in ("wrist_angle",
+                                                                         "tool_position"):
+                out[f"{parts[2]}.{parts[1]}"] = entity
+            elif parts[0] == "controllers" and len(parts) == 3 and parts[2] == "output":
+                out[parts[1]] = entity
+            elif entity == paths.PHASE_INDEX:
+                out["phase"] = entity
+        return out
 
     def signal(self, label: str) -> ScalarSeries:
         """A recorded signal by the language's label, e.g. `force_error.bolt_hand.z`."""
@@ -348,6 +378,20 @@ class Recording:
 
     # -- internals -------------------------------------------------------------------------
 
+    def _salvage(self, error: RuntimeError) -> RrdReader:
+        """A reader of the file's whole frames, if only its end is cut off; else `error`."""
+        data = self.path.read_bytes()
+        end = complete_frames(data)
+        if end is None or end == len(data):
+            raise error
+        self._salvage_dir = tempfile.TemporaryDirectory(prefix="skilllang-rrd-")
+        cut = Path(self._salvage_dir.name) / self.path.name
+        cut.write_bytes(data[:end])
+        self.salvaged = (end, len(data))
+        with warnings.catch_warnings():  # it has no footer: it was cut off
+            warnings.filterwarnings("ignore", message=".*no footer")
+            return RrdReader(cut)
+
     def _table(self, entity: str) -> _Table:
         e = _key(entity)
         if e not in self._temporal:
@@ -382,6 +426,34 @@ class Recording:
         return views
 
 
+# The .rrd framing (rerun-sdk 0.41): a 12-byte file header (b"RRF2", version, options), then
+# frames of a 16-byte header (kind, payload length: little-endian u64) and the payload.
+_FILE_HEADER = 12
+_FRAME_HEADER = struct.Struct("<QQ")
+
+
+def frame_ends(data: bytes) -> list[int] | None:
+    """The offsets at which `data`'s whole frames end, in order; None if it is no .rrd."""
+    if len(data) < _FILE_HEADER or data[:4] != b"RRF2":
+        return None
+    ends, offset = [], _FILE_HEADER
+    while offset + _FRAME_HEADER.size <= len(data):
+        _, length = _FRAME_HEADER.unpack_from(data, offset)
+        if offset + _FRAME_HEADER.size + length > len(data):
+            break
+        offset += _FRAME_HEADER.size + length
+        ends.append(offset)
+    return ends
+
+
+def complete_frames(data: bytes) -> int | None:
+    """The length of `data`'s leading whole frames; None if it is no .rrd at all."""
+    ends = frame_ends(data)
+    if ends is None:
+        return None
+    return ends[-1] if ends else _FILE_HEADER
+
+
 def _chunks(reader: RrdReader) -> LazyChunkStream:
     """The recording's chunks: via the footer's manifest, or by a plain scan of a file that
     lacks one (a writer that was killed before `Recorder.close`)."""
@@ -393,6 +465,24 @@ def _chunks(reader: RrdReader) -> LazyChunkStream:
 
 def _key(entity: str) -> str:
     return paths.normalize(entity).lstrip("/")
+
+
+def _split_path(entity: str) -> list[str]:
+    """Entity-path parts, an escaped slash (`bolt_hand\\/link3`) kept inside its part."""
+    parts, cur, i = [], [], 0
+    while i < len(entity):
+        if entity[i] == "\\" and i + 1 < len(entity):
+            cur.append(entity[i:i + 2])
+            i += 2
+            continue
+        if entity[i] == "/":
+            parts.append("".join(cur))
+            cur = []
+        else:
+            cur.append(entity[i])
+        i += 1
+    parts.append("".join(cur))
+    return parts
 
 
 def _unescape(part: str) -> str:

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -165,25 +167,29 @@ def _fmt3(values: dict[str, float]) -> str:
     return " ".join(f"{values[a]:6.2f}" for a in AXES)
 
 
-def summary_table(result: RunResult) -> str:
-    """The per-practice-step table printed at the end of a run."""
+def summary_table(result: RunResult | Mapping[str, Any]) -> str:
+    """The per-practice-step table printed at the end of a run; from the run or from its
+    `to_dict()` (as a recording keeps it, for `skilllang inspect`)."""
+    doc = result.to_dict() if isinstance(result, RunResult) else result
     head = (f"{'step':>4} {'stage':<18} {'ok':<3} {'sim s':>7} {'regr':>4}  "
             f"{'RMS err x/y/z N':^20}  {'peak err x/y/z N':^20}")
-    lines = [f"{result.skill} on {result.scenario} (seed {result.seed}, {result.controller})",
+    lines = [f"{doc['skill']} on {doc['scenario']} (seed {doc['seed']}, {doc['controller']})",
              head, "-" * len(head)]
-    for p in result.practice:
-        pooled = p.pooled()
+    steps: list[Mapping[str, Any]] = list(doc["practice"])
+    for p in steps:
         lines.append(
-            f"{p.index:>4} {p.stage[:18]:<18} {'yes' if p.success else 'NO':<3} "
-            f"{p.sim_time_s:7.2f} {p.regrasps:>4}  {_fmt3(pooled.rms())}  {_fmt3(pooled.peaks())}"
+            f"{p['index']:>4} {p['stage'][:18]:<18} {'yes' if p['success'] else 'NO':<3} "
+            f"{p['sim_time_s']:7.2f} {p['regrasps']:>4}  {_fmt3(p['rms_force_error_n'])}  "
+            f"{_fmt3(p['peak_force_error_n'])}"
         )
-    left_out = sum(p.regrasp_cycles for p in result.practice)
+    left_out = sum(p["regrasp_cycles"] for p in steps)
     if left_out:
         lines.append(f"force errors over the force-controlled cycles: {left_out} cycles of "
                      "re-grasping (fingers open) left out")
-    for p in result.practice:
-        if p.cause:
-            lines.append(f"step {p.index} {'stopped' if p.interrupted else 'failed'}: {p.cause}")
+    for p in steps:
+        if p["cause"]:
+            lines.append(f"step {p['index']} {'stopped' if p['interrupted'] else 'failed'}: "
+                         f"{p['cause']}")
     return "\n".join(lines)
 
 

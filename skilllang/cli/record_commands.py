@@ -1,0 +1,211 @@
+"""The command that reads a recording back in the terminal: inspect (summary, events, signals)."""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import difflib
+import json
+import sys
+from collections import Counter
+from pathlib import Path
+from typing import Any
+
+from skilllang.cli.run_commands import EXIT_OK, EXIT_USAGE, CommandError, run_guarded
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add this module's subcommands; each sets `func(args) -> exit code`."""
+    ins = sub.add_parser(
+        "inspect",
+        help="print what a recording holds: the run's summary, its events, a signal as CSV",
+        description="Read a .rrd written by `skilllang run` or `compare --record` and print "
+        "which skill ran and its per-practice-step summary table, as the run printed it; no "
+        "viewer and no display needed. A recording whose writer was killed is read up to "
+        "where it was cut off.",
+    )
+    ins.add_argument("recording", type=Path, help="the .rrd file")
+    ins.add_argument("--events", action="store_true",
+                     help="also list each practice step's phases and guard events, in time order")
+    ins.add_argument("--signal", action="append", metavar="NAME", default=[],
+                     help="print a recorded signal as CSV instead (repeatable), e.g. "
+                     "force_error.bolt_hand.z, wrist_angle.nut_hand, tool_position.bolt_hand, "
+                     "phase, or a controller's name for its output")
+    ins.add_argument("--step", type=int, metavar="K",
+                     help="only practice step K (0-based) in the events and signals")
+    ins.add_argument("--json", action="store_true",
+                     help="print everything as one JSON object (signals included)")
+    ins.set_defaults(func=cmd_inspect)
+
+
+def cmd_inspect(args: argparse.Namespace) -> int:
+    return run_guarded("inspect", _inspect, args)
+
+
+def open_recording(path: Path) -> Any:
+    """The recording, or a CommandError saying why it cannot be read."""
+    from skilllang.record.read import load_recording
+
+    if path.is_dir():
+        raise CommandError(f"{path} is a directory, not a recording")
+    if not path.exists():
+        raise CommandError(f"no recording at {path}")
+    try:
+        rec = load_recording(path)
+    except (RuntimeError, ValueError, OSError) as exc:
+        raise CommandError(f"cannot read {path} as a Rerun recording: {exc}") from None
+    if rec.application_id != "skilllang" and not rec.params:
+        raise CommandError(f"{path} is a Rerun recording of {rec.application_id!r}, not of a "
+                           "skilllang run")
+    return rec
+
+
+def describe_signals(known: dict[str, str]) -> str:
+    """The recorded signal names in a few patterns, for an error message."""
+    from skilllang.record.paths import ARM_SIGNAL_KINDS as ARM_KINDS  # imports rerun: lazily
+    arms = sorted({n.split(".")[1] for n in known if n.split(".")[0] in ARM_KINDS})
+    kinds = [k for k in ARM_KINDS if any(n.startswith(k + ".") for n in known)]
+    parts = []
+    if kinds:
+        parts.append(f"<kind>.<arm>.<x|y|z> for kind {', '.join(kinds)} and arm "
+                     f"{', '.join(arms)}")
+    parts += [f"{k}.<arm>" for k in ("wrist_angle", "tool_position")
+              if any(n.startswith(k + ".") for n in known)]
+    if "phase" in known:
+        parts.append("phase (the phase index)")
+    controllers = [n for n in known if "." not in n and n != "phase"]
+    if controllers:
+        parts.append(f"a controller's output by its name: {', '.join(controllers)}")
+    return "; ".join(parts) or "no signals"
+
+
+def read_signals(rec: Any, names: list[str], step: int | None) -> dict[str, dict[str, list]]:
+    """name -> {"practice", "sim_time_s", "values"} (values a list of floats, or of lists
+    for tool_position), only step `step` if given."""
+    known = rec.signal_names()
+    out: dict[str, dict[str, list]] = {}
+    for name in names:
+        if name not in known:
+            guess = difflib.get_close_matches(name, list(known), n=1)
+            hint = f" (did you mean {guess[0]}?)" if guess else ""
+            raise CommandError(f"no signal {name!r} in {rec.path}{hint}; it has "
+                               f"{describe_signals(known)}", code=EXIT_USAGE)
+        series = rec.scalars(known[name])
+        if step is not None:
+            series = series.in_practice(step)
+        out[name] = {
+            "practice": [int(p) for p in series.practice],
+            "sim_time_s": [round(float(t), 9) for t in series.sim_time],
+            "values": series.values.tolist(),
+        }
+    return out
+
+
+def write_csv(signals: dict[str, dict[str, list]], stream: Any) -> None:
+    """One row per (practice step, time) that any signal has; a cell is empty where a signal
+    has no row (a controller's output only while it is active)."""
+    columns: list[str] = []
+    rows: dict[tuple[int, int], dict[str, float]] = {}
+    for name, s in signals.items():
+        width = len(s["values"][0]) if s["values"] and isinstance(s["values"][0], list) else 0
+        cols = [f"{name}.{a}" for a in "xyz"[:width]] if width else [name]
+        columns += cols
+        for p, t, v in zip(s["practice"], s["sim_time_s"], s["values"], strict=True):
+            row = rows.setdefault((p, round(t * 1e9)), {})
+            row.update(zip(cols, v if width else [v], strict=True))
+    writer = csv.writer(stream, lineterminator="\n")
+    writer.writerow(["practice", "sim_time_s", *columns])
+    for (p, t_ns), row in sorted(rows.items()):
+        writer.writerow([p, f"{t_ns / 1e9:.9g}",
+                         *(f"{row[c]:.9g}" if c in row else "" for c in columns)])
+
+
+def timeline(rec: Any, step: int | None) -> list[dict[str, Any]]:
+    """Phase changes and guard events of each step, in time order (an event first when both
+    fall on one cycle: it is the guard that ended the phase before)."""
+    items = [
+        {"practice": c.practice, "time": round(c.time, 6), "kind": "phase",
+         "label": c.phase, "phase_index": c.phase_index, "message": "", "arm": None,
+         "level": "INFO"}
+        for c in rec.phases()
+    ] + [
+        {"practice": e.practice, "time": round(e.time, 6), "kind": "event", "label": e.label,
+         "message": e.message, "arm": e.arm, "level": e.level}
+        for e in rec.events()
+    ]
+    if step is not None:
+        items = [i for i in items if i["practice"] == step]
+    return sorted(items, key=lambda i: (i["practice"], i["time"], i["kind"] == "phase"))
+
+
+def run_document(rec: Any) -> tuple[dict[str, Any], bool]:
+    """The run's summary as `run --json` printed it, and whether the run got to write it; a
+    run stopped before its end gets one from the practice steps' own summaries."""
+    if rec.summary is not None:
+        return rec.summary, True
+    params = rec.params
+    steps = rec.practice_summaries()
+    return {
+        "skill": params.get("skill", "?"), "scenario": params.get("scenario", "?"),
+        "seed": params.get("seed", "?"), "controller": params.get("controller", "?"),
+        "success": False, "cause": "the run did not finish (no run summary in the recording)",
+        # a step's document is its `run --json` entry with its index and learning-curve point
+        "practice": [{k: v for k, v in steps[i].items() if k not in ("practice", "mse_force")}
+                     for i in sorted(steps)],
+    }, False
+
+
+def _inspect(args: argparse.Namespace) -> int:
+    from skilllang.runtime import summary_table
+
+    rec = open_recording(args.recording)
+    doc, complete = run_document(rec)
+    steps = [p["index"] for p in doc["practice"]]
+    if args.step is not None and args.step not in steps:
+        have = f"steps {steps[0]} to {steps[-1]}" if steps else "no practice step"
+        raise CommandError(f"--step {args.step}: the recording has {have}", code=EXIT_USAGE)
+    signals = read_signals(rec, args.signal, args.step)
+    events = timeline(rec, args.step)
+    cut = rec.salvaged
+    if args.json:
+        print(json.dumps({
+            "recording": str(args.recording),
+            "complete": complete,
+            "cut_off": None if cut is None else {"bytes_read": cut[0], "file_size": cut[1]},
+            "params": rec.params,
+            "summary": doc,
+            "events": events,
+            "signals": signals,
+        }))
+        return EXIT_OK
+    if signals:
+        write_csv(signals, sys.stdout)
+        return EXIT_OK
+    params = rec.params
+    source = str(params.get("source_hash", ""))[:8]
+    print(f"{args.recording}: a run of {params.get('skill', doc['skill'])}"
+          f"{f' (source {source})' if source else ''}, {len(steps)} practice step"
+          f"{'' if len(steps) == 1 else 's'} recorded")
+    if cut is not None:
+        print(f"cut off after {cut[0]} of {cut[1]} bytes (its writer was stopped): read up to "
+              "there")
+    if not complete:
+        print("the run did not finish: the recording has no run summary; the table is from "
+              "the practice steps it completed")
+    print(summary_table(doc))
+    if args.events:
+        print()
+        print(f"{'step':>4} {'sim s':>8}  what")
+        for i in events:
+            if i["kind"] == "phase":
+                what = f"phase {i['phase_index']}: {i['label']}"
+            else:
+                arm = f" [{i['arm']}]" if i["arm"] else ""
+                what = f"{i['label']}{arm}: {i['message']}" if i["message"] else i["label"]
+            print(f"{i['practice']:>4} {i['time']:8.2f}  {what}")
+    else:
+        counts = Counter(i["label"] for i in events if i["kind"] == "event")
+        listed = ", ".join(f"{label} {n}" for label, n in counts.most_common())
+        print(f"events: {sum(counts.values())}{f' ({listed})' if listed else ''}; --events "
+              "lists them with the phases, --signal NAME prints a signal as CSV")
+    return EXIT_OK

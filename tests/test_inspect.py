@@ -1,0 +1,189 @@
+"""`skilllang inspect`: a recording read back in the terminal agrees with the run that wrote it."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+from pathlib import Path
+
+import pytest
+
+from skilllang.cli import main
+from skilllang.record.read import frame_ends, load_recording
+
+# Down to contact (a guard event), then a short hold on the learning ZCtl.
+CONTACT = """skill touch
+input FzErr: force_error(bolt_hand, z) in [-10 N, 10 N] granularity 3
+    terms Neg, Zero, Pos
+output MoveZ: translate(bolt_hand, z) in mm
+    singletons Down = -0.1 mm, Stay = 0 mm, Up = 0.1 mm
+controller ZCtl: MoveZ from FzErr
+    IF FzErr IS Neg THEN MoveZ Down
+    IF FzErr IS Zero THEN MoveZ Stay
+    IF FzErr IS Pos THEN MoveZ Up
+    learn rule a rate 0.01 mm/N
+task t
+    approach bolt_hand speed 5 mm/s
+        until force(bolt_hand, z) < -2 N as contact
+        fail after 10 s as no_contact
+    hold bolt_hand for 0.3 s force z = -2 N using ZCtl
+main t
+"""
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory) -> tuple[Path, dict]:
+    """Two practice steps on the real cell, recorded; the run's own --json summary."""
+    folder = tmp_path_factory.mktemp("inspect")
+    skill = folder / "touch.skill"
+    skill.write_text(CONTACT)
+    rrd = folder / "touch.rrd"
+    out = io.StringIO()
+    import contextlib
+
+    with contextlib.redirect_stdout(out):
+        code = main(["run", str(skill), "--practice", "2", "--record", str(rrd), "--json"])
+    assert code == 0
+    return rrd, json.loads(out.getvalue())
+
+
+def inspect(argv: list[str], capsys) -> tuple[int, str, str]:
+    code = main(["inspect", *argv])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_inspect_prints_the_table_the_run_printed(recorded, capsys) -> None:
+    from skilllang.runtime import summary_table
+
+    rrd, doc = recorded
+    code, out, err = inspect([str(rrd)], capsys)
+    assert code == 0, err
+    assert summary_table(doc) in out  # the same rows, from the recording alone
+    assert f"{rrd}: a run of " in out and "2 practice steps recorded" in out
+    assert "events: 2 (contact 2)" in out
+
+
+def test_inspect_json_holds_the_runs_summary_and_its_events(recorded, capsys) -> None:
+    rrd, doc = recorded
+    code, out, _ = inspect([str(rrd), "--json"], capsys)
+    got = json.loads(out)
+    assert code == 0 and got["complete"] is True and got["cut_off"] is None
+    assert got["summary"]["practice"] == doc["practice"]
+    assert got["params"]["skill"] == doc["skill"] or got["params"]["skill"].endswith(
+        "touch.skill")
+    contacts = [e for e in got["events"] if e["label"] == "contact"]
+    expected = [e for p in doc["practice"] for e in p["events"] if e["label"] == "contact"]
+    assert [c["time"] for c in contacts] == [e["time"] for e in expected]
+    # each step: the approach, the contact that ends it, then the hold
+    step0 = [(e["kind"], e["label"]) for e in got["events"] if e["practice"] == 0]
+    assert step0 == [("phase", "approach"), ("event", "contact"), ("phase", "hold")]
+
+
+def test_inspect_events_lists_phases_and_guards_of_one_step(recorded, capsys) -> None:
+    rrd, doc = recorded
+    code, out, _ = inspect([str(rrd), "--events", "--step", "1"], capsys)
+    assert code == 0
+    rows = out.split("what\n", 1)[1].splitlines()
+    assert [r.split()[0] for r in rows] == ["1", "1", "1"]
+    assert "phase 0: approach" in rows[0] and "contact: " in rows[1]
+    assert "phase 1: hold" in rows[2]
+    t_contact = next(e["time"] for e in doc["practice"][1]["events"] if e["label"] == "contact")
+    assert float(rows[1].split()[1]) == pytest.approx(t_contact, abs=0.005)
+
+
+def test_inspect_signal_csv_is_the_recorded_series(recorded, capsys) -> None:
+    rrd, _ = recorded
+    code, out, _ = inspect([str(rrd), "--signal", "force.bolt_hand.z", "--signal", "ZCtl",
+                            "--step", "0"], capsys)
+    assert code == 0
+    rows = list(csv.reader(io.StringIO(out)))
+    assert rows[0] == ["practice", "sim_time_s", "force.bolt_hand.z", "ZCtl"]
+    series = load_recording(rrd).signal("force.bolt_hand.z").in_practice(0)
+    body = rows[1:]
+    assert len(body) == len(series)
+    assert [float(r[2]) for r in body] == pytest.approx(series.values.tolist(), rel=1e-8,
+                                                        abs=1e-12)
+    # ZCtl acts in the hold only: its column is empty during the approach
+    active = [r for r in body if r[3] != ""]
+    assert 0 < len(active) < len(body)
+    assert all(float(r[1]) > 0.0 for r in active)
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--signal", "force.bolt_hand.w"], "did you mean force.bolt_hand.z?"),
+    (["--step", "5"], "--step 5: the recording has steps 0 to 1"),
+])
+def test_inspect_usage_errors_exit_2(recorded, argv, message, capsys) -> None:
+    rrd, _ = recorded
+    code, out, err = inspect([str(rrd), *argv], capsys)
+    assert code == 2 and out == ""
+    assert message in err and "Traceback" not in err
+
+
+def test_a_file_that_is_no_recording_is_an_error(tmp_path, capsys) -> None:
+    text = tmp_path / "notes.rrd"
+    text.write_text("hello\n")
+    code, _, err = inspect([str(text)], capsys)
+    assert code == 1
+    assert f"skilllang inspect: cannot read {text} as a Rerun recording" in err
+    code, _, err = inspect([str(tmp_path / "missing.rrd")], capsys)
+    assert code == 1 and "no recording at" in err
+
+
+def test_a_recording_cut_off_mid_frame_is_read_up_to_the_cut(recorded, tmp_path,
+                                                             capsys) -> None:
+    """What a writer killed with SIGKILL leaves: whole frames, then half of one. The cut is
+    put in the frame that brings the run's summary (found by bisection over frame ends)."""
+    rrd, doc = recorded
+    data = rrd.read_bytes()
+    ends = frame_ends(data)
+    assert ends is not None
+    cut = tmp_path / "cut.rrd"
+
+    def has_summary(n_frames: int) -> bool:
+        cut.write_bytes(data[: ends[n_frames - 1]])
+        try:
+            return load_recording(cut).summary is not None
+        except ValueError:  # the first frame only announces the recording
+            return False
+
+    lo, hi = 1, len(ends)  # has_summary(hi) holds, and the first frames hold no summary
+    assert has_summary(hi) and not has_summary(lo)
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        lo, hi = (lo, mid) if has_summary(mid) else (mid, hi)
+    start, end = ends[lo - 1], ends[hi - 1]  # frame `hi` holds the summary
+    size = (start + end) // 2
+    cut.write_bytes(data[:size])
+    code, out, err = inspect([str(cut), "--json"], capsys)
+    assert code == 0, err
+    got = json.loads(out)
+    assert got["cut_off"] == {"bytes_read": start, "file_size": size}
+    assert got["complete"] is False
+    steps = got["summary"]["practice"]
+    assert steps and steps == doc["practice"][: len(steps)]
+    code, out, _ = inspect([str(cut)], capsys)
+    assert code == 0 and f"cut off after {start} of {size} bytes" in out
+    assert "the run did not finish" in out
+
+
+def test_output_into_a_closed_pipe_stops_quietly_with_141(recorded) -> None:
+    """`skilllang inspect x.rrd --signal ... | head -1`: the reader quits early; the command
+    stops without an internal error, exiting as a shell reports a SIGPIPE (128 + 13)."""
+    import os
+    import subprocess
+    import sys
+
+    rrd, _ = recorded
+    read_end, write_end = os.pipe()
+    os.close(read_end)  # the reader is gone before the first line
+    try:
+        proc = subprocess.run([sys.executable, "-m", "skilllang.cli", "inspect", str(rrd),
+                               "--signal", "force.bolt_hand.z"], stdout=write_end,
+                              stderr=subprocess.PIPE, text=True, timeout=120)
+    finally:
+        os.close(write_end)
+    assert proc.returncode == 141
+    assert proc.stderr == ""
