@@ -253,6 +253,27 @@ def test_a_turn_past_the_wrist_limit_stops_there_not_at_the_time_out(tmp_path, c
     assert_complete_recording(rrd, doc)
 
 
+@pytest.mark.parametrize("phase", ["hold bolt_hand for 1.5 s", "wait for 1.5 s"])
+def test_a_for_longer_than_the_phase_time_out_runs_its_whole_time(phase: str) -> None:
+    """`hold ... for 1.5 s` under a 1 s phase time-out: the `for` ends the phase, so the
+    safety time-out for phases that nothing ends does not cut it short (it did, with the
+    message "with nothing to end it (no 'for' and no guard)")."""
+    from skilllang.cell import load_scenario
+    from skilllang.compile import compile_source
+    from skilllang.runtime import RunOptions, fuzzy_laws, run_program
+
+    program = compile_source(f"skill t\ntask t\n    {phase}\nmain t\n", "t.skill")
+    options = RunOptions(practice=1, max_phase_time=1.0)
+    cell = new_cell()
+    try:
+        res = run_program(program, cell, load_scenario("default"), options, fuzzy_laws(program))
+    finally:
+        cell.close()
+    step = res.practice[0]
+    assert step.success, step.cause
+    assert step.sim_time_s == pytest.approx(1.5, abs=0.05)
+
+
 @pytest.mark.parametrize(("guard", "ends"), [
     ("fail after 0.5 s and force(bolt_hand, z) > 100 N as never", "without a guard firing"),
     ("fail if force(bolt_hand, z) > 100 N and after 0.5 s as never", "without a guard firing"),

@@ -327,6 +327,8 @@ class PracticeStep:
             self._event(phase.kind, f"{phase.kind} gripper of {', '.join(phase.arms)}")
             if duration is None:
                 duration = opts.gripper_time
+        # a `for D` ends its phase itself: the safety time-out would cut a longer one short
+        ends_itself = duration is not None and kind in ("hold", "wait", "open", "close")
         cycle = 0
         # turning phases without re-grasps stop at the wrist's limit, not at their time-out
         wrist = {arm: (cell.state(arm).wrist_angle, 0.0) for arm in phase.arms}  # angle, dir
@@ -363,13 +365,12 @@ class PracticeStep:
                     return self._guard_fired(phase, done, terminal=True)
                 if fired is not None:
                     return self._guard_fired(phase, fired, terminal=False)
-            if not has_timeout and t >= opts.max_phase_time:
+            if not has_timeout and not ends_itself and t >= opts.max_phase_time:
                 ends = ("without a guard firing" if phase.guards else
                         "with nothing to end it (no 'for' and no guard)")
                 raise self._abort(phase, f"time-out after {t:.1f} s",
                                   f"time-out after {t:.1f} s {ends}")
-            if duration is not None and phase.kind in ("hold", "wait", "open", "close") \
-                    and t >= duration:
+            if ends_itself and t >= duration:
                 if phase.kind == "close":
                     for arm in phase.arms:
                         if not states[arm].holding:
