@@ -193,6 +193,8 @@ def _inspect(args: argparse.Namespace) -> int:
         print("the run did not finish: the recording has no run summary; the table is from "
               "the practice steps it completed")
     print(summary_table(doc))
+    if not steps:
+        print("(no practice step completed)")
     if args.events:
         print()
         print(f"{'step':>4} {'sim s':>8}  what")
