@@ -32,6 +32,9 @@ def test_default_description_is_the_papers_cell() -> None:
     assert [m.name for m in d.arms] == list(ARMS)
     assert d.delay_cycles == 1
     assert d.safety.max_force > 0 and d.safety.max_torque > 0
+    # the monitored tool speed: well above the skills' 2-20 mm/s and 180 deg/s turn-backs
+    assert d.safety.max_tool_speed == pytest.approx(0.25)
+    assert d.safety.max_tool_turn_speed == pytest.approx(np.radians(360.0))
     assert d.urdf.is_file()
 
 

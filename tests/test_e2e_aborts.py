@@ -253,6 +253,61 @@ def test_a_turn_past_the_wrist_limit_stops_there_not_at_the_time_out(tmp_path, c
     assert_complete_recording(rrd, doc)
 
 
+@pytest.mark.parametrize(("phase", "cause"), [
+    ("move bolt_hand by z 30 mm speed 1000 mm/s",
+     "speed limit: bolt_hand commanded 20 mm in one cycle (1 m/s > 0.25 m/s), by the phase's "
+     "own motion 20 mm"),
+    ("rotate bolt_hand by 90 deg speed 900 deg/s",
+     "speed limit: bolt_hand commanded a turn of 18 deg in one cycle (900 deg/s > 360 deg/s), "
+     "by the phase's own motion 18 deg"),
+])
+def test_a_motion_over_the_monitored_speed_stops_at_its_first_cycle(phase: str,
+                                                                     cause: str) -> None:
+    """The cell's `max_tool_speed` / `max_tool_turn_speed`: a mistyped speed stops the run
+    before the arm moves, naming the phase and what asked for the motion."""
+    from skilllang.cell import load_scenario
+    from skilllang.compile import compile_source
+    from skilllang.runtime import RunOptions, fuzzy_laws, run_program
+
+    program = compile_source(f"skill t\ntask t\n    {phase}\nmain t\n", "t.skill")
+    cell = new_cell()
+    try:
+        cell.reset(load_scenario("default"), 0)
+        start = cell.state("bolt_hand")
+        res = run_program(program, cell, load_scenario("default"), RunOptions(practice=1),
+                          fuzzy_laws(program))
+        end = cell.state("bolt_hand")
+    finally:
+        cell.close()
+    step = res.practice[0]
+    assert not step.success
+    assert step.cause == f"phase '{step.phase}' ({step.phase} at t.skill:3:5): {cause}"
+    assert step.sim_time_s <= 0.04
+    assert np.linalg.norm(end.tool_position - start.tool_position) < 1e-3  # it never went
+    assert abs(end.wrist_angle - start.wrist_angle) < np.radians(1.0)
+
+
+def test_loaded_vertices_that_command_a_runaway_motion_are_stopped_and_named(
+        tmp_path, capsys) -> None:
+    """A hand-edited vertex file (0.5 m where the skill learnt 0.1 mm): the first cycle in
+    which ZCtl acts stops on the speed limit, naming the controller and its output."""
+    skill = tmp_path / "tiny.skill"
+    skill.write_text(TINY)
+    saved = tmp_path / "v.json"
+    assert main(["run", str(skill), "--practice", "1", "--save", str(saved),
+                 "--record", str(tmp_path / "a.rrd")]) == 0
+    doc = json.loads(saved.read_text())
+    doc["controllers"]["ZCtl"]["vertices"] = [0.5] * len(doc["controllers"]["ZCtl"]["vertices"])
+    saved.write_text(json.dumps(doc))
+    capsys.readouterr()
+    code = main(["run", str(skill), "--practice", "1", "--load", str(saved),
+                 "--record", str(tmp_path / "b.rrd")])
+    err = capsys.readouterr().err
+    assert code == 1
+    assert ("speed limit: bolt_hand commanded 500 mm in one cycle (25 m/s > 0.25 m/s), by "
+            "ZCtl 500 mm") in err, err
+
+
 @pytest.mark.parametrize("phase", ["hold bolt_hand for 1.5 s", "wait for 1.5 s"])
 def test_a_for_longer_than_the_phase_time_out_runs_its_whole_time(phase: str) -> None:
     """`hold ... for 1.5 s` under a 1 s phase time-out: the `for` ends the phase, so the

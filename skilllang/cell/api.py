@@ -17,6 +17,7 @@ is a positive rotation about tool +Z (`CLOCKWISE`); a right-hand thread screws i
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Protocol
 
@@ -30,6 +31,8 @@ CLOCKWISE: float = +1.0
 class SafetyLimits:
     max_force: float  # N, per sensor, norm of the force
     max_torque: float  # N*m, per sensor, norm of the torque
+    max_tool_speed: float = math.inf  # m/s, norm of a commanded tool translation per cycle
+    max_tool_turn_speed: float = math.inf  # rad/s, norm of a commanded tool rotation per cycle
 
 
 @dataclass(frozen=True)

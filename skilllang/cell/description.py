@@ -104,7 +104,9 @@ def load_description(path: Path | None = None) -> CellDescription:
             filter_time_constant=float(_get(sensor, "filter_time_constant", w)),
             delay_cycles=int(_get(sensor, "delay_cycles", w)),
             safety=SafetyLimits(float(_get(safety, "max_force", w)),
-                                float(_get(safety, "max_torque", w))),
+                                float(_get(safety, "max_torque", w)),
+                                float(_get(safety, "max_tool_speed", w)),
+                                float(_get(safety, "max_tool_turn_speed", w))),
             control=ControlSpec(
                 _floats(_get(control, "position_gains", w), 6, f"{w} position_gains"),
                 _floats(_get(control, "velocity_gains", w), 6, f"{w} velocity_gains"),

@@ -253,6 +253,40 @@ class PracticeStep:
                 return f"lost part: {arm} no longer holds its part"
         return None
 
+    def _over_speed(self, arm: str, nominal: tuple[np.ndarray, np.ndarray, str] | None,
+                    corr_t: np.ndarray, corr_r: np.ndarray,
+                    outputs: dict[str, float]) -> str | None:
+        """Why this cycle's commanded tool motion of `arm` is over the cell's monitored speed
+        (naming what asked for it), or None. Nominal motion in another frame than the tool's
+        adds its length: an upper bound, as the two are not in one frame."""
+        lim, dt = self.cell.safety, self.dt
+        tr_n, rot_n, frame = nominal if nominal is not None else (np.zeros(3), np.zeros(3), "")
+        # math.hypot: no overflow to inf for a huge (loaded or diverged) output
+        if frame == "tool":
+            step_t, step_r = math.hypot(*(tr_n + corr_t)), math.hypot(*(rot_n + corr_r))
+        else:
+            step_t = math.hypot(*tr_n) + math.hypot(*corr_t)
+            step_r = math.hypot(*rot_n) + math.hypot(*corr_r)
+        if step_t <= lim.max_tool_speed * dt and step_r <= lim.max_tool_turn_speed * dt:
+            return None
+        turning = step_t <= lim.max_tool_speed * dt
+        motion = "rotate" if turning else "translate"
+        by = [f"{name} {u * 1e3:.3g} mm" if motion == "translate" else
+              f"{name} {math.degrees(u):.3g} deg"
+              for name, u in outputs.items() if self.laws[name].spec.output.motion == motion]
+        own = math.hypot(*(rot_n if turning else tr_n))
+        if own > 0.0:
+            by.insert(0, f"the phase's own motion {own * 1e3:.3g} mm" if not turning else
+                      f"the phase's own motion {math.degrees(own):.3g} deg")
+        if turning:
+            return (f"speed limit: {arm} commanded a turn of {math.degrees(step_r):.3g} deg in "
+                    f"one cycle ({math.degrees(step_r / dt):.3g} deg/s > "
+                    f"{math.degrees(lim.max_tool_turn_speed):.3g} deg/s), by "
+                    f"{', '.join(by) or 'nothing named'}")
+        return (f"speed limit: {arm} commanded {step_t * 1e3:.3g} mm in one cycle "
+                f"({step_t / dt:.3g} m/s > {lim.max_tool_speed:.3g} m/s), by "
+                f"{', '.join(by) or 'nothing named'}")
+
     # -- the step ----------------------------------------------------------------------------
 
     def run(self, scenario: Scenario, seed: int, experience: dict[str, int]) -> PracticeResult:
@@ -602,6 +636,11 @@ class PracticeStep:
                     self.input_sums[name] = self.input_sums.get(name, 0.0) + x
                     self.input_counts[name] = self.input_counts.get(name, 0) + 1
                 outputs[arm][name] = u  # recorded only where active: 0 would read as "stay"
+        for arm in cell.arms:
+            over = self._over_speed(arm, nominal.get(arm), corr_t[arm], corr_r[arm],
+                                    outputs[arm])
+            if over is not None:
+                raise self._abort(phase, over.split(":")[0], over, arm)
         for arm in cell.arms:
             if arm in nominal:
                 tr_n, rot_n, frame = nominal[arm]
