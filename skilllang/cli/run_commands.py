@@ -274,15 +274,16 @@ def check_outputs(skill: Path, record: Path | None, save: Path | None = None) ->
 class ProgressLine:
     """One updating status line on a terminal's stderr (silent elsewhere)."""
 
-    def __init__(self, total: int, enabled: bool) -> None:
+    def __init__(self, total: int, enabled: bool, prefix: str = "") -> None:
         self.total = total
         self.enabled = enabled
+        self.prefix = prefix  # e.g. sweep's "seed 3 (4/8): "
         self.width = 0
 
     def __call__(self, p: Any) -> None:
         if not self.enabled:
             return
-        text = (f"practice {p.practice + 1}/{self.total} [{p.stage}] {p.phase:<14} "
+        text = (f"{self.prefix}practice {p.practice + 1}/{self.total} [{p.stage}] {p.phase:<14} "
                 f"t = {p.time:6.2f} s  |F err| = {p.force_error:6.2f} N")
         self.width = max(self.width, len(text))
         sys.stderr.write("\r" + text.ljust(self.width))
@@ -296,13 +297,14 @@ class ProgressLine:
 
 def execute(program: Any, scenario: Any, *, practice: int | None, seed: int, gui: bool,
             record: Path | None, laws: Any, kind: str, show_progress: bool,
-            run_params: dict[str, object], stop_requested: Any = None) -> Any:
+            run_params: dict[str, object], stop_requested: Any = None,
+            progress_prefix: str = "") -> Any:
     """Run the practice plan on a fresh PyBullet cell; the recording is closed in any case."""
     from skilllang.runtime import RunOptions, practice_plan, run_program
 
     options = RunOptions(practice=practice, seed=seed, stop_requested=stop_requested)
     total = len(practice_plan(program, practice))
-    progress = ProgressLine(total, show_progress)
+    progress = ProgressLine(total, show_progress, progress_prefix)
     recorder = None
     cell = new_cell(gui)
     try:
@@ -360,7 +362,7 @@ def deferred_interrupts(received: list[int]) -> Any:
             signal.signal(sig, previous if previous is not None else signal.SIG_DFL)
 
 
-def _guarded(prog: str, fn: Any, args: argparse.Namespace) -> int:
+def guarded(prog: str, fn: Any, args: argparse.Namespace) -> int:
     """Run a command body; user errors print one message, never a traceback. A SIGTERM
     exits 143 (128 + 15) after the same close-out as a Ctrl-C (130)."""
     received: list[int] = []
@@ -398,7 +400,7 @@ def run_guarded(prog: str, fn: Any, args: argparse.Namespace) -> int:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    return _guarded("run", _run, args)
+    return guarded("run", _run, args)
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -474,7 +476,7 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
-    return _guarded("compare", _compare, args)
+    return guarded("compare", _compare, args)
 
 
 def _compare(args: argparse.Namespace) -> int:

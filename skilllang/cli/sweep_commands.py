@@ -1,0 +1,184 @@
+"""The command that runs a skill over several seeds and reports its success rate: sweep."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+from skilllang.cli.run_commands import (
+    EXIT_FAILED,
+    EXIT_INTERRUPTED,
+    EXIT_OK,
+    EXIT_USAGE,
+    MAX_SEED,
+    CommandError,
+    check_outputs,
+    execute,
+    guarded,
+    load_program,
+    load_scene,
+    positive_int,
+    writable_file,
+)
+
+MAX_SEEDS = 1000  # a sweep is a list of whole runs: a typo such as 0-99999 is refused
+
+
+def seed_list(text: str) -> list[int]:
+    """`0-7`, `0,3,5` or a mix (`0-3,9`): the seeds in the order given, each once."""
+    seeds: list[int] = []
+    for part in text.split(","):
+        part = part.strip()
+        lo, dash, hi = part.partition("-")
+        try:
+            a = int(lo)
+            b = int(hi) if dash else a
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"expected seeds such as 0-7 or 0,3,5, got {text!r}") from None
+        if not (0 <= a <= MAX_SEED and 0 <= b <= MAX_SEED):
+            raise argparse.ArgumentTypeError(f"seeds are 0 to {MAX_SEED}, got {part!r}")
+        if b < a:
+            raise argparse.ArgumentTypeError(f"a range goes upwards: {part!r}")
+        if b - a + 1 + len(seeds) > MAX_SEEDS:
+            raise argparse.ArgumentTypeError(f"at most {MAX_SEEDS} seeds in one sweep")
+        seeds += [s for s in range(a, b + 1) if s not in seeds]
+    return seeds
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add this module's subcommands; each sets `func(args) -> exit code`."""
+    sw = sub.add_parser(
+        "sweep",
+        help="run a skill once per seed and report its success rate",
+        description="Run SKILL as `skilllang run` does, once for each seed (each run learns "
+        "from the skill's own vertices, or --load's, on a fresh cell), and print one row per "
+        "seed with its last practice step's figures, then the success rate. Exit 0 if every "
+        "seed succeeded, 1 if any failed.",
+    )
+    sw.add_argument("skill", type=Path, help="the .skill file")
+    sw.add_argument("--seeds", type=seed_list, default=seed_list("0-4"), metavar="SEEDS",
+                    help="seeds such as 0-7, 0,3,5 or 0-3,9 (default 0-4)")
+    sw.add_argument("--scenario", metavar="NAME|FILE", help="scenario name or TOML file")
+    sw.add_argument("--practice", type=positive_int, metavar="N",
+                    help="practice steps per seed (default: the curriculum, then the main "
+                    "task once)")
+    sw.add_argument("--load", type=Path, metavar="VERTICES",
+                    help="every seed starts from these saved vertices")
+    sw.add_argument("--record-dir", type=Path, metavar="DIR",
+                    help="write each seed's recording to DIR/<skill>-seed<S>.rrd (default: "
+                    "no recordings)")
+    sw.add_argument("--json", action="store_true",
+                    help="print the seeds' summaries as one JSON object")
+    sw.set_defaults(func=cmd_sweep)
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    return guarded("sweep", _sweep, args)
+
+
+def recording_for(args: argparse.Namespace, seed: int) -> Path | None:
+    if args.record_dir is None:
+        return None
+    return args.record_dir / f"{args.skill.stem}-seed{seed}.rrd"
+
+
+def _sweep(args: argparse.Namespace) -> int:
+    from skilllang.fuzzy import VertexFileError, load_vertices
+    from skilllang.runtime import fuzzy_laws
+
+    program = load_program(args.skill)
+    scenario = load_scene(args.scenario, program)
+    vertices = None
+    if args.load is not None:
+        shapes = {n: s.controller.vertices.shape for n, s in program.controllers.items()}
+        try:
+            vertices = load_vertices(args.load, program.source_hash, shapes)
+        except VertexFileError as exc:
+            raise CommandError(str(exc)) from None
+    if args.record_dir is not None:
+        if args.record_dir.exists() and not args.record_dir.is_dir():
+            raise CommandError(f"--record-dir {args.record_dir} is not a directory",
+                               EXIT_USAGE)
+        for seed in args.seeds:  # all checked before the first run
+            path = recording_for(args, seed)
+            check_outputs(args.skill, path)
+            writable_file(path, "--record-dir", "run.rrd")
+    tty = sys.stderr.isatty() and not args.json
+    results = []
+    for i, seed in enumerate(args.seeds):
+        params = {"skill": str(args.skill), "source_hash": program.source_hash,
+                  "scenario": scenario.name, "seed": seed, "practice": args.practice,
+                  "controller": "fuzzy", "load": str(args.load) if args.load else None,
+                  "sweep": args.seeds}
+        result = execute(program, scenario, practice=args.practice, seed=seed, gui=False,
+                         record=recording_for(args, seed),
+                         laws=fuzzy_laws(program, vertices), kind="fuzzy",
+                         show_progress=tty, run_params=params,
+                         stop_requested=args.stop_requested,
+                         progress_prefix=f"seed {seed} ({i + 1}/{len(args.seeds)}): ")
+        results.append(result)
+        if result.interrupted:
+            break
+    done = [r for r in results if not r.interrupted]
+    succeeded = sum(r.success for r in done)
+    if args.json:
+        print(json.dumps({
+            "skill": str(args.skill), "scenario": scenario.name, "seeds": args.seeds,
+            "success": bool(done) and succeeded == len(args.seeds),
+            "succeeded": succeeded, "completed": len(done),
+            "success_rate": succeeded / len(done) if done else None,
+            "interrupted": len(done) < len(results),
+            "runs": [r.to_dict() for r in results],
+            "warnings": program.warnings.headlines(),
+        }))
+    else:
+        print(sweep_table(program.name, scenario.name, results))
+    if len(done) < len(results):
+        last = results[-1]
+        print(f"skilllang sweep: seed {last.seed}, {last.cause}", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    return EXIT_OK if succeeded == len(args.seeds) else EXIT_FAILED
+
+
+def _fmt3(values: dict[str, float]) -> str:
+    return " ".join(f"{values[a]:6.2f}" for a in "xyz")
+
+
+def sweep_table(skill: str, scenario: str, results: list[Any]) -> str:
+    """One row per seed (its last practice step), the causes of failures, the success rate."""
+    head = (f"{'seed':>6} {'ok':<3} {'steps':>5} {'sim s':>7} {'regr':>4}  "
+            f"{'RMS err x/y/z N':^20}  {'peak err x/y/z N':^20}")
+    lines = [f"{skill} on {scenario}, {len(results)} seed{'' if len(results) == 1 else 's'}: "
+             "each run learns anew; the figures are its last practice step's", head,
+             "-" * len(head)]
+    for r in results:
+        steps = r.practice
+        ok = sum(p.success for p in steps)
+        if not steps:
+            lines.append(f"{r.seed:>6} {'NO':<3} {'0/0':>5}")
+            continue
+        last = steps[-1].to_dict()
+        lines.append(
+            f"{r.seed:>6} {'yes' if r.success else 'NO':<3} {f'{ok}/{len(steps)}':>5} "
+            f"{last['sim_time_s']:7.2f} {last['regrasps']:>4}  "
+            f"{_fmt3(last['rms_force_error_n'])}  {_fmt3(last['peak_force_error_n'])}")
+    for r in results:
+        if r.cause:
+            lines.append(f"seed {r.seed} {'stopped' if r.interrupted else 'failed'}: {r.cause}")
+    done = [r for r in results if not r.interrupted]
+    succeeded = sum(r.success for r in done)
+    if done:
+        lines.append(f"success: {succeeded} of {len(done)} seeds "
+                     f"({100.0 * succeeded / len(done):.0f}%)")
+        good = [r.practice[-1].to_dict()["rms_force_error_n"] for r in done if r.success]
+        if good:
+            worst = {a: max(g[a] for g in good) for a in "xyz"}
+            mean = {a: sum(g[a] for g in good) / len(good) for a in "xyz"}
+            lines.append("RMS err x/y/z over the successful seeds' last steps: mean "
+                         f"{'/'.join(f'{mean[a]:.2f}' for a in 'xyz')} N, worst "
+                         f"{'/'.join(f'{worst[a]:.2f}' for a in 'xyz')} N")
+    return "\n".join(lines)

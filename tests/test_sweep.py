@@ -1,0 +1,104 @@
+"""`skilllang sweep`: one run per seed on the real cell, the same runs `run --seed` makes."""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+
+import pytest
+
+from skilllang.cli import main
+from skilllang.cli.sweep_commands import seed_list
+from skilllang.record import load_recording
+
+# Holds still and fails if the x force reads over 0.2 N: on `uncertain` (sensor offset and
+# noise drawn from the seed) that depends on the seed.
+OFFSET = """skill offset
+task t
+    hold bolt_hand for 0.3 s
+        fail if force(bolt_hand, x) > 0.2 N as offset
+main t
+"""
+
+
+def cli_json(argv: list[str]) -> tuple[int, dict]:
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        code = main(argv)
+    return code, json.loads(out.getvalue())
+
+
+@pytest.fixture(scope="module")
+def offset_skill(tmp_path_factory):
+    path = tmp_path_factory.mktemp("sweep") / "offset.skill"
+    path.write_text(OFFSET)
+    return path
+
+
+@pytest.fixture(scope="module")
+def swept(offset_skill) -> tuple[int, dict]:
+    return cli_json(["sweep", str(offset_skill), "--seeds", "0-2", "--scenario", "uncertain",
+                     "--json"])
+
+
+def test_each_seed_is_the_run_that_run_makes_with_that_seed(swept, offset_skill, tmp_path):
+    code, doc = swept
+    assert doc["seeds"] == [0, 1, 2] and len(doc["runs"]) == 3
+    for seed, run in zip(doc["seeds"], doc["runs"], strict=True):
+        _, alone = cli_json(["run", str(offset_skill), "--seed", str(seed), "--scenario",
+                             "uncertain", "--json", "--record", str(tmp_path / "r.rrd")])
+        assert run["seed"] == seed
+        assert run["success"] == alone["success"] and run["cause"] == alone["cause"]
+        assert run["practice"] == alone["practice"]
+
+
+def test_a_failing_seed_makes_the_sweep_fail_and_is_counted(swept) -> None:
+    code, doc = swept
+    outcomes = [r["success"] for r in doc["runs"]]
+    assert True in outcomes and False in outcomes  # the skill is seed-dependent here
+    assert doc["succeeded"] == sum(outcomes) and doc["completed"] == 3
+    assert doc["success_rate"] == pytest.approx(sum(outcomes) / 3)
+    assert doc["success"] is False and code == 1
+
+
+def test_the_table_has_a_row_per_seed_the_causes_and_the_rate(offset_skill, capsys) -> None:
+    code = main(["sweep", str(offset_skill), "--seeds", "0-2", "--scenario", "uncertain"])
+    out = capsys.readouterr().out
+    assert code == 1
+    rows = [line.split() for line in out.splitlines() if line[:6].strip().isdigit()]
+    assert [r[0] for r in rows] == ["0", "1", "2"]
+    failed = [r[0] for r in rows if r[1] == "NO"]
+    assert failed and len(failed) < 3
+    for seed in failed:
+        assert f"seed {seed} failed: phase 'hold' (hold at {offset_skill}:3:5): fail guard " \
+               "'offset' fired" in out
+    ok = 3 - len(failed)
+    assert f"success: {ok} of 3 seeds ({100 * ok / 3:.0f}%)" in out
+
+
+def test_every_seed_succeeding_exits_0_and_recordings_go_one_per_seed(tmp_path,
+                                                                      capsys) -> None:
+    skill = tmp_path / "still.skill"
+    skill.write_text("skill still\ntask t\n    hold bolt_hand for 0.2 s\nmain t\n")
+    folder = tmp_path / "recs"
+    code = main(["sweep", str(skill), "--seeds", "3,1", "--record-dir", str(folder)])
+    out = capsys.readouterr().out
+    assert code == 0 and "success: 2 of 2 seeds (100%)" in out
+    assert sorted(p.name for p in folder.iterdir()) == ["still-seed1.rrd", "still-seed3.rrd"]
+    for seed in (1, 3):
+        rec = load_recording(folder / f"still-seed{seed}.rrd")
+        assert rec.params["seed"] == seed and rec.summary["success"] is True
+
+
+def test_seed_lists() -> None:
+    assert seed_list("0-3,9") == [0, 1, 2, 3, 9]
+    assert seed_list("5") == [5]
+    assert seed_list("2,0-2") == [2, 0, 1]  # in the order given, each once
+
+
+@pytest.mark.parametrize("seeds", ["3-1", "a", "0-5000", "-1", "1,,2"])
+def test_bad_seed_lists_are_usage_errors(seeds, offset_skill, capsys) -> None:
+    assert main(["sweep", str(offset_skill), "--seeds", seeds]) == 2
+    err = capsys.readouterr().err
+    assert "--seeds" in err and "Traceback" not in err
