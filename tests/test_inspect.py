@@ -187,3 +187,16 @@ def test_output_into_a_closed_pipe_stops_quietly_with_141(recorded) -> None:
         os.close(write_end)
     assert proc.returncode == 141
     assert proc.stderr == ""
+
+
+def test_inspect_shows_the_learning_curve_of_the_recording(recorded, capsys) -> None:
+    """Fig. 4a in numbers: per key, one mean-squared force error per practice step, as the
+    recording holds it (for the learning arm: its RMS of the run's summary, squared)."""
+    rrd, doc = recorded
+    code, out, _ = inspect([str(rrd), "--json"], capsys)
+    curve = json.loads(out)["mse_force_n2"]["bolt_hand.z"]
+    rms = [p["per_arm"]["bolt_hand"]["rms_force_error_n"]["z"] for p in doc["practice"]]
+    assert curve == pytest.approx([r * r for r in rms], rel=1e-9)
+    code, out, _ = inspect([str(rrd)], capsys)
+    row = next(line for line in out.splitlines() if line.strip().startswith("bolt_hand.z"))
+    assert [float(v) for v in row.split()[1:]] == pytest.approx(curve, rel=5e-3)  # 3 digits

@@ -175,6 +175,8 @@ def _inspect(args: argparse.Namespace) -> int:
             "params": rec.params,
             "summary": doc,
             "events": events,
+            "mse_force_n2": {k: [curve[i] for i in sorted(curve)]
+                             for k, curve in rec.mse_force().items()},
             "signals": signals,
         }))
         return EXIT_OK
@@ -195,6 +197,12 @@ def _inspect(args: argparse.Namespace) -> int:
     print(summary_table(doc))
     if not steps:
         print("(no practice step completed)")
+    curves = rec.mse_force()
+    if curves and len(steps) > 1:  # seed 000 Fig. 4a, in numbers
+        print("learning curve: mean-squared force error per practice step, N^2")
+        width = max(len(k) for k in curves)
+        for key, curve in curves.items():
+            print(f"  {key:<{width}}  " + "  ".join(f"{curve[i]:7.3g}" for i in sorted(curve)))
     if args.events:
         print()
         print(f"{'step':>4} {'sim s':>8}  what")
