@@ -144,6 +144,20 @@ def test_si_conversion_and_phase_params() -> None:
     assert (seated.op, seated.label, seated.outcome) == ("abs>", "seated", "done")
     assert [(s.name, s.task, s.learn, s.repeat) for s in program.curriculum] == [
         ("one", "other", ("ZCtl",), 2), ("two", "screw", ("ZCtl", "RCtl"), 1)]
+    assert not any(s.settle for s in program.curriculum)
+
+
+def test_a_stage_can_repeat_until_settled_and_keeps_the_digest_of_one_that_cannot() -> None:
+    """`repeat 4 until settled` compiles to settle=True (at most 4 steps); the flag stays out
+    of the digest while False, so the skills written before it keep their hashes."""
+    from skilllang.compile.digest import digest
+
+    settling = compile_source(mutate("learn ZCtl repeat 2", "learn ZCtl repeat 4 until settled"),
+                              "t.skill")
+    stage = settling.curriculum[0]
+    assert (stage.repeat, stage.settle) == (4, True)
+    assert "settle" not in digest(compile_source(BASE, "t.skill").curriculum[0])
+    assert digest(stage)["settle"] is True
 
 
 def test_rule_table_core_zero_and_marginal_copies() -> None:
@@ -229,6 +243,8 @@ def test_rule_b_gamma_in_si() -> None:
         ("controller ZCtl: MoveZ", "controller ZCtl: FzErr", r"undefined output 'FzErr'"),
         ("learn ZCtl repeat 2", "learn ZCtl repeat 0",
          r"repeat must be between 1"),
+        ("learn ZCtl repeat 2", "learn ZCtl repeat 1 until settled",
+         r"stage one: 'repeat 1 until settled' runs at most once, so nothing can settle"),
         ("learn rule a rate 0.5 deg/(N*m)", "learn rule b rate 0.5 deg/(N*m) gamma -0.2 N*m/mm^3",
          r"anti-drift gamma must not be negative"),
         ("min 0.001 mm/N", "min 0.05 mm/N", r"learning min must not exceed the rate"),

@@ -178,6 +178,23 @@ def test_transport_internal_force_falls_over_practice_steps(tmp_path) -> None:
     assert all(b <= a * 1.02 for a, b in zip(mse, mse[1:], strict=False))  # no relapse
 
 
+def test_transport_practises_until_its_internal_force_stops_falling() -> None:
+    """`repeat 8 until settled` (method.md section 4): the stage ends at the first step whose
+    mean-squared internal force along x (what BoltX and NutX correct) fell by less than 5%,
+    before its 8 steps, and the main task follows."""
+    result = run_skill("transport", None)
+    assert result.success, result.cause
+    stages = [p.stage for p in result.practice]
+    carry = stages.count("carry")
+    assert 2 <= carry < 8 and stages == ["carry"] * carry + ["main"]
+    errors = [p.force["bolt_hand"].mse()["x"] + p.force["nut_hand"].mse()["x"]
+              for p in result.practice[:carry]]
+    print("transport: MSE along x per carry step (N^2):", [round(e, 4) for e in errors])
+    falls = [b / a for a, b in zip(errors, errors[1:], strict=False)]
+    assert all(f <= 0.95 for f in falls[:-1]) and falls[-1] > 0.95
+    assert any(f"stage carry settled after {carry} of 8 steps" in n for n in result.notes)
+
+
 def grind_contact_force(rrd: Path, step: int) -> np.ndarray:
     """Both hands' z force over the contact phase of a practice step, after its first second
     (the contact transient)."""

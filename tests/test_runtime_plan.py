@@ -29,7 +29,7 @@ from skilllang.runtime import (
     practice_plan,
     summary_table,
 )
-from skilllang.runtime.plan import experience
+from skilllang.runtime.plan import experience, learning_error, next_step, settled
 from skilllang.runtime.summary import side_by_side
 
 SPAN = SourceSpan("t.skill", 1, 1)
@@ -71,6 +71,46 @@ def test_plan_runs_the_curriculum_first_then_the_main_task() -> None:
     # the rate schedule counts each controller's own practice
     assert [experience(longer, i, "X") for i in range(6)] == [0, 0, 0, 1, 2, 3]
     assert [experience(longer, i, "Z") for i in range(6)] == [0, 1, 2, 2, 3, 4]
+
+
+def walk(prog: Program, practice: int | None, errors: list[float]) -> list[str]:
+    """The stages next_step runs when the steps' error along bolt_hand z (what Z corrects)
+    goes as `errors` (one per step, the last repeated), x and y being noise to ignore."""
+    done: list = []
+    while (step := next_step(prog, practice, done)) is not None:
+        e = errors[min(len(done), len(errors) - 1)]
+        done.append((step, {"bolt_hand.z": e, "bolt_hand.x": 100.0 * (len(done) % 2),
+                            "bolt_hand.y": 7.0}))
+        assert len(done) < 50
+    return [s.stage for s, _ in done]
+
+
+def test_a_stage_until_settled_ends_when_its_error_stops_falling() -> None:
+    cur = (Stage("z", "z_only", ("Z",), repeat=6, settle=True), Stage("x", "z_only", ("X",)))
+    # falls 50%, then 2% (< 5%): settled after the third step
+    assert walk(program(cur), None, [1.0, 0.5, 0.49]) == ["z", "z", "z", "x", "main"]
+    # falls 10% every step: all six
+    assert walk(program(cur), None, [0.9 ** k for k in range(10)]) == ["z"] * 6 + ["x", "main"]
+    # rises: settled after two
+    assert walk(program(cur), None, [1.0, 1.2]) == ["z", "z", "x", "main"]
+    # --practice N: N steps still, the main task repeating after the curriculum
+    assert walk(program(cur), 7, [1.0, 0.5, 0.49]) == ["z", "z", "z", "x", "main", "main",
+                                                       "main"]
+    assert walk(program(cur), 2, [1.0, 0.99]) == ["z", "z"]
+    # without `until settled` the error does not matter
+    plain = (Stage("z", "z_only", ("Z",), repeat=3),)
+    assert walk(program(plain), None, [1.0, 1.0]) == ["z", "z", "z", "main"]
+    # the longest plan (the progress total) is the one that never settles
+    assert [s.stage for s in practice_plan(program(cur), None)] == ["z"] * 6 + ["x", "main"]
+
+
+def test_the_settling_error_is_along_what_the_stage_learns() -> None:
+    prog = program()
+    mse = {"bolt_hand.x": 1.0, "bolt_hand.y": 2.0, "bolt_hand.z": 4.0}
+    assert learning_error(prog, ("Z",), mse) == 4.0
+    assert learning_error(prog, ("Z", "X"), mse) == 5.0
+    assert learning_error(prog, (), mse) == 7.0  # nothing translates: all of it
+    assert settled([1.0, 0.96]) and not settled([1.0, 0.94]) and not settled([1.0])
 
 
 def test_plan_rejects_zero_steps() -> None:

@@ -183,6 +183,19 @@ def test_a_stage_learning_a_controller_its_task_never_activates_warns_at_the_nam
     assert warned(active) == []
 
 
+def test_a_stage_repeating_until_settled_that_learns_nothing_warns_at_until() -> None:
+    active = STAGED.replace("    wait for 1 s\n", "    hold bolt_hand for 1 s using C\n")
+    settling = active.replace("stage s: task u learn C", "stage s: task u learn C repeat 4 "
+                              "until settled")
+    assert warned(settling) == []
+    idle = active.replace("stage s: task u learn C", "stage s: task u repeat 4 until settled")
+    line = line_of(idle, "    stage s")
+    col = idle.splitlines()[line - 1].index("until settled") + 1
+    assert warned(idle) == [(line, col, "stage s repeats until settled but learns no controller",
+                             "nothing learns to lower its force error: name the controllers "
+                             "with 'learn', or give a plain 'repeat N'")]
+
+
 def test_a_controller_active_only_in_approach_learns_nothing_there() -> None:
     text = STAGED.replace("    wait for 1 s\n", "    approach bolt_hand speed 1 mm/s using C\n"
                           "        until force(bolt_hand, z) < -1 N\n")

@@ -1001,10 +1001,17 @@ class Compiler:
             n = self.count(decl.repeat, f"stage {decl.name.text}: repeat", 1)
             ok &= n is not None
             repeat = n or 1
+            if decl.settle is not None and n is not None and n < 2:
+                self.error(decl.repeat.span, f"stage {decl.name.text}: 'repeat {n} until "
+                           "settled' runs at most once, so nothing can settle",
+                           "a stage settles when a step's force error is compared with the "
+                           "step's before it: repeat at least 2")
+                ok = False
         if not ok:
             return None
         return P.Stage(decl.name.text, decl.task.text, tuple(dict.fromkeys(c.text for c in
-                       decl.learn)), repeat, self.source_span(decl.span))
+                       decl.learn)), repeat, self.source_span(decl.span),
+                       settle=decl.settle is not None)
 
     # ---- the file ------------------------------------------------------------------------
     def program(self) -> P.Program | None:

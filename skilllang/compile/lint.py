@@ -161,8 +161,13 @@ class Linter:
                table: SequenceTable, active: set[str],
                learns: dict[str, ast.LearnClause]) -> None:
         """A stage learning a controller its task never activates where controllers learn:
-        the stage teaches it nothing (and may still halve its rate)."""
+        the stage teaches it nothing (and may still halve its rate). A stage that repeats
+        until settled and learns nothing: nothing lowers its error."""
         for stage in stages:
+            if stage.settle is not None and not stage.learn:
+                self.warn_at(stage.settle, f"stage {stage.name.text} repeats until settled but "
+                          "learns no controller", "nothing learns to lower its force error: "
+                          "name the controllers with 'learn', or give a plain 'repeat N'")
             task = tasks.get(stage.task.text)
             if task is None:
                 continue  # an undefined task is an error of its own

@@ -212,13 +212,15 @@ class Task:
 
 @dataclass(frozen=True)
 class Stage:
-    """One step of the learning curriculum: run `task` `repeat` times learning only `learn`."""
+    """One step of the learning curriculum: run `task` `repeat` times learning only `learn`
+    (with `settle`, at most `repeat` times: fewer once its force error stops falling)."""
 
     name: str
     task: str
     learn: tuple[str, ...]  # controller names whose vertices are updated in this stage
     repeat: int = 1
     span: SourceSpan | None = None
+    settle: bool = False  # `repeat N until settled` (runtime/plan.py says when it is)
 
 
 @dataclass(frozen=True)

@@ -160,5 +160,6 @@ def show_program(program: Program, only: tuple[str, ...] = ()) -> str:
         lines.append(f"task {task.name}: {phases}{term}")
     for stage in program.curriculum:
         learn = ", ".join(stage.learn) or "nothing"
-        lines.append(f"stage {stage.name}: task {stage.task} x{stage.repeat}, learns {learn}")
+        times = f"up to x{stage.repeat} until settled" if stage.settle else f"x{stage.repeat}"
+        lines.append(f"stage {stage.name}: task {stage.task} {times}, learns {learn}")
     return "\n".join(lines) + "\n"

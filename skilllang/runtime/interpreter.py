@@ -38,7 +38,14 @@ from skilllang.runtime.motion import (
     spiral_radius,
     straight_increment,
 )
-from skilllang.runtime.plan import PlannedStep, experience, practice_plan
+from skilllang.runtime.plan import (
+    SETTLED_FALL,
+    PlannedStep,
+    experience,
+    learning_error,
+    next_step,
+    settled,
+)
 from skilllang.runtime.signals import ArmReading, desired_wrench, non_finite, read_signal
 from skilllang.runtime.summary import Event, ForceStats, PracticeResult, RunResult
 
@@ -739,15 +746,16 @@ def run_program(
     `laws` are updated in place (learning); `RunResult.completed_vertices` holds the vertices
     after the last step that completed, which is what `--save` writes. Ctrl-C inside a step
     ends it like an abort and then raises RunInterrupted carrying the run so far."""
-    plan = practice_plan(program, options.practice)
     result = RunResult(program.name, scenario.name, options.seed, controller_kind)
     started = wallclock.perf_counter()
     scene_logged = False
-    for planned in plan:
+    done: list[tuple[PlannedStep, dict[str, float]]] = []  # each with its MSE per arm.axis
+    while (planned := next_step(program, options.practice, done)) is not None:
         task = program.tasks.get(planned.task)
         if task is None:
             raise ValueError(f"practice step {planned.index} names no task {planned.task!r}")
-        exp = {n: experience(plan, planned.index, n) for n in program.controllers}
+        ran = [p for p, _ in done]
+        exp = {n: experience(ran, planned.index, n) for n in program.controllers}
         step = PracticeStep(program, task, planned, cell, laws, options, recorder, on_progress)
         res = step.run(scenario, options.seed, exp)
         if recorder is not None and not scene_logged:
@@ -755,18 +763,38 @@ def run_program(
             scene_logged = True
         result.physics_steps += cell.physics_steps()
         result.practice.append(res)
+        mse = {f"{arm}.{axis}": v for arm, stats in res.force.items()
+               for axis, v in stats.mse().items()}
         if recorder is not None:
             surfaces = _surfaces(step, laws, planned)
-            mse = {f"{arm}.{axis}": v for arm, stats in res.force.items()
-                   for axis, v in stats.mse().items()}
             recorder.end_practice(planned.index, res.to_dict(), mse, surfaces)
         if not res.success:
             break
         result.completed_vertices = learned_vertices(laws)
+        done.append((planned, mse))
+        note = settle_note(program, done)
+        if note is not None:
+            result.notes.append(note)
     result.wall_time_s = wallclock.perf_counter() - started
     if result.interrupted:
         raise RunInterrupted(result)
     return result
+
+
+def settle_note(program: Program, done: list[tuple[PlannedStep, dict[str, float]]]
+                ) -> str | None:
+    """What to tell the user when the last step settled its stage before its repeat count."""
+    last = done[-1][0]
+    if not last.settle:
+        return None
+    stage = program.curriculum[last.stage_index]
+    errors = [learning_error(program, stage.learn, m) for p, m in done
+              if p.stage_index == last.stage_index]
+    if not settled(errors) or len(errors) >= stage.repeat:
+        return None
+    return (f"stage {stage.name} settled after {len(errors)} of {stage.repeat} steps: the "
+            f"mean-squared force error its controllers correct went {errors[-2]:.3g} -> "
+            f"{errors[-1]:.3g} N^2, less than {SETTLED_FALL:.0%} lower")
 
 
 def _surfaces(step: PracticeStep, laws: dict[str, ControlLaw],

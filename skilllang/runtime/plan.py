@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 from skilllang.compile.program import Program
@@ -13,6 +14,14 @@ class PlannedStep:
     stage: str  # curriculum stage name, or "main" for the main task
     task: str
     learn: tuple[str, ...]  # controllers whose vertices are updated in this step
+    stage_index: int = -1  # position of its stage in the curriculum; -1 for the main task
+    settle: bool = False  # its stage repeats `until settled`
+
+
+# A stage that repeats `until settled` ends once a step's mean-squared force error fell by less
+# than this fraction of the step's before it, or rose (method.md section 4: practice steps
+# repeat until the mean-squared force error stops falling).
+SETTLED_FALL = 0.05
 
 
 def learnable(program: Program) -> tuple[str, ...]:
@@ -20,28 +29,58 @@ def learnable(program: Program) -> tuple[str, ...]:
     return tuple(n for n, s in program.controllers.items() if s.learning is not None)
 
 
-def curriculum_steps(program: Program) -> list[tuple[str, str, tuple[str, ...]]]:
-    """The curriculum expanded by its repeat counts: (stage, task, learn) per practice step."""
-    out: list[tuple[str, str, tuple[str, ...]]] = []
-    for stage in program.curriculum:
-        out.extend([(stage.name, stage.task, tuple(stage.learn))] * max(1, stage.repeat))
-    return out
+def learning_error(program: Program, learn: Sequence[str], mse: Mapping[str, float]) -> float:
+    """A step's mean-squared force error along what the controllers `learn` correct: the sum
+    of `mse` ("arm.axis" -> N^2, as the recording's learning curve has it) over their
+    translations' arm and axis; over all of `mse` if none of them translates (a rotation's
+    error is a torque)."""
+    keys = {f"{o.arm}.{o.axis}" for n in learn if (spec := program.controllers.get(n))
+            is not None and (o := spec.output).motion == "translate"}
+    return float(sum(v for k, v in mse.items() if k in keys or not keys))
 
 
-def practice_plan(program: Program, practice: int | None) -> list[PlannedStep]:
-    """The plan for `practice` steps (None: the default).
+def settled(errors: Sequence[float]) -> bool:
+    """Whether the last of a stage's steps' mean-squared force errors fell by less than
+    SETTLED_FALL of the one before it (two steps at least)."""
+    return len(errors) >= 2 and errors[-1] > (1.0 - SETTLED_FALL) * errors[-2]
 
-    The curriculum runs first, then the main task once with every learnable controller
-    learning: that is the default. With `practice` = N, the first N steps of that sequence run;
-    steps beyond it repeat the main task with every learnable controller learning.
+
+def next_step(program: Program, practice: int | None,
+              done: Sequence[tuple[PlannedStep, Mapping[str, float]]]) -> PlannedStep | None:
+    """The practice step after the steps `done` (each with its mean-squared force error per
+    "arm.axis"), or None when the run is complete.
+
+    The curriculum runs first, each stage `repeat` times (one that repeats `until settled`
+    fewer once it has), then the main task once with every learnable controller learning: that
+    is the default. With `practice` = N, the first N steps of that sequence run; steps beyond it
+    repeat the main task with every learnable controller learning.
     """
     if practice is not None and practice < 1:
         raise ValueError(f"--practice must be at least 1, got {practice}")
-    base = curriculum_steps(program) + [("main", program.main_task, learnable(program))]
-    n = len(base) if practice is None else practice
-    steps = [PlannedStep(i, *base[i]) for i in range(min(n, len(base)))]
-    for i in range(len(steps), n):
-        steps.append(PlannedStep(i, "main", program.main_task, learnable(program)))
+    n = len(done)
+    if practice is not None and n >= practice:
+        return None
+    i = 0
+    for k, stage in enumerate(program.curriculum):
+        errors = []
+        while i < n and done[i][0].stage_index == k:
+            errors.append(learning_error(program, stage.learn, done[i][1]))
+            i += 1
+        if len(errors) < max(1, stage.repeat) and not (stage.settle and settled(errors)):
+            return PlannedStep(n, stage.name, stage.task, tuple(stage.learn), k, stage.settle)
+    if practice is None and n > i:  # the main task has run once
+        return None
+    return PlannedStep(n, "main", program.main_task, learnable(program))
+
+
+def practice_plan(program: Program, practice: int | None) -> list[PlannedStep]:
+    """The longest plan for `practice` steps (None: the default), as `next_step` gives it
+    when no stage settles early: the progress display's total."""
+    steps: list[PlannedStep] = []
+    # an error halving every step never settles
+    while (step := next_step(program, practice,
+                             [(p, {"": 0.5 ** p.index}) for p in steps])) is not None:
+        steps.append(step)
     return steps
 
 

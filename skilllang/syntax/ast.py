@@ -328,6 +328,7 @@ class StageDecl:
     learn: tuple[Ident, ...]
     repeat: Count | None
     span: Span
+    settle: Span | None = None  # `until settled` after the repeat count, where it is written
 
 
 @dataclass(frozen=True)

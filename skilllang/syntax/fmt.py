@@ -226,6 +226,8 @@ def _block(item: ast.Item) -> Block:
                     text += " learn " + ", ".join(c.text for c in s.learn)
                 if s.repeat is not None:
                     text += f" repeat {s.repeat.text}"
+                    if s.settle is not None:
+                        text += " until settled"
                 b.add([" " * INDENT + text], _at(s.span))
     b.pieces.sort(key=lambda p: (p.line, p.column))
     return b

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 from lark import Token, Transformer, v_args
@@ -29,6 +30,14 @@ def _names(children: tuple[Any, ...]) -> tuple[ast.Ident, ...]:
     return tuple(
         ident(c) for c in children if isinstance(c, Token) and c.type not in _KEYWORD_TOKENS
     )
+
+
+@dataclass(frozen=True)
+class _Repeat:
+    """A stage's `repeat N [until settled]`, until the stage callback takes it apart."""
+
+    count: ast.Count | None
+    settle: ast.Span | None
 
 
 @v_args(meta=True, inline=True)
@@ -237,13 +246,17 @@ class ToAst(Transformer):
     def stage_learn(self, meta, *names):
         return _names(names)
 
-    def stage_repeat(self, meta, count):
-        return count
+    def settle(self, meta):
+        return span_of(meta)
+
+    def stage_repeat(self, meta, count, settle=None):
+        return _Repeat(count, settle)
 
     def stage(self, meta, name, task, *rest):
         learn = next((r for r in rest if isinstance(r, tuple)), ())
-        repeat = next((r for r in rest if isinstance(r, ast.Count)), None)
-        return ast.StageDecl(ident(name), ident(task), learn, repeat, span_of(meta))
+        rep = next((r for r in rest if isinstance(r, _Repeat)), _Repeat(None, None))
+        return ast.StageDecl(ident(name), ident(task), learn, rep.count, span_of(meta),
+                             rep.settle)
 
     def curriculum_decl(self, meta, *stages):
         return ast.CurriculumDecl(tuple(stages), span_of(meta))
