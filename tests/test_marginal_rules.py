@@ -54,7 +54,8 @@ SHIPPED_DIGESTS = {
     "screw.skill": "b120ee31aae0bfa17ab4448da725fc5c807eac3568f8674d6eeebac13b43163f",
     "screw_both.skill": "3cfbfa486c918a43da40514999615cfdf382fdc23bdccc99b205359fc3832f50",
     "slot.skill": "7f39bcfb96aa6eeaf25d8a99ad819c6a0a178de250b13a470227264b2ba33a14",
-    "transport.skill": "258cc94bb417ad981fb1c0f2f2ffe0ebc945fd66e451bce49138118c7faea90a",
+    # transport: since its stage repeats "until settled"
+    "transport.skill": "ed8fd4bdca01328caf51e83e4af3c04988315aead56b2e47ea6c247f81da0228",
 }
 
 
