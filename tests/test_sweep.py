@@ -2,11 +2,8 @@
 
 from __future__ import annotations
 
-import contextlib
-import io
-import json
-
 import pytest
+from test_e2e_screw import cli_json  # the CLI's one JSON object, parsed
 
 from skilllang.cli import main
 from skilllang.cli.sweep_commands import seed_list
@@ -20,13 +17,6 @@ task t
         fail if force(bolt_hand, x) > 0.2 N as offset
 main t
 """
-
-
-def cli_json(argv: list[str]) -> tuple[int, dict]:
-    out = io.StringIO()
-    with contextlib.redirect_stdout(out):
-        code = main(argv)
-    return code, json.loads(out.getvalue())
 
 
 @pytest.fixture(scope="module")

@@ -130,6 +130,19 @@ def load_program(path: Path) -> Any:
     return program
 
 
+def start_vertices(path: Path | None, program: Any) -> dict[str, Any] | None:
+    """The vertices of `--load`, checked against the skill (None without it)."""
+    from skilllang.fuzzy import VertexFileError, load_vertices
+
+    if path is None:
+        return None
+    shapes = {n: s.controller.vertices.shape for n, s in program.controllers.items()}
+    try:
+        return load_vertices(path, program.source_hash, shapes)
+    except VertexFileError as exc:
+        raise CommandError(str(exc)) from None
+
+
 def writable_file(path: Path, flag: str, example: str, replaced: bool = False) -> None:
     """Check before a run that `path` can be written (a usage error otherwise, exit 2): not a
     directory, its directory made if missing, and a file can really be created there. A file
@@ -404,18 +417,12 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from skilllang.fuzzy import VertexFileError, load_vertices, save_vertices
+    from skilllang.fuzzy import save_vertices
     from skilllang.runtime import fuzzy_laws, summary_table
 
     program = load_program(args.skill)
     scenario = load_scene(args.scenario, program)
-    vertices = None
-    if args.load is not None:
-        shapes = {n: s.controller.vertices.shape for n, s in program.controllers.items()}
-        try:
-            vertices = load_vertices(args.load, program.source_hash, shapes)
-        except VertexFileError as exc:
-            raise CommandError(str(exc)) from None
+    vertices = start_vertices(args.load, program)
     check_outputs(args.skill, args.record, args.save)
     if args.save is not None:
         # checked before the run, so that a long practice run does not end in a lost save

@@ -21,6 +21,7 @@ from skilllang.cli.run_commands import (
     load_program,
     load_scene,
     positive_int,
+    start_vertices,
     writable_file,
 )
 
@@ -87,18 +88,11 @@ def recording_for(args: argparse.Namespace, seed: int) -> Path | None:
 
 
 def _sweep(args: argparse.Namespace) -> int:
-    from skilllang.fuzzy import VertexFileError, load_vertices
     from skilllang.runtime import fuzzy_laws
 
     program = load_program(args.skill)
     scenario = load_scene(args.scenario, program)
-    vertices = None
-    if args.load is not None:
-        shapes = {n: s.controller.vertices.shape for n, s in program.controllers.items()}
-        try:
-            vertices = load_vertices(args.load, program.source_hash, shapes)
-        except VertexFileError as exc:
-            raise CommandError(str(exc)) from None
+    vertices = start_vertices(args.load, program)
     if args.record_dir is not None:
         if args.record_dir.exists() and not args.record_dir.is_dir():
             raise CommandError(f"--record-dir {args.record_dir} is not a directory",
