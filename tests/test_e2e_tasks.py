@@ -209,10 +209,12 @@ def grind_contact_force(rrd: Path, step: int) -> np.ndarray:
 
 
 def test_grind_holds_minus_5_newton_after_learning(tmp_path) -> None:
-    """-5 N +- 1 N after the curriculum. The skill's map starts close (the same main task run
-    without learning already holds -4.99 N): what learning adds is that the steady offset goes."""
+    """-5 N +- 1 N after the curriculum (seeds 0-7 of the shipped scenario all do). The skill's
+    map starts close (the same main task run without learning already holds -4.99 to -5.01 N):
+    what learning adds is that the steady offset goes. Seed 3 has the largest of seeds 0-7
+    (-5.014 N); seed 0's is under 0.001 N, which leaves nothing to remove."""
     rrd = tmp_path / "grind.rrd"
-    result = run_skill("grind", None, rrd=rrd)
+    result = run_skill("grind", None, rrd=rrd, seed=3)
     assert result.success, result.cause
     total = grind_contact_force(rrd, len(result.practice) - 1)
     print(f"grind contact force after learning: mean {total.mean():.3f} N, "
@@ -220,7 +222,7 @@ def test_grind_holds_minus_5_newton_after_learning(tmp_path) -> None:
     assert total.mean() == pytest.approx(-5.0, abs=1.0)
     assert np.mean(np.abs(total + 5.0) <= 1.0) >= 0.95
     frozen_rrd = tmp_path / "grind_frozen.rrd"
-    frozen = run_skill("grind", 1, rrd=frozen_rrd, learn=False, main_only=True)
+    frozen = run_skill("grind", 1, rrd=frozen_rrd, learn=False, main_only=True, seed=3)
     assert frozen.success, frozen.cause
     untaught = grind_contact_force(frozen_rrd, 0)
     print(f"the same without learning: mean {untaught.mean():.3f} N")
