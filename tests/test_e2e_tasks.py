@@ -61,19 +61,20 @@ def test_hole_search_puts_the_hole_over_the_bolt_in_every_practice_step(tmp_path
         assert truth["ledge.z"] - truth["scene.peg_top"] < 0.006
 
 
-def test_slot_insertion_finds_the_slot_and_pushes_the_block_along_it(tmp_path) -> None:
-    """The slot 3 mm off its nominal place: the block lands on a wall, the spiral finds the
-    gap, the block goes down to the slot's floor and 40 mm along it (cell ground truth)."""
-    scenario = tmp_path / "slot_off.toml"
-    scenario.write_text('name = "slot_off"\ntask = "slot"\n\n[params]\n'
-                        "block_position_error_mm = 3.0\n")
+def test_slot_insertion_finds_the_slot_and_pushes_the_block_along_it() -> None:
+    """The shipped scenario, seed 0: the slot 1.6 mm off its nominal place, the arms' tracking
+    offsets squeezing the ledge, sensor gains, noise and offsets. The block lands on a wall, the
+    spiral finds the gap, the block goes down to the slot's floor and 40 mm along it (cell
+    ground truth). With the contact read from the bolt-hand alone, the squeeze's jolt when the
+    tracking offsets come on (-1.03 N) passed for the contact at once, and the block was pushed
+    along the wall's top, 20 mm up, in a run that said it succeeded."""
     cell = new_cell()
     try:
-        cell.reset(load_scenario(scenario), 0)
+        cell.reset(load_scenario("slot"), 0)
         start = cell.diagnostics()
     finally:
         cell.close()
-    result = run_skill("slot", None, scenario)
+    result = run_skill("slot", None)
     assert result.success, result.cause
     assert len(result.practice) == 3  # the curriculum's two steps, then the main task
     for step in result.practice:
@@ -89,16 +90,17 @@ def test_slot_insertion_finds_the_slot_and_pushes_the_block_along_it(tmp_path) -
         assert abs(truth["scene.slot_y"]) > 0.5e-3
         for arm in step.force.values():
             assert max(arm.peaks().values()) < 2.5  # no wall jammed against
-    # across the slot (sensor x) the controllers learned from zero vertices: the main step's
-    # force error is well below that of the same step with nothing learning
-    frozen = run_skill("slot", 1, scenario, learn=False, main_only=True).practice[0]
-    learned = result.practice[-1]
-    for arm in ("bolt_hand", "nut_hand"):
-        rms = [step.force[arm].rms()["x"] for step in result.practice]
-        print(f"slot, {arm} RMS force error across the slot per practice step "
-              f"{[round(r, 3) for r in rms]}, nothing learning {frozen.force[arm].rms()['x']:.3f}")
-        assert learned.force[arm].rms()["x"] < 0.7 * frozen.force[arm].rms()["x"]
-        assert rms[-1] <= rms[0]
+    # across the slot (sensor x) the controllers learned from zero vertices: in the push along
+    # the slot, where they act, the main step's force error is well below that of the same step
+    # with nothing learning (before it, the tracking offsets' squeeze along the ledge, which
+    # is sensor x too, is left as it is)
+    frozen = run_skill("slot", 1, learn=False, main_only=True).practice[0]
+    rms = [step.phases["move"].rms()["x"] for step in result.practice]
+    untaught = frozen.phases["move"].rms()["x"]
+    print(f"slot, RMS force error across the slot in the push, per practice step "
+          f"{[round(r, 3) for r in rms]}, nothing learning {untaught:.3f}")
+    assert rms[-1] < 0.7 * untaught
+    assert rms[-1] <= rms[0]
 
 
 def test_screwing_with_both_hands_seats_the_bolt_with_both_wrists_turning(tmp_path) -> None:

@@ -45,15 +45,16 @@ VIRTUAL_RULES = ("    IF FzErr IS <hi> THEN MoveZ Big  # every core term of Dist
 
 # The digests (Program.source_hash) of the shipped skills, recorded before virtual terms could
 # be written (screw_both's after the bolt-hand's cross-force controllers left its both-hands
-# phases, hole_search's after its compliance across the bolt, its check going down and rule c;
-# both computed with that code too): vertex files saved from these skills carry them, so a
+# phases, hole_search's after its compliance across the bolt, its check going down and rule c,
+# slot's after its guards read both hands, its first approach held them at 0 N and rule c; all
+# computed with that code too): vertex files saved from these skills carry them, so a
 # change of the compiler must never change them.
 SHIPPED_DIGESTS = {
     "grind.skill": "28234ed39706c44a30c3440ba076805e4847c11bd5d2e9da352f4b4932593543",
     "hole_search.skill": "1654cb4a5e3f25674e8da06b54eac2e6dfca22fa4fd2233fc128dc8f39e3d719",
     "screw.skill": "b120ee31aae0bfa17ab4448da725fc5c807eac3568f8674d6eeebac13b43163f",
     "screw_both.skill": "3cfbfa486c918a43da40514999615cfdf382fdc23bdccc99b205359fc3832f50",
-    "slot.skill": "7f39bcfb96aa6eeaf25d8a99ad819c6a0a178de250b13a470227264b2ba33a14",
+    "slot.skill": "db42e51174c76e39828a80f6327e4027735726ae5682691a318c64e19815c6f9",
     # transport: since its stage repeats "until settled"
     "transport.skill": "ed8fd4bdca01328caf51e83e4af3c04988315aead56b2e47ea6c247f81da0228",
 }
