@@ -61,20 +61,23 @@ def test_hole_search_puts_the_hole_over_the_bolt_in_every_practice_step(tmp_path
         assert truth["ledge.z"] - truth["scene.peg_top"] < 0.006
 
 
-def test_slot_insertion_finds_the_slot_and_pushes_the_block_along_it() -> None:
-    """The shipped scenario, seed 0: the slot 1.6 mm off its nominal place, the arms' tracking
-    offsets squeezing the ledge, sensor gains, noise and offsets. The block lands on a wall, the
-    spiral finds the gap, the block goes down to the slot's floor and 40 mm along it (cell
-    ground truth). With the contact read from the bolt-hand alone, the squeeze's jolt when the
-    tracking offsets come on (-1.03 N) passed for the contact at once, and the block was pushed
-    along the wall's top, 20 mm up, in a run that said it succeeded."""
+# The shipped scenario: the slot off its nominal place (seed 0: 1.6 mm, seed 6: 1.4 mm the other
+# way), the arms' tracking offsets squeezing the ledge (seed 6: the most of seeds 0-7, 1.3 N
+# RMS along sensor x in the spiral), sensor gains, noise and offsets. On seed 0, with the contact
+# read from the bolt-hand alone, the squeeze's jolt when the tracking offsets come on (-1.03 N)
+# passed for the contact at once, and the block was pushed along the wall's top, 20 mm up, in
+# a run that said it succeeded.
+@pytest.mark.parametrize("seed", [0, 6])
+def test_slot_insertion_finds_the_slot_and_pushes_the_block_along_it(seed) -> None:
+    """The block lands on a wall, the spiral finds the gap, the block goes down to the slot's
+    floor and 40 mm along it (cell ground truth)."""
     cell = new_cell()
     try:
-        cell.reset(load_scenario("slot"), 0)
+        cell.reset(load_scenario("slot"), seed)
         start = cell.diagnostics()
     finally:
         cell.close()
-    result = run_skill("slot", None)
+    result = run_skill("slot", None, seed=seed)
     assert result.success, result.cause
     assert len(result.practice) == 3  # the curriculum's two steps, then the main task
     for step in result.practice:
@@ -88,16 +91,18 @@ def test_slot_insertion_finds_the_slot_and_pushes_the_block_along_it() -> None:
         assert abs(truth["ledge.y"] - truth["scene.slot_y"]) <= 0.5 * 0.6e-3 + 1e-4
         # the draw moved the slot sideways by more than its clearance: no straight way in
         assert abs(truth["scene.slot_y"]) > 0.5e-3
-        for arm in step.force.values():
-            assert max(arm.peaks().values()) < 2.5  # no wall jammed against
+        # no wall jammed against, from the first contact on (before it, the squeeze of the
+        # ledge alone reaches 2.8 N on seed 3, in the cycles after the offsets come on)
+        for phase in ("spiral_search", "approach_2", "move"):
+            assert max(step.phases[phase].peaks().values()) < 2.5, phase
     # across the slot (sensor x) the controllers learned from zero vertices: in the push along
     # the slot, where they act, the main step's force error is well below that of the same step
     # with nothing learning (before it, the tracking offsets' squeeze along the ledge, which
     # is sensor x too, is left as it is)
-    frozen = run_skill("slot", 1, learn=False, main_only=True).practice[0]
+    frozen = run_skill("slot", 1, learn=False, main_only=True, seed=seed).practice[0]
     rms = [step.phases["move"].rms()["x"] for step in result.practice]
     untaught = frozen.phases["move"].rms()["x"]
-    print(f"slot, RMS force error across the slot in the push, per practice step "
+    print(f"slot seed {seed}, RMS force error across the slot in the push, per practice step "
           f"{[round(r, 3) for r in rms]}, nothing learning {untaught:.3f}")
     assert rms[-1] < 0.7 * untaught
     assert rms[-1] <= rms[0]
