@@ -62,8 +62,11 @@ def test_mutations_give_success_or_documented_errors(data: bytes) -> None:
         out, err = io.StringIO(), io.StringIO()
         code = check_files([str(path)], out, err)
     assert code in (0, 1)
-    if code == 0:
-        assert out.getvalue().startswith(f"{path}: ok") and not err.getvalue()
+    if code == 0:  # warnings alone never fail a check (e.g. a guard `> -1e308 N` always holds)
+        assert out.getvalue().startswith(f"{path}: ok")
+        for line in err.getvalue().splitlines():
+            assert line.startswith("    ") or (HEAD.match(line) and ": warning: " in line), line
+        assert "Traceback" not in err.getvalue()
         return
     lines = err.getvalue().splitlines()
     assert lines and HEAD.match(lines[0]), err.getvalue()
