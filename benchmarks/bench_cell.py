@@ -5,7 +5,8 @@
 # real-time factor (target >= 10); the last line is one JSON object. The ratio is the median of
 # the rounds' ratios, each round timing the cell and then the bare loop back to back, so a change
 # of machine load between rounds cancels in that round's ratio (as bench_controller does);
-# the ratio of the best times of all rounds is printed too.
+# the ratio of the best times of all rounds is printed too. The command-stream floor replays the
+# cell's own PyBullet commands (joint torques, thread forces, steps) with nothing in between.
 # Run: .venv/bin/python benchmarks/bench_cell.py
 
 from __future__ import annotations
@@ -65,6 +66,44 @@ def scripted_run(cell: PyBulletCell, cycles: int, instrument: bool = False) -> d
     return spent
 
 
+COMMANDS = ("setJointMotorControlArray", "applyExternalForce", "applyExternalTorque",
+            "stepSimulation")
+QUERIES = ("getJointStates", "getJointState", "getBasePositionAndOrientation",
+           "getBaseVelocity", "getLinkState", "getLinkStates")
+
+
+def record_commands(cell: PyBulletCell, cycles: int,
+                    names: tuple[str, ...] = COMMANDS) -> list[tuple[str, tuple, dict]]:
+    """The stream of PyBullet calls named `names` that a scripted run makes."""
+    stream: list[tuple[str, tuple, dict]] = []
+    real = {n: getattr(pb, n) for n in names}
+
+    def recorder(name: str):
+        def call(*args: object, **kwargs: object) -> object:
+            stream.append((name, args, kwargs))
+            return real[name](*args, **kwargs)
+        return call
+
+    for name in names:
+        setattr(pb, name, recorder(name))
+    try:
+        scripted_run(cell, cycles)
+    finally:
+        for name, fn in real.items():
+            setattr(pb, name, fn)
+    return stream
+
+
+def replay(stream: list[tuple[str, tuple, dict]]) -> float:
+    """Send a recorded command stream again, with nothing in between: what the cell would cost
+    if reading the state and computing the next command were free."""
+    calls = [(getattr(pb, n), a, k) for n, a, k in stream]
+    t0 = time.perf_counter()
+    for fn, args, kwargs in calls:
+        fn(*args, **kwargs)
+    return time.perf_counter() - t0
+
+
 def bare_run(cell: PyBulletCell, steps: int) -> float:
     c = cell.client
     t0 = time.perf_counter()
@@ -93,8 +132,23 @@ def main() -> int:
             run = scripted_run(cell, cycles, instrument=True)
             if not parts or run["wall"] < parts["wall"]:
                 parts = run
+        # The floor of any cell that computes its commands between physics steps: its own
+        # command stream alone, replayed against the bare loop of the same scene.
+        cell.reset(scenario, SEED)
+        stream = record_commands(cell, cycles)
+        cell.reset(scenario, SEED)
+        with_reads = record_commands(cell, cycles, COMMANDS + QUERIES)
+        floors, read_floors = [], []
+        for _ in range(ROUNDS):
+            for calls, out in ((stream, floors), (with_reads, read_floors)):
+                cell.reset(scenario, SEED)
+                r = replay(calls)
+                cell.reset(scenario, SEED)
+                out.append(r / bare_run(cell, steps))
     finally:
         cell.close()
+    floor, read_floor = statistics.median(floors), statistics.median(read_floors)
+    reads = sum(1 for n, _, _ in with_reads if n in QUERIES)
     ratio = statistics.median(ratios)
     t_thread, t_physics = parts["thread"], parts["physics"]
     python = max(parts["wall"] - t_thread - t_physics, 0.0)
@@ -108,6 +162,11 @@ def main() -> int:
           f"ratios {min(ratios):.2f}-{max(ratios):.2f}x, best times {t_cell / t_bare:.2f}x); "
           f"the cell's own Python is {python / t_bare:.2f}x the bare loop, its physics "
           f"{t_physics / t_bare:.2f}x")
+    print(f"command-stream floor {floor:.2f}x the bare loop: the cell's own torque and force "
+          f"commands and steps replayed with nothing in between (median of {ROUNDS} rounds, "
+          f"{min(floors):.2f}-{max(floors):.2f}x); with its {reads / steps:.1f} state reads "
+          f"per physics step too {read_floor:.2f}x ({min(read_floors):.2f}-"
+          f"{max(read_floors):.2f}x)")
     print(f"real-time factor     {rtf:.1f}x (target >= 10x)")
     print(json.dumps({
         "overhead_vs_bare": round(ratio, 3),
@@ -116,6 +175,8 @@ def main() -> int:
         "cell_python_vs_bare": round(python / t_bare, 3),
         "cell_physics_vs_bare": round(t_physics / t_bare, 3),
         "realtime_factor": round(rtf, 2),
+        "command_stream_floor_vs_bare": round(floor, 3),
+        "command_and_read_floor_vs_bare": round(read_floor, 3),
         "bare_seconds": round(t_bare, 4),
         "cell_seconds": round(t_cell, 4),
         "thread_seconds": round(t_thread, 4),
