@@ -184,3 +184,25 @@ def test_a_save_over_a_pipe_is_refused_and_leaves_it(tmp_path):
         save_vertices(fifo, HASH, sample())
     assert fifo.exists() and not fifo.is_file()
     assert not list(tmp_path.glob(".fifo.*"))  # no temp file left behind
+
+
+@pytest.mark.parametrize("leaf", ["10" + "0" * 400, "-1" + "0" * 400])
+def test_an_integer_too_large_for_a_float_is_corrupt_not_an_internal_error(tmp_path, leaf):
+    # json reads it as a Python int, which np.array cannot convert (OverflowError)
+    path = tmp_path / "v.json"
+    save_vertices(path, HASH, {"c": np.zeros(2)})
+    path.write_text(path.read_text().replace("0.0,", leaf + ",", 1))
+    with pytest.raises(VertexFileError, match="corrupt vertices for controller 'c'"):
+        load_vertices(path, HASH)
+
+
+@pytest.mark.parametrize("shape", ["2", [2.5], [2.0], [True, True], None, [-2]])
+def test_a_shape_header_that_is_not_a_list_of_whole_numbers_is_corrupt(tmp_path, shape):
+    # int() would have read "2" and 2.5 as the 2 the vertices have
+    path = tmp_path / "v.json"
+    save_vertices(path, HASH, {"c": np.zeros(2)})
+    doc = json.loads(path.read_text())
+    doc["controllers"]["c"]["shape"] = shape
+    path.write_text(json.dumps(doc))
+    with pytest.raises(VertexFileError, match="corrupt vertices for controller 'c'"):
+        load_vertices(path, HASH)

@@ -122,6 +122,14 @@ def _numbers_only(nested: object) -> bool:
     return isinstance(nested, int | float) and not isinstance(nested, bool)
 
 
+def _shape(header: object) -> tuple[int, ...]:
+    """A shape header: a list of whole numbers (int() would take "9" for 9 and 9.5 for 9)."""
+    if not isinstance(header, list) or not all(
+            isinstance(n, int) and not isinstance(n, bool) and n >= 0 for n in header):
+        raise ValueError(f"shape {header!r} is not a list of whole numbers")
+    return tuple(header)
+
+
 def load_vertices(path: str | os.PathLike[str], expected_hash: str,
                   expected_shapes: Mapping[str, tuple[int, ...]] | None = None
                   ) -> dict[str, np.ndarray]:
@@ -142,11 +150,11 @@ def load_vertices(path: str | os.PathLike[str], expected_hash: str,
     out: dict[str, np.ndarray] = {}
     for name, entry in doc["controllers"].items():
         try:
-            shape = tuple(int(n) for n in entry["shape"])
+            shape = _shape(entry["shape"])
             if not _numbers_only(entry["vertices"]):
                 raise ValueError("not numbers")  # np.array would take "0" and true for 0 and 1
             values = np.array(entry["vertices"], dtype=np.float64)
-        except (TypeError, KeyError, ValueError):
+        except (TypeError, KeyError, ValueError, OverflowError):  # 1e999 as an integer
             raise VertexFileError(f"{target}: corrupt vertices for controller {name!r}") from None
         if values.shape != shape:
             raise VertexFileError(f"{target}: corrupt vertices for controller {name!r} "
