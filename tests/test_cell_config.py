@@ -89,6 +89,21 @@ def test_scenario_files_and_their_errors(tmp_path: Path) -> None:
         load_scenario("nope")
     with pytest.raises(CellConfigError, match="not found"):
         load_scenario(tmp_path / "absent.toml")
+    (tmp_path / "dir.toml").mkdir()
+    with pytest.raises(CellConfigError, match="dir.toml: is a directory, not a scenario file"):
+        load_scenario(tmp_path / "dir.toml")
+
+
+@pytest.mark.parametrize("line", ['name = ["a"]', "name = 3", 'name = ""', "task = 5",
+                                  'task = ["screw"]', 'task = " "'])
+def test_a_scenario_name_or_task_that_is_not_a_string_is_an_error(tmp_path: Path,
+                                                                  line: str) -> None:
+    # str() made `name = ["a"]` the scenario "['a']" and `task = 5` the unknown task '5'
+    f = tmp_path / "mine.toml"
+    key = line.split()[0]
+    f.write_text(line + "\n" + ('task = "screw"\n' if key == "name" else ""))
+    with pytest.raises(CellConfigError, match=f"{key} must be a non-empty string"):
+        load_scenario(f)
 
 
 def test_every_parameter_has_a_default_and_a_meaning() -> None:

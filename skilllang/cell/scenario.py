@@ -184,6 +184,9 @@ def _from_toml(path: Path) -> Scenario:
                               "and a [params] table")
     if "task" not in raw:
         raise CellConfigError(f"{path}: missing key 'task' (one of {', '.join(TASKS)})")
+    for key in ("name", "task"):  # str() would make `name = ["a"]` the scenario "['a']"
+        if key in raw and not (isinstance(raw[key], str) and raw[key].strip()):
+            raise CellConfigError(f"{path}: {key} must be a non-empty string, got {raw[key]!r}")
     params = raw.get("params", {})
     if not isinstance(params, dict):
         raise CellConfigError(f"{path}: [params] must be a table of numbers")
@@ -201,6 +204,8 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     """A named scenario ("default", "offset_2mm", "transport", ...) or a scenario TOML file."""
     path = Path(name_or_path)
     if path.suffix == ".toml" or path.is_file():
+        if path.is_dir():
+            raise CellConfigError(f"{path}: is a directory, not a scenario file")
         if not path.is_file():
             raise CellConfigError(f"scenario file not found: {path}")
         return _from_toml(path)
