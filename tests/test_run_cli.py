@@ -339,3 +339,49 @@ def test_a_scenario_file_with_a_misspelt_parameter_is_named_once_with_a_guess(tm
     assert f"skilllang run: scenario '{toml}': unknown parameter(s) sensor_noise_nn (did you " \
            "mean sensor_noise_n?)" in err
     assert "s_typo':" not in err.replace(f"{toml}'", "")  # not also by the name inside it
+
+
+def test_outputs_that_would_overwrite_the_scenario_file_are_refused(tmp_path, capsys) -> None:
+    """`--save my.toml --scenario my.toml` wrote the vertices over the scenario."""
+    skill = tmp_path / "tiny.skill"
+    skill.write_text(TINY)
+    scene = 'task = "screw"\n[params]\ngrasp_offset_mm = 0.5\n'
+    toml = tmp_path / "mine.toml"
+    toml.write_text(scene)
+    code = main(["run", str(skill), "--scenario", str(toml), "--save", str(toml),
+                 "--record", str(tmp_path / "t.rrd")])
+    assert code == 2
+    assert f"skilllang run: --save {toml} is the --scenario file" in capsys.readouterr().err
+    rrd_named = tmp_path / "mine.rrd"  # a scenario file need not end in .toml
+    rrd_named.write_text(scene)
+    for command in ("run", "compare"):
+        code = main([command, str(skill), "--scenario", str(rrd_named),
+                     "--record", str(rrd_named)])
+        assert code == 2
+        assert "is the --scenario file" in capsys.readouterr().err
+    assert toml.read_text() == scene and rrd_named.read_text() == scene
+    assert not (tmp_path / "t.rrd").exists()  # refused before the run
+
+
+@pytest.mark.parametrize("command", ["run", "compare"])
+def test_a_recording_that_is_a_pipe_is_refused_before_the_run(command, tmp_path,
+                                                              capsys) -> None:
+    """The check opened an existing --record for appending: on a pipe that nothing reads the
+    open waited for ever, and a SIGTERM (`timeout`) was only noted for a run that never
+    began."""
+    import os
+    import threading
+
+    skill = tmp_path / "tiny.skill"
+    skill.write_text(TINY)
+    pipe = tmp_path / "live.rrd"
+    os.mkfifo(pipe)
+    codes: list[int] = []
+    thread = threading.Thread(daemon=True, target=lambda: codes.append(main(
+        [command, str(skill), "--record", str(pipe)])))
+    thread.start()
+    thread.join(timeout=30)
+    assert codes == [2], "the command blocked on the pipe or ran"
+    assert f"skilllang {command}: --record {pipe} is a pipe" in capsys.readouterr().err
+    assert pipe.is_fifo()
+

@@ -11,6 +11,7 @@ import os
 import re
 import shutil
 import signal
+import stat
 import sys
 from dataclasses import replace
 from pathlib import Path
@@ -161,6 +162,11 @@ def writable_file(path: Path, flag: str, example: str, replaced: bool = False) -
     if blocked is not None:
         raise CommandError(f"{flag} {path}: cannot write there: {blocked} is a file, not a "
                            "directory", EXIT_USAGE)
+    if path.exists() and stat.S_ISFIFO(path.stat().st_mode):
+        # opening a pipe blocks until something reads it, for ever if nothing does (and the
+        # deferred signals would not stop that wait: not even `timeout` could); and a check
+        # that opened and closed it would end its reader's input before the run began
+        raise CommandError(f"{flag} {path} is a pipe; give a file", EXIT_USAGE)
     try:
         if path.exists():
             with path.open("ab"):
@@ -264,22 +270,37 @@ def default_recording(skill: Path, folder: Path = Path("runs")) -> Path:
                        EXIT_USAGE)
 
 
-def check_outputs(skill: Path, record: Path | None, save: Path | None = None) -> None:
-    """Outputs must not overwrite the skill or each other, and a recording is a .rrd (so that a
-    slip such as `--record my.skill` does not turn a source file into a binary recording)."""
+def scenario_file(scenario: str | None) -> Path | None:
+    """The file `--scenario` names, if it names one (not a shipped scenario's name)."""
+    if scenario is None:
+        return None
+    path = Path(scenario)
+    return path if path.is_file() else None
+
+
+def check_outputs(skill: Path, record: Path | None, save: Path | None = None,
+                  scenario: Path | None = None) -> None:
+    """Outputs must not overwrite the skill, the `--scenario` file or each other, and a
+    recording is a .rrd (so that a slip such as `--record my.skill` does not turn a source file
+    into a binary recording)."""
     from skilllang.cli.lang_commands import same_file as same
 
+    inputs = [(skill, "the skill file itself")]
+    if scenario is not None:  # `--save my.toml --scenario my.toml` would replace the scene
+        inputs.append((scenario, "the --scenario file"))
     if record is not None:
         # a directory is writable_file's to report; a device such as /dev/null is a choice
         special = record.exists() and not record.is_file()
         if record.suffix.lower() != ".rrd" and not special:
             raise CommandError(f"--record {record}: a recording's name must end in .rrd",
                                EXIT_USAGE)
-        if same(record, skill):
-            raise CommandError(f"--record {record} is the skill file itself", EXIT_USAGE)
+        for path, what in inputs:
+            if same(record, path):
+                raise CommandError(f"--record {record} is {what}", EXIT_USAGE)
     if save is not None:
-        if same(save, skill):
-            raise CommandError(f"--save {save} is the skill file itself", EXIT_USAGE)
+        for path, what in inputs:
+            if same(save, path):
+                raise CommandError(f"--save {save} is {what}", EXIT_USAGE)
         if record is not None and same(save, record):
             raise CommandError(f"--save and --record name the same file {save}", EXIT_USAGE)
 
@@ -423,7 +444,7 @@ def _run(args: argparse.Namespace) -> int:
     program = load_program(args.skill)
     scenario = load_scene(args.scenario, program)
     vertices = start_vertices(args.load, program)
-    check_outputs(args.skill, args.record, args.save)
+    check_outputs(args.skill, args.record, args.save, scenario_file(args.scenario))
     if args.save is not None:
         # checked before the run, so that a long practice run does not end in a lost save
         writable_file(args.save, "--save", "vertices.json", replaced=True)
@@ -489,7 +510,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
 def _compare(args: argparse.Namespace) -> int:
     program = load_program(args.skill)
     scenario = load_scene(args.scenario, program)
-    check_outputs(args.skill, args.record)
+    check_outputs(args.skill, args.record, scenario=scenario_file(args.scenario))
     if args.record is not None:
         writable_file(args.record, "--record", "run.rrd")
 
