@@ -385,3 +385,23 @@ def test_a_recording_that_is_a_pipe_is_refused_before_the_run(command, tmp_path,
     assert f"skilllang {command}: --record {pipe} is a pipe" in capsys.readouterr().err
     assert pipe.is_fifo()
 
+
+def test_a_signal_the_caller_ignores_stays_ignored_during_a_run() -> None:
+    """A shell runs `skilllang run ... &` with SIGINT ignored, so that a Ctrl-C meant for the
+    script's foreground job leaves it running; the run's handler took SIGINT back and stopped
+    the background run at its next control cycle."""
+    import signal
+
+    from skilllang.cli.run_commands import deferred_interrupts
+
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        received: list[int] = []
+        with deferred_interrupts(received):
+            assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+            signal.raise_signal(signal.SIGINT)
+            assert callable(signal.getsignal(signal.SIGTERM))  # the other one is handled
+        assert received == []
+        assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+    finally:
+        signal.signal(signal.SIGINT, previous)

@@ -383,7 +383,11 @@ def deferred_interrupts(received: list[int]) -> Any:
     installed = {}
     try:
         for sig in (signal.SIGINT, signal.SIGTERM):
-            installed[sig] = signal.signal(sig, handler)
+            # an ignored signal stays ignored, as Python itself leaves an inherited SIG_IGN of
+            # SIGINT: a shell script's `skilllang run ... &` must not stop at the Ctrl-C meant
+            # for the script's foreground job
+            if signal.getsignal(sig) is not signal.SIG_IGN:
+                installed[sig] = signal.signal(sig, handler)
     except (ValueError, OSError):  # not the main thread: leave the defaults
         for sig, previous in installed.items():
             signal.signal(sig, previous)
