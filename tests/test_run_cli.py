@@ -405,3 +405,19 @@ def test_a_signal_the_caller_ignores_stays_ignored_during_a_run() -> None:
         assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
     finally:
         signal.signal(signal.SIGINT, previous)
+
+
+def test_compare_whose_skill_run_fails_says_why_on_stderr(tmp_path, capsys) -> None:
+    """`compare` exited 1 with nothing on stderr (`run` says `failed: <cause>`), so with
+    --json a script saw an exit code and no reason outside the JSON."""
+    skill = tmp_path / "tiny.skill"
+    failing = TINY.replace("using ZCtl\n", "using ZCtl\n        fail after 0.1 s as too_slow\n")
+    assert failing != TINY
+    skill.write_text(failing)
+    code = main(["compare", str(skill), "--baseline", "none", "--json"])
+    out, err = capsys.readouterr()
+    assert code == 1
+    doc = json.loads(out)  # still the one JSON object on stdout
+    assert doc["skill"]["success"] is False
+    assert "skilllang compare: the skill's run failed: phase 'hold'" in err
+    assert "fail guard 'too_slow' fired" in err

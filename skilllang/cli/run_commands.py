@@ -569,7 +569,10 @@ def _compare(args: argparse.Namespace) -> int:
                               for n, g in tuning.gains.items()))
         if skill.recording:
             print(f"recording: {skill.recording}")
-    return EXIT_OK if skill.success else EXIT_FAILED
+    if not skill.success:  # as `run` says it: exit 1 with no word on stderr reads as a crash
+        _err("compare", f"the skill's run failed: {skill.cause}")
+        return EXIT_FAILED
+    return EXIT_OK
 
 
 def _baseline(args: argparse.Namespace, program: Any, scenario: Any, params: dict[str, object],
