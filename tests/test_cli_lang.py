@@ -295,3 +295,21 @@ def test_check_reports_an_unknown_scenario_with_the_files_other_errors(
     heads = [ln for ln in capsys.readouterr().err.splitlines() if not ln.startswith(" ")]
     assert heads == [f"{skill}:2:10: unknown scenario 'grnd' (did you mean 'grind'?)",
                      f"{skill}:4:16: wait duration: mm is a length (mm), expected a time (s)"]
+
+
+def test_a_closed_stdout_stops_check_quietly_with_141() -> None:
+    """`skilllang check skills | head -1`: the reader goes away; check printed a Python
+    traceback (BrokenPipeError). Here stdout is a pipe whose reader is closed from the start."""
+    import os
+    import subprocess
+    import sys
+
+    read_end, write_end = os.pipe()
+    os.close(read_end)
+    try:
+        proc = subprocess.run([sys.executable, "-m", "skilllang.cli", "check", "skills"],
+                              stdout=write_end, stderr=subprocess.PIPE, text=True, timeout=120)
+    finally:
+        os.close(write_end)
+    assert proc.returncode == 141, proc.stderr
+    assert proc.stderr == ""  # no traceback, no "Exception ignored" at exit

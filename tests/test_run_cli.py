@@ -421,3 +421,25 @@ def test_compare_whose_skill_run_fails_says_why_on_stderr(tmp_path, capsys) -> N
     assert doc["skill"]["success"] is False
     assert "skilllang compare: the skill's run failed: phase 'hold'" in err
     assert "fail guard 'too_slow' fired" in err
+
+
+def test_a_closed_stdout_after_a_run_is_not_an_internal_error(tmp_path, monkeypatch,
+                                                               capsys) -> None:
+    """`skilllang run ... | head -1` reported `internal error: BrokenPipeError` (exit 1) once
+    the reader had gone; it stops quietly with 141 (128 + SIGPIPE), the run's outputs kept."""
+    skill = tmp_path / "tiny.skill"
+    skill.write_text(TINY)
+
+    class ClosedPipe:
+        def write(self, text: str) -> int:
+            raise BrokenPipeError(32, "Broken pipe")
+
+        def flush(self) -> None:
+            pass
+
+    monkeypatch.setattr(sys, "stdout", ClosedPipe())
+    rrd = tmp_path / "t.rrd"
+    code = main(["run", str(skill), "--save", str(tmp_path / "v.json"), "--record", str(rrd)])
+    assert code == 141
+    assert "internal error" not in capsys.readouterr().err
+    assert rrd.stat().st_size > 0 and (tmp_path / "v.json").is_file()

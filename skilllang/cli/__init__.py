@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import sys
 from collections.abc import Sequence
@@ -11,6 +12,7 @@ from collections.abc import Sequence
 EXIT_OK = 0
 EXIT_FAILED = 1  # the file has errors, or the run failed / was aborted
 EXIT_USAGE = 2
+EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE: stdout's reader went away (`| head`)
 
 
 def _version() -> str:
@@ -46,9 +48,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:  # run and compare close out their own runs; this is the rest
         print("skilllang: interrupted", file=sys.stderr)
         return 130
-    except BrokenPipeError:  # stdout's reader quit (`| head`): stop quietly, as cat does
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no error at exit
-        return 141  # 128 + SIGPIPE, what shells report for it
+    except BrokenPipeError:
+        # `skilllang check skills | head -1`: the reader has what it wanted, so stop quietly
+        # as a C program stopped by SIGPIPE does; stdout goes to /dev/null, or the final flush
+        # at exit would report the broken pipe once more
+        with contextlib.suppress(OSError, ValueError, AttributeError):  # no real stdout (tests)
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, sys.stdout.fileno())
+        return EXIT_BROKEN_PIPE
 
 
 def _main(argv: Sequence[str] | None) -> int:

@@ -424,7 +424,7 @@ def run_guarded(prog: str, fn: Any, args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         _err(prog, "interrupted")
         return EXIT_INTERRUPTED
-    except BrokenPipeError:  # e.g. `| head`: the reader has gone, which is no error of ours
+    except BrokenPipeError:  # stdout's reader went away: not an internal error (cli.main)
         raise
     except Exception as exc:  # noqa: BLE001 - the promise is: no traceback for users
         if os.environ.get("SKILLLANG_DEBUG"):
