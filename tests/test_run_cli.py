@@ -443,3 +443,21 @@ def test_a_closed_stdout_after_a_run_is_not_an_internal_error(tmp_path, monkeypa
     assert code == 141
     assert "internal error" not in capsys.readouterr().err
     assert rrd.stat().st_size > 0 and (tmp_path / "v.json").is_file()
+
+
+def test_a_file_named_like_the_skills_scenario_in_the_current_directory_is_not_read(
+        tmp_path, monkeypatch, capsys) -> None:
+    """A skill's `scenario default` (or none, so `default`) is the shipped scenario: a file
+    `./default` (notes, anything) was read as its TOML and ended the run (exit 2)."""
+    skill = tmp_path / "tiny.skill"
+    skill.write_text(TINY)
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "default").write_text("my notes\n")
+    code = main(["run", str(skill), "--practice", "1", "--record", str(tmp_path / "t.rrd")])
+    out, err = capsys.readouterr()
+    assert code == 0, err
+    assert "tiny on default (seed 0, fuzzy)" in out
+    # an explicit --scenario may still name a file, whatever its name
+    assert main(["run", str(skill), "--scenario", "default",
+                 "--record", str(tmp_path / "t.rrd")]) == 2
+    assert "default: not valid TOML" in capsys.readouterr().err

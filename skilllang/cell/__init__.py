@@ -10,7 +10,7 @@ from skilllang.cell.api import (
     VisualShape,
 )
 from skilllang.cell.description import CellConfigError, load_description
-from skilllang.cell.scenario import PARAMS, load_scenario, scenario_names
+from skilllang.cell.scenario import PARAMS, load_scenario, named_scenario, scenario_names
 
 __all__ = [
     "CLOCKWISE",
@@ -25,6 +25,7 @@ __all__ = [
     "VisualShape",
     "load_description",
     "load_scenario",
+    "named_scenario",
     "scenario_names",
 ]
 

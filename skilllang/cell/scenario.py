@@ -209,10 +209,16 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
         if not path.is_file():
             raise CellConfigError(f"scenario file not found: {path}")
         return _from_toml(path)
-    named = data_dir() / "scenarios" / f"{name_or_path}.toml"
+    return named_scenario(str(name_or_path))
+
+
+def named_scenario(name: str) -> Scenario:
+    """A scenario of robots/scenarios/ by its name, never a file of that name in the current
+    directory: the `scenario grind` a skill names is the shipped one, whatever lies in `.`."""
+    named = data_dir() / "scenarios" / f"{name}.toml"
     if not named.is_file():
         raise CellConfigError(
-            f"unknown scenario {str(name_or_path)!r}; known: {', '.join(scenario_names())} "
+            f"unknown scenario {name!r}; known: {', '.join(scenario_names())} "
             "(or give a path to a .toml file)"
         )
     return _from_toml(named)

@@ -181,7 +181,7 @@ def writable_file(path: Path, flag: str, example: str, replaced: bool = False) -
 
 
 def load_scene(name: str | None, program: Any) -> Any:
-    from skilllang.cell import load_scenario
+    from skilllang.cell import load_scenario, named_scenario
     from skilllang.cli.lang_commands import program_scenario_error
 
     if name is None:  # the skill's own scenario: a name it got wrong is an error of the file
@@ -190,7 +190,8 @@ def load_scene(name: str | None, program: Any) -> Any:
             raise CommandError(wrong.render(), prefixed=False)
     chosen = name or program.scenario or "default"
     try:
-        scenario = load_scenario(chosen)
+        # only `--scenario` may name a file: a file `./grind` must not replace the skill's own
+        scenario = load_scenario(chosen) if name else named_scenario(chosen)
     except (KeyError, ValueError, OSError) as exc:
         msg = str(exc.args[0] if exc.args else exc)
         # a message about the file names it already
@@ -201,7 +202,7 @@ def load_scene(name: str | None, program: Any) -> Any:
     if name and program.scenario and name != program.scenario:
         # another scene than the skill's own is allowed (a variant of it), but say so
         with contextlib.suppress(KeyError, ValueError, OSError):
-            own = load_scenario(program.scenario)
+            own = named_scenario(program.scenario)
             if own.task != scenario.task:
                 print(f"note: scenario {name!r} builds the {scenario.task} scene; the skill's "
                       f"own scenario {program.scenario!r} builds the {own.task} scene",
