@@ -461,3 +461,18 @@ def test_a_file_named_like_the_skills_scenario_in_the_current_directory_is_not_r
     assert main(["run", str(skill), "--scenario", "default",
                  "--record", str(tmp_path / "t.rrd")]) == 2
     assert "default: not valid TOML" in capsys.readouterr().err
+
+
+def test_save_of_a_skill_without_controllers_writes_an_empty_vertex_file(tmp_path,
+                                                                        capsys) -> None:
+    """Its step completed, yet the note said `no practice step completed: vertices not saved`
+    and no file came, so a later `--load` or `export --vertices` of it failed."""
+    skill = tmp_path / "still.skill"
+    skill.write_text("skill still\ntask t\n    hold bolt_hand for 0.1 s\nmain t\n")
+    saved = tmp_path / "v.json"
+    rrd = str(tmp_path / "t.rrd")
+    assert main(["run", str(skill), "--save", str(saved), "--record", rrd]) == 0
+    out = capsys.readouterr().out
+    assert f"vertices saved: {saved}" in out and "not saved" not in out
+    assert json.loads(saved.read_text())["controllers"] == {}
+    assert main(["run", str(skill), "--load", str(saved), "--record", rrd]) == 0

@@ -472,7 +472,7 @@ def _run(args: argparse.Namespace) -> int:
                     record.unlink()
     save_error = None
     if args.save is not None:
-        if result.completed_vertices:
+        if result.completed_vertices is not None:  # {}: a skill without controllers
             try:  # save_vertices follows a symlink and refuses a device or a pipe
                 save_vertices(args.save, program.source_hash, result.completed_vertices,
                               meta={"skill": str(args.skill), "practice_steps":
