@@ -79,6 +79,9 @@ def test_scenario_files_and_their_errors(tmp_path: Path) -> None:
         f.write_text(f'task = "screw"\n[params]\ngrasp_offset_mm = {value}\n')
         with pytest.raises(CellConfigError, match="grasp_offset_mm must be a number"):
             load_scenario(f)
+    f.write_text('task = "screw"\n[params]\ngrasp_offset_mm = 1' + "0" * 400 + "\n")
+    with pytest.raises(CellConfigError, match="grasp_offset_mm is too large a number"):
+        load_scenario(f)  # float() of that integer raised OverflowError: an internal error
     f.write_text('task = "screw"\n[param]\ngrasp_offset_mm = 2.0\n')  # a misspelt table
     with pytest.raises(CellConfigError, match="unknown key 'param'"):
         load_scenario(f)

@@ -190,11 +190,15 @@ def _from_toml(path: Path) -> Scenario:
     params = raw.get("params", {})
     if not isinstance(params, dict):
         raise CellConfigError(f"{path}: [params] must be a table of numbers")
+    values: dict[str, float] = {}
     for k, v in params.items():
         # TOML has real numbers: a string or a boolean is a mistake, not a value to coerce
         if isinstance(v, bool) or not isinstance(v, int | float):
             raise CellConfigError(f"{path}: [params] {k} must be a number, got {v!r}")
-    values = {str(k): float(v) for k, v in params.items()}
+        try:
+            values[str(k)] = float(v)
+        except OverflowError:  # a TOML integer of 309 digits or more
+            raise CellConfigError(f"{path}: [params] {k} is too large a number") from None
     sc = Scenario(name=str(raw.get("name", path.stem)), task=str(raw["task"]), params=values)
     scenario_params(sc)  # validate now, not at reset
     return sc
