@@ -165,3 +165,15 @@ def test_before_release_checks_a_quarter_turn_or_more_and_carries_a_shorter_one(
     brief = turned_by(0.0, 50)  # 59 deg: too short to judge, carried over
     kept = brief.turned
     assert brief.before_release() is None and brief.turned == kept > 0.0
+
+
+@pytest.mark.parametrize("advanced, want, expected", [
+    (0.42e-3, 0.75e-3, ("0.42", "0.75")),  # apart at two decimals: as before
+    (0.6984e-3, 0.7e-3, ("0.698", "0.700")),  # read "advanced 0.70 mm ... needs 0.70 mm"
+    (0.69996e-3, 0.7e-3, ("0.69996", "0.70000")),  # ".4f" rounds it up to 0.7000
+])
+def test_a_shortfall_is_printed_with_the_decimals_that_show_it(advanced: float, want: float,
+                                                              expected: tuple[str, str]) -> None:
+    from skilllang.runtime.interpreter import shortfall_mm
+
+    assert shortfall_mm(advanced, want) == expected

@@ -600,11 +600,12 @@ class PracticeStep:
         """Abort on an AdvanceCheck verdict that fell short."""
         if short is not None:
             turned, advanced, want = short
+            got, needed = shortfall_mm(advanced, want)
             raise self._abort(
                 phase, "not advancing",
                 f"not advancing, {arm} turned "
-                f"{math.degrees(turned):.0f} deg and advanced {advanced * 1e3:.2f} mm "
-                f"(a thread of pitch {pitch * 1e3:g} mm needs at least {want * 1e3:.2f} mm): "
+                f"{math.degrees(turned):.0f} deg and advanced {got} mm "
+                f"(a thread of pitch {pitch * 1e3:g} mm needs at least {needed} mm): "
                 "the part does not follow its thread (not in it, jammed or slipping)", arm)
 
     def _act(self, phase: Phase, index: int, readings: dict[str, ArmReading],
@@ -707,6 +708,17 @@ class PracticeStep:
         if name in self.input_sums:
             return self.input_sums[name] / self.input_counts[name]
         return np.array([0.5 * (p.lo + p.hi) for p in law.controller.partitions])
+
+
+def shortfall_mm(advanced: float, want: float) -> tuple[str, str]:
+    """An advance (m) that fell short of `want` (m) and `want`, in mm with the fewest decimals
+    (2 to 6) that tell them apart: at 2 alone, 0.698 mm read as "advanced 0.70 mm ... needs at
+    least 0.70 mm"."""
+    for digits in range(2, 7):
+        got, needed = f"{advanced * 1e3:.{digits}f}", f"{want * 1e3:.{digits}f}"
+        if got != needed:
+            break
+    return got, needed
 
 
 def counterpart_hand(arm: str, states: dict[str, ArmState]) -> ArmState | None:
