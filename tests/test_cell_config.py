@@ -233,3 +233,23 @@ def test_sensor_noise_is_seeded() -> None:
     force_std, torque_std = one[:, :3].std(), one[:, 3:].std()
     assert force_std == pytest.approx(0.1 / np.sqrt(5), rel=0.1)
     assert torque_std == pytest.approx(0.02 * force_std, rel=0.1)
+
+
+@pytest.mark.skipif(not Path("/dev/fd").is_dir(), reason="needs /dev/fd")
+def test_a_scenario_from_a_pipe_is_read(tmp_path: Path,
+                                        monkeypatch: pytest.MonkeyPatch) -> None:
+    """bash's `--scenario <(make_scene)` passes /dev/fd/63, a pipe: it was taken for the name
+    of a shipped scenario (unknown scenario '/dev/fd/63'), being no regular file."""
+    import os
+
+    read_end, write_end = os.pipe()
+    try:
+        os.write(write_end, b'task = "grind"\n[params]\nbar_friction = 0.5\n')
+        os.close(write_end)
+        sc = load_scenario(f"/dev/fd/{read_end}")
+    finally:
+        os.close(read_end)
+    assert (sc.task, sc.params) == ("grind", {"bar_friction": 0.5})
+    (tmp_path / "default").mkdir()  # a directory is not a file: the name is still the name
+    monkeypatch.chdir(tmp_path)
+    assert load_scenario("default").name == "default"

@@ -207,10 +207,11 @@ def _from_toml(path: Path) -> Scenario:
 def load_scenario(name_or_path: str | Path) -> Scenario:
     """A named scenario ("default", "offset_2mm", "transport", ...) or a scenario TOML file."""
     path = Path(name_or_path)
-    if path.suffix == ".toml" or path.is_file():
+    # any existing file but a directory: a pipe too, as bash's `--scenario <(make_scene)` gives
+    if path.suffix == ".toml" or (path.exists() and not path.is_dir()):
         if path.is_dir():
             raise CellConfigError(f"{path}: is a directory, not a scenario file")
-        if not path.is_file():
+        if not path.exists():
             raise CellConfigError(f"scenario file not found: {path}")
         return _from_toml(path)
     return named_scenario(str(name_or_path))
