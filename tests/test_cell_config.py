@@ -253,3 +253,10 @@ def test_a_scenario_from_a_pipe_is_read(tmp_path: Path,
     (tmp_path / "default").mkdir()  # a directory is not a file: the name is still the name
     monkeypatch.chdir(tmp_path)
     assert load_scenario("default").name == "default"
+
+
+def test_a_scenario_file_with_a_byte_order_mark_is_read(tmp_path: Path) -> None:
+    # a Windows editor's BOM: skill files drop it; scenario files were "not valid TOML"
+    f = tmp_path / "bom.toml"
+    f.write_bytes(b'\xef\xbb\xbftask = "grind"\n')
+    assert load_scenario(f).task == "grind"

@@ -206,3 +206,11 @@ def test_a_shape_header_that_is_not_a_list_of_whole_numbers_is_corrupt(tmp_path,
     path.write_text(json.dumps(doc))
     with pytest.raises(VertexFileError, match="corrupt vertices for controller 'c'"):
         load_vertices(path, HASH)
+
+
+def test_a_vertex_file_with_a_byte_order_mark_is_read(tmp_path):
+    # a hand-edited file saved by a Windows editor: json.loads refuses the BOM
+    path = tmp_path / "v.json"
+    save_vertices(path, HASH, sample())
+    path.write_bytes(b"\xef\xbb\xbf" + path.read_bytes())
+    assert load_vertices(path, HASH).keys() == sample().keys()

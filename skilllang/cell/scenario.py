@@ -173,7 +173,8 @@ def scenario_names() -> list[str]:
 
 def _from_toml(path: Path) -> Scenario:
     try:
-        raw = tomllib.loads(path.read_text(encoding="utf-8"))
+        # utf-8-sig: a byte-order mark (Windows editors) is dropped, as skill files drop it
+        raw = tomllib.loads(path.read_text(encoding="utf-8-sig"))
     except tomllib.TOMLDecodeError as exc:
         raise CellConfigError(f"{path}: not valid TOML: {exc}") from exc
     except UnicodeDecodeError as exc:

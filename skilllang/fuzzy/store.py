@@ -96,7 +96,7 @@ def read_vertex_file(path: str | os.PathLike[str]) -> dict:
     """The parsed document of a vertex file, with its structure checked (no hash check)."""
     target = Path(path)
     try:
-        text = target.read_text(encoding="utf-8")
+        text = target.read_text(encoding="utf-8-sig")  # a hand-edited file may have a BOM
     except FileNotFoundError:
         raise VertexFileError(f"{target}: no such vertex file") from None
     except (OSError, UnicodeDecodeError) as err:
