@@ -476,3 +476,19 @@ def test_save_of_a_skill_without_controllers_writes_an_empty_vertex_file(tmp_pat
     assert f"vertices saved: {saved}" in out and "not saved" not in out
     assert json.loads(saved.read_text())["controllers"] == {}
     assert main(["run", str(skill), "--load", str(saved), "--record", rrd]) == 0
+
+
+def test_a_compare_recording_has_the_run_parameters_a_run_recording_has(tmp_path) -> None:
+    """compare's run/params lacked source_hash and practice, which run's have."""
+    from skilllang.record import load_recording
+
+    skill = tmp_path / "tiny.skill"
+    skill.write_text(TINY)
+    recordings = {}
+    for command, extra in (("run", []), ("compare", ["--baseline", "none"])):
+        rrd = tmp_path / f"{command}.rrd"
+        assert main([command, str(skill), "--practice", "2", "--record", str(rrd), *extra]) == 0
+        recordings[command] = load_recording(rrd).params
+    assert recordings["compare"]["practice"] == 2
+    assert recordings["compare"]["source_hash"] == recordings["run"]["source_hash"]
+    assert set(recordings["run"]) - set(recordings["compare"]) == {"load"}  # compare has none

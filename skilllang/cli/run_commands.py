@@ -524,7 +524,9 @@ def _compare(args: argparse.Namespace) -> int:
     tty = sys.stderr.isatty() and not args.json
     common = {"seed": args.seed, "gui": False, "show_progress": tty,
               "stop_requested": args.stop_requested}
-    params = {"skill": str(args.skill), "scenario": scenario.name, "seed": args.seed}
+    # the same run parameters as `run` records (a compare has no --load)
+    params = {"skill": str(args.skill), "source_hash": program.source_hash,
+              "scenario": scenario.name, "seed": args.seed, "practice": args.practice}
     skill = execute(program, scenario, practice=args.practice, record=args.record,
                     laws=fuzzy_laws(program), kind="fuzzy",
                     run_params={**params, "controller": "fuzzy"}, **common)
@@ -601,6 +603,7 @@ def _baseline(args: argparse.Namespace, program: Any, scenario: Any, params: dic
     else:
         laws = {}
     base = execute(main_only, scenario, practice=1, record=None, laws=laws,
-                   kind=args.baseline, run_params={**params, "controller": args.baseline},
+                   kind=args.baseline,
+                   run_params={**params, "practice": 1, "controller": args.baseline},
                    **common)
     return tuning, base
