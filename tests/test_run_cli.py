@@ -492,3 +492,15 @@ def test_a_compare_recording_has_the_run_parameters_a_run_recording_has(tmp_path
     assert recordings["compare"]["practice"] == 2
     assert recordings["compare"]["source_hash"] == recordings["run"]["source_hash"]
     assert set(recordings["run"]) - set(recordings["compare"]) == {"load"}  # compare has none
+
+
+def test_a_default_recording_that_cannot_be_written_is_not_blamed_on_record(
+        tmp_path, monkeypatch, capsys) -> None:
+    skill = tmp_path / "tiny.skill"
+    skill.write_text(TINY)
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "runs").write_text("x")  # a file where the runs/ directory should be
+    assert main(["run", str(skill)]) == 2
+    err = capsys.readouterr().err
+    assert "skilllang run: the default recording runs/tiny-" in err
+    assert "runs is a file, not a directory" in err and "--record" not in err

@@ -460,7 +460,8 @@ def _run(args: argparse.Namespace) -> int:
         "controller": "fuzzy", "load": str(args.load) if args.load else None,
     }
     try:
-        writable_file(record, "--record", "run.rrd")
+        # the default name was not the user's: do not blame a --record they never gave
+        writable_file(record, "--record" if args.record else "the default recording", "run.rrd")
         result = execute(program, scenario, practice=args.practice, seed=args.seed,
                          gui=args.gui, record=record, laws=fuzzy_laws(program, vertices),
                          kind="fuzzy", show_progress=sys.stderr.isatty() and not args.json,
