@@ -158,3 +158,13 @@ def test_a_cell_without_bodies_or_arms_still_records_the_phases(tmp_path: Path) 
     out = load_recording(tmp_path / "empty.rrd")
     assert [p.phase for p in out.phases()] == ["p0", "p1", "p2"]
     np.testing.assert_array_equal(out.scalars("phase/index").values, [0, 1, 2])
+
+
+@pytest.mark.parametrize("content", [b"", b"garbage\n", b"RRF2" + b"\0" * 40])
+def test_a_file_that_is_not_a_recording_is_a_clear_value_error(tmp_path: Path,
+                                                                content: bytes) -> None:
+    # rerun's reader raised a bare RuntimeError ("Failed to decode frame") from deep inside
+    path = tmp_path / "junk.rrd"
+    path.write_bytes(content)
+    with pytest.raises(ValueError, match="junk.rrd: not a readable recording"):
+        load_recording(path)

@@ -382,8 +382,8 @@ class Recording:
         """A reader of the file's whole frames, if only its end is cut off; else `error`."""
         data = self.path.read_bytes()
         end = complete_frames(data)
-        if end is None or end == len(data):
-            raise error
+        if end is None or end == len(data):  # rerun's own error: not an .rrd at all
+            raise ValueError(f"{self.path}: not a readable recording ({error})") from None
         self._salvage_dir = tempfile.TemporaryDirectory(prefix="skilllang-rrd-")
         cut = Path(self._salvage_dir.name) / self.path.name
         cut.write_bytes(data[:end])
