@@ -127,7 +127,7 @@ def test_a_file_that_is_no_recording_is_an_error(tmp_path, capsys) -> None:
     text.write_text("hello\n")
     code, _, err = inspect([str(text)], capsys)
     assert code == 1
-    assert f"skilllang inspect: cannot read {text} as a Rerun recording" in err
+    assert f"skilllang inspect: {text}: not a readable recording" in err
     code, _, err = inspect([str(tmp_path / "missing.rrd")], capsys)
     assert code == 1 and "no recording at" in err
 

@@ -52,7 +52,9 @@ def open_recording(path: Path) -> Any:
         raise CommandError(f"no recording at {path}")
     try:
         rec = load_recording(path)
-    except (RuntimeError, ValueError, OSError) as exc:
+    except ValueError as exc:  # names the file: "x.rrd: not a readable recording (...)"
+        raise CommandError(str(exc)) from None
+    except (RuntimeError, OSError) as exc:
         raise CommandError(f"cannot read {path} as a Rerun recording: {exc}") from None
     if rec.application_id != "skilllang" and not rec.params:
         raise CommandError(f"{path} is a Rerun recording of {rec.application_id!r}, not of a "

@@ -21,6 +21,7 @@ from skilllang.cli.run_commands import (
     load_program,
     load_scene,
     positive_int,
+    scenario_file,
     start_vertices,
     writable_file,
 )
@@ -99,7 +100,7 @@ def _sweep(args: argparse.Namespace) -> int:
                                EXIT_USAGE)
         for seed in args.seeds:  # all checked before the first run
             path = recording_for(args, seed)
-            check_outputs(args.skill, path)
+            check_outputs(args.skill, path, scenario=scenario_file(args.scenario))
             writable_file(path, "--record-dir", "run.rrd")
     tty = sys.stderr.isatty() and not args.json
     results = []
