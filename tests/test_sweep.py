@@ -92,3 +92,61 @@ def test_bad_seed_lists_are_usage_errors(seeds, offset_skill, capsys) -> None:
     assert main(["sweep", str(offset_skill), "--seeds", seeds]) == 2
     err = capsys.readouterr().err
     assert "--seeds" in err and "Traceback" not in err
+
+
+def test_jobs_run_the_same_seeds_in_parallel(swept, offset_skill) -> None:
+    """--jobs 2: each seed in a spawned worker process of its own; the same runs as one at a
+    time (the workers compile the skill again)."""
+    code, doc = cli_json(["sweep", str(offset_skill), "--seeds", "0-2", "--scenario",
+                          "uncertain", "--jobs", "2", "--json"])
+    assert code == swept[0]
+    assert [r["seed"] for r in doc["runs"]] == [0, 1, 2]
+    for ours, theirs in zip(doc["runs"], swept[1]["runs"], strict=True):
+        assert ours["practice"] == theirs["practice"]
+        assert ours["success"] == theirs["success"]
+    assert doc["succeeded"] == swept[1]["succeeded"]
+
+
+def test_ctrl_c_stops_the_workers_runs_and_prints_what_ran(tmp_path) -> None:
+    """A SIGINT to the sweep (workers ignore the terminal's own): the runs under way close out
+    at their next cycle, the seeds not started are dropped, exit 130."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    skill = tmp_path / "long.skill"
+    skill.write_text("skill long\ntask t\n    hold bolt_hand for 60 s\nmain t\n")
+    recs = tmp_path / "recs"
+    proc = subprocess.Popen([sys.executable, "-m", "skilllang.cli", "sweep", str(skill),
+                             "--seeds", "0-5", "--jobs", "2", "--record-dir", str(recs)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 60.0
+        while time.monotonic() < deadline and not any(
+                p.stat().st_size > 0 for p in recs.glob("*.rrd")):
+            time.sleep(0.1)  # a worker's recorder is open: its run is under way
+        time.sleep(1.0)
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=120)
+    finally:
+        proc.kill()
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err and "skilllang sweep:" in err
+    stopped = [line for line in out.splitlines() if " stopped: " in line]
+    assert stopped and all("interrupted (Ctrl-C or a termination signal)" in s
+                           for s in stopped)
+    rows = [line for line in out.splitlines() if line[:6].strip().isdigit()]
+    assert 1 <= len(rows) < 6  # seeds 4 and 5 had not started
+    from skilllang.record import load_recording
+
+    for seed in (int(r.split()[0]) for r in rows):  # each stopped run's recording is whole
+        rec = load_recording(recs / f"long-seed{seed}.rrd")
+        assert rec.salvaged is None and "abort" in [e.label for e in rec.events()]
+
+
+@pytest.mark.parametrize("jobs", ["0", "-2", "two", "100"])
+def test_bad_job_counts_are_usage_errors(jobs, offset_skill, capsys) -> None:
+    assert main(["sweep", str(offset_skill), "--jobs", jobs]) == 2
+    err = capsys.readouterr().err
+    assert "--jobs" in err and "Traceback" not in err

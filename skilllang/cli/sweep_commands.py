@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import argparse
 import json
+import signal
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -23,10 +25,12 @@ from skilllang.cli.run_commands import (
     positive_int,
     scenario_file,
     start_vertices,
+    whole_number,
     writable_file,
 )
 
 MAX_SEEDS = 1000  # a sweep is a list of whole runs: a typo such as 0-99999 is refused
+MAX_JOBS = 64
 
 
 def seed_list(text: str) -> list[int]:
@@ -51,6 +55,10 @@ def seed_list(text: str) -> list[int]:
     return seeds
 
 
+def job_count(text: str) -> int:
+    return whole_number(text, 1, MAX_JOBS)
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     """Add this module's subcommands; each sets `func(args) -> exit code`."""
     sw = sub.add_parser(
@@ -70,6 +78,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                     "task once)")
     sw.add_argument("--load", type=Path, metavar="VERTICES",
                     help="every seed starts from these saved vertices")
+    sw.add_argument("--jobs", type=job_count, default=1, metavar="N",
+                    help="run N seeds at a time, each in a process of its own (default 1; "
+                    "the results are the same)")
     sw.add_argument("--record-dir", type=Path, metavar="DIR",
                     help="write each seed's recording to DIR/<skill>-seed<S>.rrd (default: "
                     "no recordings)")
@@ -103,21 +114,29 @@ def _sweep(args: argparse.Namespace) -> int:
             check_outputs(args.skill, path, scenario=scenario_file(args.scenario))
             writable_file(path, "--record-dir", "run.rrd")
     tty = sys.stderr.isatty() and not args.json
-    results = []
-    for i, seed in enumerate(args.seeds):
-        params = {"skill": str(args.skill), "source_hash": program.source_hash,
-                  "scenario": scenario.name, "seed": seed, "practice": args.practice,
-                  "controller": "fuzzy", "load": str(args.load) if args.load else None,
-                  "sweep": args.seeds}
-        result = execute(program, scenario, practice=args.practice, seed=seed, gui=False,
-                         record=recording_for(args, seed),
-                         laws=fuzzy_laws(program, vertices), kind="fuzzy",
-                         show_progress=tty, run_params=params,
-                         stop_requested=args.stop_requested,
-                         progress_prefix=f"seed {seed} ({i + 1}/{len(args.seeds)}): ")
-        results.append(result)
-        if result.interrupted:
-            break
+    jobs = [SeedJob(str(args.skill), scenario, args.practice,
+                    None if args.load is None else str(args.load), seed,
+                    None if args.record_dir is None else str(recording_for(args, seed)),
+                    {"skill": str(args.skill), "source_hash": program.source_hash,
+                     "scenario": scenario.name, "seed": seed, "practice": args.practice,
+                     "controller": "fuzzy", "load": str(args.load) if args.load else None,
+                     "sweep": args.seeds})
+            for seed in args.seeds]
+    if args.jobs > 1 and len(jobs) > 1:
+        results = run_parallel(jobs, min(args.jobs, len(jobs)), args.stop_requested, tty)
+    else:
+        results = []
+        for i, job in enumerate(jobs):
+            result = execute(program, scenario, practice=job.practice, seed=job.seed,
+                             gui=False, record=recording_for(args, job.seed),
+                             laws=fuzzy_laws(program, vertices), kind="fuzzy",
+                             show_progress=tty, run_params=job.params,
+                             stop_requested=args.stop_requested,
+                             progress_prefix=f"seed {job.seed} ({i + 1}/{len(jobs)}): ")
+            results.append(result)
+            if result.interrupted:
+                break
+    stopped = len(results) < len(jobs) or any(r.interrupted for r in results)
     done = [r for r in results if not r.interrupted]
     succeeded = sum(r.success for r in done)
     if args.json:
@@ -126,17 +145,91 @@ def _sweep(args: argparse.Namespace) -> int:
             "success": bool(done) and succeeded == len(args.seeds),
             "succeeded": succeeded, "completed": len(done),
             "success_rate": succeeded / len(done) if done else None,
-            "interrupted": len(done) < len(results),
+            "interrupted": stopped,
             "runs": [r.to_dict() for r in results],
             "warnings": program.warnings.headlines(),
         }))
     else:
         print(sweep_table(program.name, scenario.name, results))
-    if len(done) < len(results):
-        last = results[-1]
-        print(f"skilllang sweep: seed {last.seed}, {last.cause}", file=sys.stderr)
+    if stopped:
+        cut = [r for r in results if r.interrupted]
+        what = (f"seed {cut[-1].seed}, {cut[-1].cause}" if cut else "interrupted")
+        print(f"skilllang sweep: {what} ({len(done)} of {len(jobs)} seeds completed)",
+              file=sys.stderr)
         return EXIT_INTERRUPTED
     return EXIT_OK if succeeded == len(args.seeds) else EXIT_FAILED
+
+
+@dataclass(frozen=True)
+class SeedJob:
+    """One seed's run, as plain data a worker process can take (a Program cannot be pickled:
+    the worker compiles the skill again, which gives the same program)."""
+
+    skill: str
+    scenario: Any  # a skilllang.cell.Scenario
+    practice: int | None
+    load: str | None
+    seed: int
+    record: str | None
+    params: dict[str, object]
+
+
+_STOP: Any = None  # a worker's multiprocessing.Event: the parent sets it on Ctrl-C or SIGTERM
+
+
+def _worker_init(stop: Any) -> None:
+    """In each worker: stop when the parent says so, not on the terminal's Ctrl-C (which
+    reaches the whole process group): the parent closes the sweep out."""
+    global _STOP
+    _STOP = stop
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+
+
+def _run_seed(job: SeedJob) -> Any:
+    """A worker's run of one seed: `run --seed` on a fresh cell."""
+    from skilllang.compile import compile_file
+    from skilllang.runtime import fuzzy_laws
+
+    program = compile_file(Path(job.skill))
+    vertices = start_vertices(None if job.load is None else Path(job.load), program)
+    return execute(program, job.scenario, practice=job.practice, seed=job.seed, gui=False,
+                   record=None if job.record is None else Path(job.record),
+                   laws=fuzzy_laws(program, vertices), kind="fuzzy", show_progress=False,
+                   run_params=job.params, stop_requested=_STOP.is_set)
+
+
+def run_parallel(jobs: list[SeedJob], workers: int, stop_requested: Any,
+                 tty: bool) -> list[Any]:
+    """The jobs' results in their order, `workers` at a time in spawned processes (PyBullet
+    is not forked). A stop ends the runs under way at their next cycle (each closes out as a
+    Ctrl-C does) and drops the seeds not started."""
+    import multiprocessing
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+
+    ctx = multiprocessing.get_context("spawn")
+    stop = ctx.Event()
+    results: dict[int, Any] = {}
+    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_init,
+                             initargs=(stop,)) as pool:
+        futures = {pool.submit(_run_seed, job): i for i, job in enumerate(jobs)}
+        pending = set(futures)
+        while pending:
+            finished, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
+            for f in finished:
+                if not f.cancelled():
+                    results[futures[f]] = f.result()
+            if stop_requested() and not stop.is_set():
+                stop.set()
+                for f in pending:
+                    f.cancel()
+            if tty:
+                sys.stderr.write(f"\rsweep: {len(results)}/{len(jobs)} seeds done, "
+                                 f"{workers} at a time ")
+                sys.stderr.flush()
+    if tty:
+        sys.stderr.write("\r" + " " * 50 + "\r")
+    return [results[i] for i in sorted(results)]
 
 
 def _fmt3(values: dict[str, float]) -> str:
