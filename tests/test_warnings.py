@@ -376,3 +376,24 @@ def test_run_and_compare_json_stay_one_object_with_the_warnings(command, tmp_pat
                  "--record", str(tmp_path / "c.rrd")]) == 0
     out, err = capsys.readouterr()
     assert json.loads(out)["warnings"] == [] and "warning:" not in err
+
+
+def test_a_misspelt_using_gets_its_error_and_no_idle_warning_for_the_controller_meant() -> None:
+    """`using ZCtrl` for ZCtl: the error suggests ZCtl; warnings that ZCtl is idle, or that a
+    stage teaches it nothing, would only repeat it. A name close to no controller leaves the
+    real one idle, and warned about."""
+    named = (BASE.replace("controller C:", "controller ZCtl:")
+             + "curriculum\n    stage s: task t learn ZCtl\n")
+
+    def found(text: str) -> tuple[list[str], list[str]]:
+        with pytest.raises(SkillErrors) as info:
+            compile_source(text, "w.skill")
+        return ([d.message for d in info.value.diagnostics],
+                [d.message for d in info.value.warnings])
+
+    errors, warns = found(named.replace("using C", "using ZCtrl"))
+    assert any("undefined controller 'ZCtrl' (did you mean 'ZCtl'?)" in e for e in errors)
+    assert warns == []
+    errors, warns = found(named.replace("using C", "using Unrelated"))
+    assert not any("did you mean" in e for e in errors)
+    assert warns == ["controller ZCtl is active in no subtask of any task"]

@@ -15,6 +15,7 @@ warned about where it is written.
 
 from __future__ import annotations
 
+import difflib
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
 
@@ -47,6 +48,14 @@ def reach(steps: Sequence[ast.Step], table: SequenceTable) -> Reach:
         phases += [s for s in body if isinstance(s, ast.PhaseDecl)]
         todo += [d.name.text for d in dos(body)]
     return Reach(frozenset(seen), tuple(phases))
+
+
+def meant(names: set[str], declared: Sequence[str]) -> set[str]:
+    """`names` and, for each that names no controller, the one it is a slip for: a misspelt
+    `using ZCtrl` is an error suggesting ZCtl (cutoff as the compiler's did_you_mean), so ZCtl
+    is not warned about as unused as well."""
+    return names | {close[0] for n in names - set(declared)
+                    if (close := difflib.get_close_matches(n, declared, n=1, cutoff=0.7))}
 
 
 def using(phases: Iterable[ast.PhaseDecl]) -> set[str]:
@@ -159,7 +168,7 @@ class Linter:
 
     def stages(self, stages: Sequence[ast.StageDecl], tasks: dict[str, ast.TaskDecl],
                table: SequenceTable, active: set[str],
-               learns: dict[str, ast.LearnClause]) -> None:
+               learns: dict[str, ast.LearnClause], declared: Sequence[str] = ()) -> None:
         """A stage learning a controller its task never activates where controllers learn:
         the stage teaches it nothing (and may still halve its rate). A stage that repeats
         until settled and learns nothing: nothing lowers its error."""
@@ -172,8 +181,9 @@ class Linter:
             if task is None:
                 continue  # an undefined task is an error of its own
             phases = reach(task.steps, table).phases
-            learning = using(p for p in phases if p.kind.text not in NON_LEARNING_PHASES)
-            acting = using(phases)
+            learning = meant(using(p for p in phases if p.kind.text not in NON_LEARNING_PHASES),
+                             declared)
+            acting = meant(using(phases), declared)
             seen: set[str] = set()  # a name listed twice is an error of its own
             for c in stage.learn:
                 # one active in no task at all has a warning of its own, one that cannot learn
@@ -234,7 +244,8 @@ def lint(file: ast.SkillFile) -> list[Diagnostic]:
     table = sequence_table(seqs)
     reached = [reach(t.steps, table) for t in tasks]
     live = frozenset().union(*(r.sequences for r in reached))
-    active = using(p for r in reached for p in r.phases)
+    declared = [c.name.text for c in ctls]
+    active = meant(using(p for r in reached for p in r.phases), declared)
     main = mains[0].name.text if mains else (
         tasks[0].name.text if len({t.name.text for t in tasks}) == 1 else None)
     linter = Linter(file, [])
@@ -247,6 +258,6 @@ def lint(file: ast.SkillFile) -> list[Diagnostic]:
         by_name.setdefault(t.name.text, t)
     firsts = {c.name.text: c for c in reversed(ctls)}  # the first declaration of each name
     learns = {n: c.learn for n, c in firsts.items() if c.learn is not None}
-    linter.stages(stages, by_name, table, active, learns)
+    linter.stages(stages, by_name, table, active, learns, declared)
     linter.guards(c for body in (*tasks, *seqs) for c in conditions(body.steps))
     return linter.found
