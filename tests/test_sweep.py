@@ -46,7 +46,7 @@ def test_each_seed_is_the_run_that_run_makes_with_that_seed(swept, offset_skill,
 def test_a_failing_seed_makes_the_sweep_fail_and_is_counted(swept) -> None:
     code, doc = swept
     outcomes = [r["success"] for r in doc["runs"]]
-    assert True in outcomes and False in outcomes  # the skill is seed-dependent here
+    assert any(outcomes) and not all(outcomes)  # the skill is seed-dependent here
     assert doc["succeeded"] == sum(outcomes) and doc["completed"] == 3
     assert doc["success_rate"] == pytest.approx(sum(outcomes) / 3)
     assert doc["success"] is False and code == 1

@@ -379,7 +379,8 @@ class Recording:
     # -- internals -------------------------------------------------------------------------
 
     def _salvage(self, error: RuntimeError) -> RrdReader:
-        """A reader of the file's whole frames, if only its end is cut off; else `error`."""
+        """A reader of the file's whole frames if only its end is cut off; else a ValueError
+        naming the file and `error`, rerun's own."""
         data = self.path.read_bytes()
         end = complete_frames(data)
         if end is None or end == len(data):  # rerun's own error: not an .rrd at all
