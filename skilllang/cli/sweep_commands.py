@@ -192,6 +192,8 @@ def _run_seed(job: SeedJob) -> Any:
     from skilllang.runtime import fuzzy_laws
 
     program = compile_file(Path(job.skill))
+    if program.source_hash != job.params["source_hash"]:  # edited while the sweep ran
+        raise CommandError(f"{job.skill} changed during the sweep: seed {job.seed} not run")
     vertices = start_vertices(None if job.load is None else Path(job.load), program)
     return execute(program, job.scenario, practice=job.practice, seed=job.seed, gui=False,
                    record=None if job.record is None else Path(job.record),
