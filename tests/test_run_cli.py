@@ -504,3 +504,39 @@ def test_a_default_recording_that_cannot_be_written_is_not_blamed_on_record(
     err = capsys.readouterr().err
     assert "skilllang run: the default recording runs/tiny-" in err
     assert "runs is a file, not a directory" in err and "--record" not in err
+
+
+def test_set_changes_a_scenario_parameter_as_a_scenario_file_would(tmp_path, capsys) -> None:
+    """`--set sensor_offset_n=0.3` on default: the same run as a TOML file with that value,
+    under the name default+sensor_offset_n=0.3."""
+    skill = tmp_path / "tiny.skill"
+    skill.write_text(TINY)
+    scenario = tmp_path / "offset.toml"
+    scenario.write_text('name = "offset"\ntask = "screw"\n\n[params]\nsensor_offset_n = 0.3\n')
+    docs = []
+    for extra in (["--set", "sensor_offset_n=0.3"], ["--scenario", str(scenario)],
+                  ["--set", "sensor_offset_n=0.0"]):
+        assert main(["run", str(skill), "--practice", "1", "--json", "--record",
+                     str(tmp_path / "t.rrd"), *extra]) == 0
+        docs.append(json.loads(capsys.readouterr().out))
+    assert docs[0]["scenario"] == "default+sensor_offset_n=0.3"
+    assert docs[0]["practice"] == docs[1]["practice"]
+    assert docs[0]["practice"] != docs[2]["practice"]  # the offset changes the run
+
+
+@pytest.mark.parametrize(("setting", "message"), [
+    ("grasp_tilt=3", "--set: scenario 'default': unknown parameter(s) grasp_tilt (did you mean "
+                     "grasp_tilt_deg?)"),
+    ("grasp_tilt_deg=90", "grasp_tilt_deg = 90 is outside [0, 30]"),
+    ("grasp_tilt_deg=nan", "grasp_tilt_deg = nan is not finite"),
+    ("grasp_tilt_deg", "argument --set: expected key=value"),
+    ("grasp_tilt_deg=abc", "argument --set: grasp_tilt_deg: expected a number, got 'abc'"),
+])
+def test_bad_settings_are_usage_errors(setting, message, tmp_path, capsys) -> None:
+    skill = tmp_path / "tiny.skill"
+    skill.write_text(TINY)
+    rrd = tmp_path / "t.rrd"
+    assert main(["run", str(skill), "--set", setting, "--record", str(rrd)]) == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err
+    assert not rrd.exists()  # refused before the run

@@ -150,3 +150,12 @@ def test_bad_job_counts_are_usage_errors(jobs, offset_skill, capsys) -> None:
     assert main(["sweep", str(offset_skill), "--jobs", jobs]) == 2
     err = capsys.readouterr().err
     assert "--jobs" in err and "Traceback" not in err
+
+
+def test_set_reaches_every_seed_of_a_sweep(tmp_path) -> None:
+    skill = tmp_path / "still.skill"
+    skill.write_text("skill still\ntask t\n    hold bolt_hand for 0.2 s\nmain t\n")
+    code, doc = cli_json(["sweep", str(skill), "--seeds", "0,1", "--set", "sensor_noise_n=0.1",
+                          "--json"])
+    assert code == 0 and doc["scenario"] == "default+sensor_noise_n=0.1"
+    assert [r["scenario"] for r in doc["runs"]] == ["default+sensor_noise_n=0.1"] * 2

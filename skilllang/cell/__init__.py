@@ -10,7 +10,13 @@ from skilllang.cell.api import (
     VisualShape,
 )
 from skilllang.cell.description import CellConfigError, load_description
-from skilllang.cell.scenario import PARAMS, load_scenario, named_scenario, scenario_names
+from skilllang.cell.scenario import (
+    PARAMS,
+    load_scenario,
+    named_scenario,
+    scenario_names,
+    with_params,
+)
 
 __all__ = [
     "CLOCKWISE",
@@ -27,6 +33,7 @@ __all__ = [
     "load_scenario",
     "named_scenario",
     "scenario_names",
+    "with_params",
 ]
 
 

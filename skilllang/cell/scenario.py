@@ -218,6 +218,17 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     return named_scenario(str(name_or_path))
 
 
+def with_params(scenario: Scenario, overrides: dict[str, float]) -> Scenario:
+    """The scenario with some parameters set to other values (`--set key=value`), named
+    after them (`default+grasp_tilt_deg=3`); checked as a file's values are."""
+    if not overrides:
+        return scenario
+    params = {**scenario.params, **overrides}
+    scenario_params(Scenario(scenario.name, scenario.task, params))  # errors name the scenario
+    label = ",".join(f"{k}={v:g}" for k, v in overrides.items())
+    return Scenario(name=f"{scenario.name}+{label}", task=scenario.task, params=params)
+
+
 def named_scenario(name: str) -> Scenario:
     """A scenario of robots/scenarios/ by its name, never a file of that name in the current
     directory: the `scenario grind` a skill names is the shipped one, whatever lies in `.`."""

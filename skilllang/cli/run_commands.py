@@ -67,7 +67,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                      help="practice steps (default: the curriculum, then the main task once)")
     run.add_argument("--seed", type=seed_int, default=0,
                      help="seed of the scenario's draws, 0 or more (default 0)")
-    run.add_argument("--scenario", metavar="NAME|FILE", help="scenario name or TOML file")
+    add_scenario_options(run)
     run.add_argument("--record", type=Path, metavar="PATH.rrd",
                      help="recording path (default runs/<skill>-<time>.rrd)")
     run.add_argument("--load", type=Path, metavar="VERTICES", help="start from saved vertices")
@@ -93,7 +93,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                      "main task once); the baseline runs the main task once")
     cmp.add_argument("--seed", type=seed_int, default=0,
                      help="seed of the scenario's draws, 0 or more (default 0)")
-    cmp.add_argument("--scenario", metavar="NAME|FILE", help="scenario name or TOML file")
+    add_scenario_options(cmp)
     cmp.add_argument("--trials", type=positive_int, default=8,
                      help="trial budget of the PID gain search (default 8)")
     cmp.add_argument("--record", type=Path, metavar="PATH.rrd",
@@ -180,8 +180,31 @@ def writable_file(path: Path, flag: str, example: str, replaced: bool = False) -
                            EXIT_USAGE) from None
 
 
-def load_scene(name: str | None, program: Any) -> Any:
-    from skilllang.cell import load_scenario, named_scenario
+def param_setting(text: str) -> tuple[str, float]:
+    """`--set key=value`: a scenario parameter and its number."""
+    key, eq, value = text.partition("=")
+    if not eq or not key.strip():
+        raise argparse.ArgumentTypeError(f"expected key=value, e.g. grasp_tilt_deg=3, got "
+                                         f"{text!r}")
+    try:
+        number = float(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{key.strip()}: expected a number, got "
+                                         f"{value!r}") from None
+    return key.strip(), number
+
+
+def add_scenario_options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--scenario", metavar="NAME|FILE", help="scenario name or TOML file")
+    parser.add_argument("--set", type=param_setting, action="append", default=[],
+                        metavar="KEY=VALUE", dest="settings",
+                        help="set a parameter of the scenario (repeatable), e.g. "
+                        "--set grasp_tilt_deg=3 --set sensor_noise_n=0.2")
+
+
+def load_scene(name: str | None, program: Any,
+               settings: list[tuple[str, float]] | None = None) -> Any:
+    from skilllang.cell import load_scenario, named_scenario, with_params
     from skilllang.cli.lang_commands import program_scenario_error
 
     if name is None:  # the skill's own scenario: a name it got wrong is an error of the file
@@ -207,7 +230,10 @@ def load_scene(name: str | None, program: Any) -> Any:
                 print(f"note: scenario {name!r} builds the {scenario.task} scene; the skill's "
                       f"own scenario {program.scenario!r} builds the {own.task} scene",
                       file=sys.stderr)
-    return scenario
+    try:
+        return with_params(scenario, dict(settings or ()))
+    except ValueError as exc:  # an unknown name (with a guess) or a value out of range
+        raise CommandError(f"--set: {exc}", EXIT_USAGE) from None
 
 
 @contextlib.contextmanager
@@ -447,7 +473,7 @@ def _run(args: argparse.Namespace) -> int:
     from skilllang.runtime import fuzzy_laws, summary_table
 
     program = load_program(args.skill)
-    scenario = load_scene(args.scenario, program)
+    scenario = load_scene(args.scenario, program, args.settings)
     vertices = start_vertices(args.load, program)
     check_outputs(args.skill, args.record, args.save, scenario_file(args.scenario))
     if args.save is not None:
@@ -515,7 +541,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
 def _compare(args: argparse.Namespace) -> int:
     program = load_program(args.skill)
-    scenario = load_scene(args.scenario, program)
+    scenario = load_scene(args.scenario, program, args.settings)
     check_outputs(args.skill, args.record, scenario=scenario_file(args.scenario))
     if args.record is not None:
         writable_file(args.record, "--record", "run.rrd")

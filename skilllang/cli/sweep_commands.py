@@ -17,6 +17,7 @@ from skilllang.cli.run_commands import (
     EXIT_USAGE,
     MAX_SEED,
     CommandError,
+    add_scenario_options,
     check_outputs,
     execute,
     guarded,
@@ -72,7 +73,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     sw.add_argument("skill", type=Path, help="the .skill file")
     sw.add_argument("--seeds", type=seed_list, default=seed_list("0-4"), metavar="SEEDS",
                     help="seeds such as 0-7, 0,3,5 or 0-3,9 (default 0-4)")
-    sw.add_argument("--scenario", metavar="NAME|FILE", help="scenario name or TOML file")
+    add_scenario_options(sw)
     sw.add_argument("--practice", type=positive_int, metavar="N",
                     help="practice steps per seed (default: the curriculum, then the main "
                     "task once)")
@@ -103,7 +104,7 @@ def _sweep(args: argparse.Namespace) -> int:
     from skilllang.runtime import fuzzy_laws
 
     program = load_program(args.skill)
-    scenario = load_scene(args.scenario, program)
+    scenario = load_scene(args.scenario, program, args.settings)
     vertices = start_vertices(args.load, program)
     if args.record_dir is not None:
         if args.record_dir.exists() and not args.record_dir.is_dir():
