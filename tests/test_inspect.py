@@ -8,28 +8,19 @@ import json
 from pathlib import Path
 
 import pytest
+from test_run_cli import TINY  # the tiny learning skill of the CLI tests
 
 from skilllang.cli import main
 from skilllang.record.read import frame_ends, load_recording
 
-# Down to contact (a guard event), then a short hold on the learning ZCtl.
-CONTACT = """skill touch
-input FzErr: force_error(bolt_hand, z) in [-10 N, 10 N] granularity 3
-    terms Neg, Zero, Pos
-output MoveZ: translate(bolt_hand, z) in mm
-    singletons Down = -0.1 mm, Stay = 0 mm, Up = 0.1 mm
-controller ZCtl: MoveZ from FzErr
-    IF FzErr IS Neg THEN MoveZ Down
-    IF FzErr IS Zero THEN MoveZ Stay
-    IF FzErr IS Pos THEN MoveZ Up
-    learn rule a rate 0.01 mm/N
-task t
-    approach bolt_hand speed 5 mm/s
-        until force(bolt_hand, z) < -2 N as contact
-        fail after 10 s as no_contact
-    hold bolt_hand for 0.3 s force z = -2 N using ZCtl
-main t
-"""
+# The CLI tests' tiny learning skill, going down to contact (a guard event) before its hold.
+CONTACT = TINY.replace("skill tiny", "skill touch").replace(
+    "    hold bolt_hand for 0.2 s force z = -1 N using ZCtl\n",
+    "    approach bolt_hand speed 5 mm/s\n"
+    "        until force(bolt_hand, z) < -2 N as contact\n"
+    "        fail after 10 s as no_contact\n"
+    "    hold bolt_hand for 0.3 s force z = -2 N using ZCtl\n")
+assert "approach" in CONTACT  # TINY's hold line was found
 
 
 @pytest.fixture(scope="module")
