@@ -137,7 +137,7 @@ def test_ctrl_c_stops_the_workers_runs_and_prints_what_ran(tmp_path) -> None:
     assert stopped and all("interrupted (Ctrl-C or a termination signal)" in s
                            for s in stopped)
     rows = [line for line in out.splitlines() if line[:6].strip().isdigit()]
-    assert 1 <= len(rows) < 6  # seeds 4 and 5 had not started
+    assert 1 <= len(rows) <= 2  # the two workers' seeds: none more was started
     from skilllang.record import load_recording
 
     for seed in (int(r.split()[0]) for r in rows):  # each stopped run's recording is whole

@@ -215,17 +215,20 @@ def run_parallel(jobs: list[SeedJob], workers: int, stop_requested: Any,
     results: dict[int, Any] = {}
     with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_init,
                              initargs=(stop,)) as pool:
-        futures = {pool.submit(_run_seed, job): i for i, job in enumerate(jobs)}
-        pending = set(futures)
-        while pending:
-            finished, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
+        # one seed per idle worker: the pool would queue more ahead, which a stop then starts
+        waiting = list(range(len(jobs)))
+        futures: dict[Any, int] = {}
+        while waiting or futures:
+            while waiting and len(futures) < workers and not stop.is_set():
+                i = waiting.pop(0)
+                futures[pool.submit(_run_seed, jobs[i])] = i
+            if not futures:
+                break  # stopped: the seeds left never start
+            finished, _ = wait(futures, timeout=0.2, return_when=FIRST_COMPLETED)
             for f in finished:
-                if not f.cancelled():
-                    results[futures[f]] = f.result()
+                results[futures.pop(f)] = f.result()
             if stop_requested() and not stop.is_set():
                 stop.set()
-                for f in pending:
-                    f.cancel()
             if tty:
                 sys.stderr.write(f"\rsweep: {len(results)}/{len(jobs)} seeds done, "
                                  f"{workers} at a time ")
