@@ -46,9 +46,11 @@ def settled(errors: Sequence[float]) -> bool:
 
 
 def next_step(program: Program, practice: int | None,
-              done: Sequence[tuple[PlannedStep, Mapping[str, float]]]) -> PlannedStep | None:
+              done: Sequence[tuple[PlannedStep, Mapping[str, float]]],
+              settling: bool = True) -> PlannedStep | None:
     """The practice step after the steps `done` (each with its mean-squared force error per
-    "arm.axis"), or None when the run is complete.
+    "arm.axis"), or None when the run is complete; with `settling` False, as if no stage
+    ever settled.
 
     The curriculum runs first, each stage `repeat` times (one that repeats `until settled`
     fewer once it has), then the main task once with every learnable controller learning: that
@@ -66,7 +68,8 @@ def next_step(program: Program, practice: int | None,
         while i < n and done[i][0].stage_index == k:
             errors.append(learning_error(program, stage.learn, done[i][1]))
             i += 1
-        if len(errors) < max(1, stage.repeat) and not (stage.settle and settled(errors)):
+        if len(errors) < max(1, stage.repeat) and not (
+                settling and stage.settle and settled(errors)):
             return PlannedStep(n, stage.name, stage.task, tuple(stage.learn), k, stage.settle)
     if practice is None and n > i:  # the main task has run once
         return None
@@ -77,9 +80,8 @@ def practice_plan(program: Program, practice: int | None) -> list[PlannedStep]:
     """The longest plan for `practice` steps (None: the default), as `next_step` gives it
     when no stage settles early: the progress display's total."""
     steps: list[PlannedStep] = []
-    # an error halving every step never settles
-    while (step := next_step(program, practice,
-                             [(p, {"": 0.5 ** p.index}) for p in steps])) is not None:
+    while (step := next_step(program, practice, [(p, {}) for p in steps],
+                             settling=False)) is not None:
         steps.append(step)
     return steps
 
