@@ -117,7 +117,7 @@ def _sweep(args: argparse.Namespace) -> int:
     tty = sys.stderr.isatty() and not args.json
     jobs = [SeedJob(str(args.skill), scenario, args.practice,
                     None if args.load is None else str(args.load), seed,
-                    None if args.record_dir is None else str(recording_for(args, seed)),
+                    None if (path := recording_for(args, seed)) is None else str(path),
                     {"skill": str(args.skill), "source_hash": program.source_hash,
                      "scenario": scenario.name, "seed": seed, "practice": args.practice,
                      "controller": "fuzzy", "load": str(args.load) if args.load else None,
@@ -129,7 +129,7 @@ def _sweep(args: argparse.Namespace) -> int:
         results = []
         for i, job in enumerate(jobs):
             result = execute(program, scenario, practice=job.practice, seed=job.seed,
-                             gui=False, record=recording_for(args, job.seed),
+                             gui=False, record=job.record_path,
                              laws=fuzzy_laws(program, vertices), kind="fuzzy",
                              show_progress=tty, run_params=job.params,
                              stop_requested=args.stop_requested,
@@ -174,6 +174,10 @@ class SeedJob:
     record: str | None
     params: dict[str, object]
 
+    @property
+    def record_path(self) -> Path | None:
+        return None if self.record is None else Path(self.record)
+
 
 _STOP: Any = None  # a worker's multiprocessing.Event: the parent sets it on Ctrl-C or SIGTERM
 
@@ -197,7 +201,7 @@ def _run_seed(job: SeedJob) -> Any:
         raise CommandError(f"{job.skill} changed during the sweep: seed {job.seed} not run")
     vertices = start_vertices(None if job.load is None else Path(job.load), program)
     return execute(program, job.scenario, practice=job.practice, seed=job.seed, gui=False,
-                   record=None if job.record is None else Path(job.record),
+                   record=job.record_path,
                    laws=fuzzy_laws(program, vertices), kind="fuzzy", show_progress=False,
                    run_params=job.params, stop_requested=_STOP.is_set)
 
