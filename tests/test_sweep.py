@@ -159,3 +159,24 @@ def test_set_reaches_every_seed_of_a_sweep(tmp_path) -> None:
                           "--json"])
     assert code == 0 and doc["scenario"] == "default+sensor_noise_n=0.1"
     assert [r["scenario"] for r in doc["runs"]] == ["default+sensor_noise_n=0.1"] * 2
+
+
+def test_a_seeds_error_stops_the_other_workers_runs_under_way(tmp_path) -> None:
+    """A worker's error (here: the skill changed) ends the sweep; the pool then waits for the
+    runs under way, which must be told to close out, not left to run to their end."""
+    from skilllang.cell import named_scenario
+    from skilllang.cli.run_commands import CommandError
+    from skilllang.cli.sweep_commands import SeedJob, run_parallel
+    from skilllang.compile import compile_file
+
+    skill = tmp_path / "long.skill"
+    skill.write_text("skill long\ntask t\n    hold bolt_hand for 60 s\nmain t\n")
+    source_hash = compile_file(skill).source_hash
+    scenario = named_scenario("default")
+    rrd = tmp_path / "long-seed1.rrd"
+    jobs = [SeedJob(str(skill), scenario, 1, None, 0, None, {"source_hash": "another"}),
+            SeedJob(str(skill), scenario, 1, None, 1, str(rrd), {"source_hash": source_hash})]
+    with pytest.raises(CommandError, match="changed during the sweep: seed 0 not run"):
+        run_parallel(jobs, 2, lambda: False, tty=False)
+    summary = load_recording(rrd).summary
+    assert summary is not None and summary["interrupted"] is True  # not its whole 60 s

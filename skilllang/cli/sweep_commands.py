@@ -222,21 +222,27 @@ def run_parallel(jobs: list[SeedJob], workers: int, stop_requested: Any,
         # one seed per idle worker: the pool would queue more ahead, which a stop then starts
         waiting = list(range(len(jobs)))
         futures: dict[Any, int] = {}
-        while waiting or futures:
-            while waiting and len(futures) < workers and not stop.is_set():
-                i = waiting.pop(0)
-                futures[pool.submit(_run_seed, jobs[i])] = i
-            if not futures:
-                break  # stopped: the seeds left never start
-            finished, _ = wait(futures, timeout=0.2, return_when=FIRST_COMPLETED)
-            for f in finished:
-                results[futures.pop(f)] = f.result()
-            if stop_requested() and not stop.is_set():
-                stop.set()
-            if tty:
-                sys.stderr.write(f"\rsweep: {len(results)}/{len(jobs)} seeds done, "
-                                 f"{workers} at a time ")
-                sys.stderr.flush()
+        try:
+            while waiting or futures:
+                while waiting and len(futures) < workers and not stop.is_set():
+                    i = waiting.pop(0)
+                    futures[pool.submit(_run_seed, jobs[i])] = i
+                if not futures:
+                    break  # stopped: the seeds left never start
+                finished, _ = wait(futures, timeout=0.2, return_when=FIRST_COMPLETED)
+                for f in finished:
+                    results[futures.pop(f)] = f.result()
+                if stop_requested() and not stop.is_set():
+                    stop.set()
+                if tty:
+                    sys.stderr.write(f"\rsweep: {len(results)}/{len(jobs)} seeds done, "
+                                     f"{workers} at a time ")
+                    sys.stderr.flush()
+        except BaseException:
+            # a seed's error, a second Ctrl-C: the pool's exit waits for the runs under way,
+            # so they are told to close out at their next cycle, not left to run to their end
+            stop.set()
+            raise
     if tty:
         sys.stderr.write("\r" + " " * 50 + "\r")
     return [results[i] for i in sorted(results)]
