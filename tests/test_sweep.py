@@ -180,3 +180,26 @@ def test_a_seeds_error_stops_the_other_workers_runs_under_way(tmp_path) -> None:
         run_parallel(jobs, 2, lambda: False, tty=False)
     summary = load_recording(rrd).summary
     assert summary is not None and summary["interrupted"] is True  # not its whole 60 s
+
+
+@pytest.mark.parametrize("edit", ["skill offset\ntask t\n    hold bolt_hand for x s\nmain t\n",
+                                  None], ids=["errors", "removed"])
+def test_a_skill_edited_into_errors_or_removed_mid_sweep_is_named_by_the_worker(edit,
+                                                                              tmp_path) -> None:
+    """What a worker raises goes back to the parent pickled: the compiler's errors cannot be,
+    and the pool reported a broken process ('internal error: BrokenProcessPool')."""
+    import pickle
+
+    from skilllang.cell import named_scenario
+    from skilllang.cli.run_commands import CommandError
+    from skilllang.cli.sweep_commands import SeedJob, _run_seed
+
+    skill = tmp_path / "offset.skill"
+    if edit is not None:
+        skill.write_text(edit)
+    job = SeedJob(str(skill), named_scenario("default"), 1, None, 3, None,
+                  {"source_hash": "before"})
+    with pytest.raises(CommandError) as caught:
+        _run_seed(job)
+    assert "changed during the sweep: seed 3 not run" in str(caught.value)
+    assert str(pickle.loads(pickle.dumps(caught.value))) == str(caught.value)

@@ -195,9 +195,15 @@ def _run_seed(job: SeedJob) -> Any:
     """A worker's run of one seed: `run --seed` on a fresh cell."""
     from skilllang.compile import compile_file
     from skilllang.runtime import fuzzy_laws
+    from skilllang.syntax.diagnostics import SkillErrors
 
-    program = compile_file(Path(job.skill))
-    if program.source_hash != job.params["source_hash"]:  # edited while the sweep ran
+    try:
+        program = compile_file(Path(job.skill))
+    except (SkillErrors, OSError, UnicodeDecodeError):
+        # it compiled before the sweep, so it was edited (or removed) since; and SkillErrors
+        # cannot be pickled back to the parent: the pool would report a broken worker
+        program = None
+    if program is None or program.source_hash != job.params["source_hash"]:
         raise CommandError(f"{job.skill} changed during the sweep: seed {job.seed} not run")
     vertices = start_vertices(None if job.load is None else Path(job.load), program)
     return execute(program, job.scenario, practice=job.practice, seed=job.seed, gui=False,
