@@ -203,3 +203,35 @@ def test_a_skill_edited_into_errors_or_removed_mid_sweep_is_named_by_the_worker(
         _run_seed(job)
     assert "changed during the sweep: seed 3 not run" in str(caught.value)
     assert str(pickle.loads(pickle.dumps(caught.value))) == str(caught.value)
+
+
+def test_a_worker_that_dies_is_named_not_an_internal_error(tmp_path) -> None:
+    """The OOM killer or a `kill -9` of a worker breaks the pool: one plain message, not
+    'internal error: BrokenProcessPool' and a hint to set SKILLLANG_DEBUG."""
+    import multiprocessing
+    import os
+    import signal
+
+    from skilllang.cell import named_scenario
+    from skilllang.cli.run_commands import CommandError
+    from skilllang.cli.sweep_commands import SeedJob, run_parallel
+    from skilllang.compile import compile_file
+
+    skill = tmp_path / "long.skill"
+    skill.write_text("skill long\ntask t\n    hold bolt_hand for 60 s\nmain t\n")
+    params = {"source_hash": compile_file(skill).source_hash}
+    jobs = [SeedJob(str(skill), named_scenario("default"), 1, None, s, None, params)
+            for s in (0, 1)]
+    killed: list[int] = []
+
+    def kill_a_worker() -> bool:
+        workers = multiprocessing.active_children()  # the pool's spawned processes
+        if not killed and workers:
+            killed.append(workers[0].pid)
+            os.kill(workers[0].pid, signal.SIGKILL)
+        return False
+
+    with pytest.raises(CommandError, match=r"a worker process died \(killed, or out of "
+                                           r"memory\?\).*the sweep stopped"):
+        run_parallel(jobs, 2, kill_a_worker, tty=False)
+    assert killed

@@ -219,6 +219,7 @@ def run_parallel(jobs: list[SeedJob], workers: int, stop_requested: Any,
     Ctrl-C does) and drops the seeds not started."""
     import multiprocessing
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    from concurrent.futures.process import BrokenProcessPool
 
     ctx = multiprocessing.get_context("spawn")
     stop = ctx.Event()
@@ -237,7 +238,14 @@ def run_parallel(jobs: list[SeedJob], workers: int, stop_requested: Any,
                     break  # stopped: the seeds left never start
                 finished, _ = wait(futures, timeout=0.2, return_when=FIRST_COMPLETED)
                 for f in finished:
-                    results[futures.pop(f)] = f.result()
+                    i = futures.pop(f)
+                    try:
+                        results[i] = f.result()
+                    except BrokenProcessPool:  # not the seed's doing: the OOM killer, a kill
+                        raise CommandError(
+                            f"a worker process died (killed, or out of memory?) while seed "
+                            f"{jobs[i].seed} or another under way ran; the sweep stopped "
+                            f"({len(results)} of {len(jobs)} seeds done)") from None
                 if stop_requested() and not stop.is_set():
                     stop.set()
                 if tty:
