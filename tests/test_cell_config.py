@@ -260,3 +260,16 @@ def test_a_scenario_file_with_a_byte_order_mark_is_read(tmp_path: Path) -> None:
     f = tmp_path / "bom.toml"
     f.write_bytes(b'\xef\xbb\xbftask = "grind"\n')
     assert load_scenario(f).task == "grind"
+
+
+def test_a_set_parameter_names_the_scenario_with_its_exact_value() -> None:
+    """`--set sensor_noise_n=0.1234567` and `=0.123457` are other runs: not one name."""
+    from skilllang.cell import with_params
+
+    default = load_scenario("default")
+    assert with_params(default, {"grasp_tilt_deg": 3.0}).name == "default+grasp_tilt_deg=3"
+    assert with_params(default, {"sensor_noise_n": 1e-7}).name == "default+sensor_noise_n=1e-07"
+    names = {with_params(default, {"sensor_noise_n": v}).name for v in (0.1234567, 0.123457)}
+    assert names == {"default+sensor_noise_n=0.1234567", "default+sensor_noise_n=0.123457"}
+    many = with_params(default, {"grasp_tilt_deg": 3.000001, "sensor_noise_n": 0.2})
+    assert many.name == "default+grasp_tilt_deg=3.000001,sensor_noise_n=0.2"

@@ -225,8 +225,15 @@ def with_params(scenario: Scenario, overrides: dict[str, float]) -> Scenario:
         return scenario
     params = {**scenario.params, **overrides}
     scenario_params(Scenario(scenario.name, scenario.task, params))  # errors name the scenario
-    label = ",".join(f"{k}={v:g}" for k, v in overrides.items())
+    label = ",".join(f"{k}={_exact(v)}" for k, v in overrides.items())
     return Scenario(name=f"{scenario.name}+{label}", task=scenario.task, params=params)
+
+
+def _exact(value: float) -> str:
+    """A value as short as `:g` writes it (3, 0.1, 1e-07) if that is the value itself, else
+    every digit: two runs with other values never get one scenario name."""
+    short = f"{value:g}"
+    return short if float(short) == value else repr(value)
 
 
 def named_scenario(name: str) -> Scenario:
