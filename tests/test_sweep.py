@@ -85,6 +85,7 @@ def test_seed_lists() -> None:
     assert seed_list("0-3,9") == [0, 1, 2, 3, 9]
     assert seed_list("5") == [5]
     assert seed_list("2,0-2") == [2, 0, 1]  # in the order given, each once
+    assert seed_list("0-999,5,0-999") == list(range(1000))  # 1000 seeds, some given twice
 
 
 @pytest.mark.parametrize("seeds", ["3-1", "a", "0-5000", "-1", "1,,2"])

@@ -37,6 +37,7 @@ MAX_JOBS = 64
 def seed_list(text: str) -> list[int]:
     """`0-7`, `0,3,5` or a mix (`0-3,9`): the seeds in the order given, each once."""
     seeds: list[int] = []
+    seen: set[int] = set()
     for part in text.split(","):
         part = part.strip()
         lo, dash, hi = part.partition("-")
@@ -50,9 +51,12 @@ def seed_list(text: str) -> list[int]:
             raise argparse.ArgumentTypeError(f"seeds are 0 to {MAX_SEED}, got {part!r}")
         if b < a:
             raise argparse.ArgumentTypeError(f"a range goes upwards: {part!r}")
-        if b - a + 1 + len(seeds) > MAX_SEEDS:
+        if b - a + 1 > MAX_SEEDS:  # before the range is made: 0-99999999999 makes nothing
             raise argparse.ArgumentTypeError(f"at most {MAX_SEEDS} seeds in one sweep")
-        seeds += [s for s in range(a, b + 1) if s not in seeds]
+        seeds += [s for s in range(a, b + 1) if s not in seen]
+        seen.update(range(a, b + 1))
+        if len(seeds) > MAX_SEEDS:  # seeds given twice count once
+            raise argparse.ArgumentTypeError(f"at most {MAX_SEEDS} seeds in one sweep")
     return seeds
 
 
