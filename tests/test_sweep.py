@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import pytest
 from test_e2e_screw import cli_json  # the CLI's one JSON object, parsed
+from test_run_cli import TINY  # the tiny learning skill of the CLI tests
 
 from skilllang.cli import main
 from skilllang.cli.sweep_commands import seed_list
@@ -236,3 +237,31 @@ def test_a_worker_that_dies_is_named_not_an_internal_error(tmp_path) -> None:
                                            r"memory\?\).*the sweep stopped"):
         run_parallel(jobs, 2, kill_a_worker, tty=False)
     assert killed
+
+
+def test_parallel_seeds_start_from_the_load_file_as_it_was_read_before_the_sweep(
+        tmp_path, monkeypatch) -> None:
+    """The workers got the --load path and read it again when their seed began: a vertex
+    file replaced or removed meanwhile (another run's --save) started later seeds elsewhere,
+    or failed them."""
+    from skilllang.cli import sweep_commands
+    from skilllang.compile import compile_file
+    from skilllang.fuzzy import save_vertices
+
+    skill = tmp_path / "still.skill"
+    skill.write_text(TINY.replace("hold bolt_hand for 0.2 s", "hold bolt_hand for 0.1 s"))
+    program = compile_file(skill)
+    saved = tmp_path / "v.json"
+    save_vertices(saved, program.source_hash,
+                  {n: s.controller.vertices for n, s in program.controllers.items()})
+    started = sweep_commands.run_parallel
+
+    def remove_then_run(*args, **kwargs):
+        saved.unlink()  # after the sweep has read and checked it
+        return started(*args, **kwargs)
+
+    monkeypatch.setattr(sweep_commands, "run_parallel", remove_then_run)
+    code, doc = cli_json(["sweep", str(skill), "--seeds", "0,1", "--jobs", "2", "--practice",
+                          "1", "--load", str(saved), "--json"])
+    assert code == 0 and doc["succeeded"] == 2
+    assert [r["practice"][0]["success"] for r in doc["runs"]] == [True, True]

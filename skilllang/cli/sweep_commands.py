@@ -119,8 +119,7 @@ def _sweep(args: argparse.Namespace) -> int:
             check_outputs(args.skill, path, scenario=scenario_file(args.scenario))
             writable_file(path, "--record-dir", "run.rrd")
     tty = sys.stderr.isatty() and not args.json
-    jobs = [SeedJob(str(args.skill), scenario, args.practice,
-                    None if args.load is None else str(args.load), seed,
+    jobs = [SeedJob(str(args.skill), scenario, args.practice, vertices, seed,
                     None if (path := recording_for(args, seed)) is None else str(path),
                     {"skill": str(args.skill), "source_hash": program.source_hash,
                      "scenario": scenario.name, "seed": seed, "practice": args.practice,
@@ -134,7 +133,7 @@ def _sweep(args: argparse.Namespace) -> int:
         for i, job in enumerate(jobs):
             result = execute(program, scenario, practice=job.practice, seed=job.seed,
                              gui=False, record=job.record_path,
-                             laws=fuzzy_laws(program, vertices), kind="fuzzy",
+                             laws=fuzzy_laws(program, job.vertices), kind="fuzzy",
                              show_progress=tty, run_params=job.params,
                              stop_requested=args.stop_requested,
                              progress_prefix=f"seed {job.seed} ({i + 1}/{len(jobs)}): ")
@@ -168,12 +167,13 @@ def _sweep(args: argparse.Namespace) -> int:
 @dataclass(frozen=True)
 class SeedJob:
     """One seed's run, as plain data a worker process can take (a Program cannot be pickled:
-    the worker compiles the skill again, which gives the same program)."""
+    the worker compiles the skill again, which gives the same program). The `--load`
+    vertices go as they were read before the first seed: the file may change meanwhile."""
 
     skill: str
     scenario: Any  # a skilllang.cell.Scenario
     practice: int | None
-    load: str | None
+    vertices: dict[str, Any] | None  # controller -> its starting vertices (numpy arrays)
     seed: int
     record: str | None
     params: dict[str, object]
@@ -209,10 +209,9 @@ def _run_seed(job: SeedJob) -> Any:
         program = None
     if program is None or program.source_hash != job.params["source_hash"]:
         raise CommandError(f"{job.skill} changed during the sweep: seed {job.seed} not run")
-    vertices = start_vertices(None if job.load is None else Path(job.load), program)
     return execute(program, job.scenario, practice=job.practice, seed=job.seed, gui=False,
                    record=job.record_path,
-                   laws=fuzzy_laws(program, vertices), kind="fuzzy", show_progress=False,
+                   laws=fuzzy_laws(program, job.vertices), kind="fuzzy", show_progress=False,
                    run_params=job.params, stop_requested=_STOP.is_set)
 
 
