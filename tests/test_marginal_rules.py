@@ -51,7 +51,8 @@ VIRTUAL_RULES = ("    IF FzErr IS <hi> THEN MoveZ Big  # every core term of Dist
 # change of the compiler must never change them.
 SHIPPED_DIGESTS = {
     "grind.skill": "28234ed39706c44a30c3440ba076805e4847c11bd5d2e9da352f4b4932593543",
-    "hole_search.skill": "1654cb4a5e3f25674e8da06b54eac2e6dfca22fa4fd2233fc128dc8f39e3d719",
+    # hole_search: since its descent over the bolt learns its own compliance across it
+    "hole_search.skill": "3ebabd2a3ad8102c07e22158f7929aada4a76cc816c8689eea6fdf7dc73ae156",
     "screw.skill": "b120ee31aae0bfa17ab4448da725fc5c807eac3568f8674d6eeebac13b43163f",
     "screw_both.skill": "3cfbfa486c918a43da40514999615cfdf382fdc23bdccc99b205359fc3832f50",
     "slot.skill": "db42e51174c76e39828a80f6327e4027735726ae5682691a318c64e19815c6f9",
