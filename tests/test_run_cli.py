@@ -527,6 +527,7 @@ def test_set_changes_a_scenario_parameter_as_a_scenario_file_would(tmp_path, cap
 @pytest.mark.parametrize(("setting", "message"), [
     ("grasp_tilt=3", "--set: scenario 'default': unknown parameter(s) grasp_tilt (did you mean "
                      "grasp_tilt_deg?)"),
+    ("GRASP_TILT_DEG=3", "unknown parameter(s) GRASP_TILT_DEG (did you mean grasp_tilt_deg?)"),
     ("grasp_tilt_deg=90", "grasp_tilt_deg = 90 is outside [0, 30]"),
     ("grasp_tilt_deg=nan", "grasp_tilt_deg = nan is not finite"),
     ("grasp_tilt_deg", "argument --set: expected key=value"),

@@ -98,7 +98,9 @@ def scenario_params(scenario: Scenario) -> dict[str, float]:
     """Defaults overlaid with the scenario's values; unknown names are an error."""
     unknown = sorted(set(scenario.params) - set(PARAMS))
     if unknown:
-        near = {u: difflib.get_close_matches(u, list(PARAMS), n=1, cutoff=0.7) for u in unknown}
+        # lower-cased first: GRASP_TILT_DEG is as near as grasp_tilt_dg
+        near = {u: difflib.get_close_matches(u.lower(), list(PARAMS), n=1, cutoff=0.7)
+                for u in unknown}
         named = ", ".join(u + (f" (did you mean {near[u][0]}?)" if near[u] else "")
                           for u in unknown)
         raise CellConfigError(
