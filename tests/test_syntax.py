@@ -325,3 +325,30 @@ def test_a_name_with_a_letter_outside_ascii_is_explained() -> None:
     assert "cannot be in one" in syntax_error("task t\n    approach bolt_hand speed 5 µm/s\n")
     # not for a character that cannot be part of a word anyway
     assert "ASCII" not in syntax_error("skill x $")
+
+
+@pytest.mark.parametrize(("old", "new", "at", "message", "word"), [
+    ("task t\n", "task\n", (7, 1), "a name is missing after 'task'", "hold"),
+    ("MoveZ from FzErr\n", "MoveZ from\n", (3, 24), "a name is missing after 'from'", "IF"),
+    ("using ZCtl\n", "using\n", (8, 28), "a name is missing after 'using'", "fail"),
+    (") in mm\n", ") in\n", (1, 39), "a unit is missing after 'in'", "singletons"),
+])
+def test_a_line_short_of_its_name_is_reported_where_it_ends(
+        old: str, new: str, at: tuple[int, int], message: str, word: str) -> None:
+    """`task` (or `from`, `using`, `in`) with nothing after it takes the keyword that starts
+    the next line for its name; the parser tripped on the word after that keyword, a line
+    that is fine, and listed what it expected there."""
+    text = RULES.replace(old, new) + "        fail after 10 s\n"
+    with pytest.raises(SkillErrors) as info:
+        parse(text, "n.skill")
+    d = info.value.diagnostics[0]
+    assert ((d.line, d.column), d.message) == (at, message), d
+    assert d.note == f"'{word}' on line {at[0] + 1} was read as that {message.split()[1]}"
+
+
+def test_a_keyword_that_is_read_as_itself_is_not_taken_for_a_missing_name() -> None:
+    """`wait` may have an arm, but `until` after it is the guard: the mistake is elsewhere."""
+    with pytest.raises(SkillErrors) as info:
+        parse("task t\n    wait\n        until 5\n", "w.skill")
+    d = info.value.diagnostics[0]
+    assert (d.line, d.column, d.message) == (3, 15, "unexpected '5'"), d

@@ -216,6 +216,39 @@ def _short_rule(text: str, tok: Token, parser: Lark) -> Diagnostic | None:
                       f"'{swallowed}' on line {word_line} was read as part of it")
 
 
+def _offset(text: str, line: int, column: int) -> int:
+    """The offset of 1-based `line` and `column` (lines counted at newlines, as the parser)."""
+    return sum(len(ln) + 1 for ln in text.split("\n")[: line - 1]) + column - 1
+
+
+def _keyword_taken(text: str, before: tuple[str, int, int] | None,
+                   parser: Lark) -> Diagnostic | None:
+    """A line that stops short of its name or unit (`scenario`, `task`, `from`, `using`, `as`,
+    `in` with nothing after them) takes the keyword that starts the next line for it, and the
+    parser trips on the word after that keyword: the mistake is where the short line ends.
+    (path is filled in by the caller.)"""
+    if before is None:
+        return None
+    word, line, column = before
+    if text.split("\n")[line - 1][: column - 1].strip() or not _is_keyword(word, parser):
+        return None  # not the first word of its line, or a plain name
+    start = _offset(text, line, column)
+    accepts = _accepts_before(text, start, parser)
+    keyword = word.upper() if word.upper() in ast.RULE_KEYWORDS else word
+    terminal = next((t.name for t in parser.terminals if isinstance(t.pattern, PatternStr)
+                     and t.pattern.value == keyword), keyword)
+    wanted = [w for w in ("NAME", "UNIT") if accepts and w in accepts]
+    if not wanted or terminal in (accepts or ()):
+        return None  # the keyword was read as itself
+    prev = re.search(r"(\S+)\s*$", _code(text[:start]))
+    if prev is None:
+        return None
+    what = "unit" if wanted == ["UNIT"] else "name"
+    return Diagnostic("", *_position(text, prev.start(1)),
+                      f"a {what} is missing after '{prev.group(1)}'",
+                      f"'{word}' on line {line} was read as that {what}")
+
+
 def _keyword_name_before(text: str, before: tuple[str, int, int] | None) -> str | None:
     """The last word of the previous line when it is a rule keyword and `before`, the word
     just before the unexpected token, starts its own line: `THEN M Is` then `IF E ...` reads
@@ -323,6 +356,8 @@ def _syntax_diagnostic(err: UnexpectedInput, path: str, parser: Lark) -> Diagnos
             # it ends with a name declared like a rule keyword (`Is = 0 mm`), which is that
             unfinished = (None if swallowed is not None and _declared(text, swallowed)
                           else _comma_before(text, tok, parser) or _short_rule(text, tok, parser))
+            if unfinished is None and swallowed is None:
+                unfinished = _keyword_taken(text, before, parser)
             if unfinished is not None:
                 return dataclasses.replace(unfinished, path=path)
             if swallowed is not None:
