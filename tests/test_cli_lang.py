@@ -313,3 +313,25 @@ def test_a_closed_stdout_stops_check_quietly_with_141() -> None:
         os.close(write_end)
     assert proc.returncode == 141, proc.stderr
     assert proc.stderr == ""  # no traceback, no "Exception ignored" at exit
+
+
+def test_fmt_and_export_leave_a_read_only_file_as_it_is(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """The rewrite renames a new file over the old one, which the directory allows whatever the
+    file's mode: a file made read-only (chmod a-w) was rewritten, its mode kept, and `fmt`
+    said `formatted`."""
+    from skilllang.cli.lang_commands import write_atomic
+
+    locked = tmp_path / "locked.skill"
+    locked.write_text(UGLY)
+    locked.chmod(0o444)
+    assert main(["fmt", str(locked)]) == 1
+    captured = capsys.readouterr()
+    assert captured.err.strip() == f"{locked}:1:1: cannot write the file: the file is read-only"
+    assert "formatted" not in captured.out
+    assert locked.read_text() == UGLY and locked.stat().st_mode & 0o777 == 0o444
+    assert main(["fmt", "--check", str(locked)]) == 1  # --check only reads it
+    with pytest.raises(PermissionError):
+        write_atomic(locked, "task t\n    wait for 1 s\n")  # export -o goes through this
+    assert locked.read_text() == UGLY
+    assert [p.name for p in tmp_path.iterdir()] == ["locked.skill"]  # no temp file left

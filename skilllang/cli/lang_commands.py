@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import errno
 import os
 import secrets
 import stat
@@ -200,13 +201,17 @@ def write_atomic(path: Path, text: str) -> None:
 
     A symlink is followed (the file it names is replaced, the link stays); the file keeps its
     permissions, and a new one gets the umask's; what is not a regular file (/dev/stdout, a
-    pipe) is written in place, since a rename would put a regular file where the device was."""
+    pipe) is written in place, since a rename would put a regular file where the device was.
+    A read-only file (no write bit, or not writable by this user) is refused with
+    PermissionError: the rename would replace it, as writing to it could not."""
     if path.exists() and not path.is_file():  # asked through the link: /dev/stdout is one
         with path.open("w", encoding="utf-8") as fh:
             fh.write(text)
         return
     target = path.resolve() if path.is_symlink() else path
     mode = stat.S_IMODE(target.stat().st_mode) if target.exists() else None
+    if mode is not None and (not mode & 0o222 or not os.access(target, os.W_OK)):
+        raise PermissionError(errno.EACCES, "the file is read-only", str(path))
     fd, tmp = _new_temp(target)
     try:
         if mode is not None:
