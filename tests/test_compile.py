@@ -239,7 +239,7 @@ def test_rule_b_gamma_in_si() -> None:
         ("granularity 3", "granularity 1e400", r"granularity must be a whole number"),
         ("radius 3 mm", "radius 1e400 mm", r"out of range"),
         ("translate(bolt_hand, z) in mm", "translate(bolt_hand, z) in deg", r"translate needs"),
-        ("from FzErr, Dist", "from FzErr, Dist, FzErr", r"duplicate input of ZCtl 'FzErr'"),
+        ("from FzErr, Dist", "from FzErr, Dist, FzErr", r"'from' names 'FzErr' twice"),
         ("controller ZCtl: MoveZ", "controller ZCtl: FzErr", r"undefined output 'FzErr'"),
         ("learn ZCtl repeat 2", "learn ZCtl repeat 0",
          r"repeat must be between 1"),
@@ -271,6 +271,22 @@ def test_rule_b_gamma_in_si() -> None:
 )
 def test_semantic_errors(old: str, new: str, pattern: str) -> None:
     one_error(mutate(old, new), pattern)
+
+
+@pytest.mark.parametrize(("old", "new", "message"), [
+    ("using ZCtl, RCtl", "using ZCtl, RCtl, ZCtl", "screw_in: 'using' names 'ZCtl' twice"),
+    ("learn ZCtl, RCtl", "learn ZCtl, RCtl, ZCtl", "stage two: 'learn' names 'ZCtl' twice"),
+    ("from FzErr, Dist", "from FzErr, Dist, FzErr", "controller ZCtl: 'from' names 'FzErr' twice"),
+    ("terms Neg, Pos", "terms Neg, Neg",
+     "duplicate term of TzErr 'Neg' (first defined at column 11 of this line)"),
+])
+def test_a_name_given_twice_says_where_without_calling_a_use_a_definition(
+        old: str, new: str, message: str) -> None:
+    """`using ZCtl, ZCtl` was `duplicate controller in 'screw_in' 'ZCtl' (first defined at line
+    N)`: N the line of the `using`, where ZCtl is not defined; and a repeat on the line of the
+    first said `first defined at line N` of the line it is on."""
+    assert any(e.endswith(f": {message}") for e in errors(mutate(old, new))), errors(
+        mutate(old, new))
 
 
 def test_a_threshold_held_for_a_duration() -> None:

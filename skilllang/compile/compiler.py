@@ -214,13 +214,21 @@ class Compiler:
             return None
         return int(c.value)
 
-    def unique(self, names: Iterable[ast.Ident], what: str) -> dict[str, ast.Ident]:
+    def unique(self, names: Iterable[ast.Ident], what: str,
+               listed: bool = False) -> dict[str, ast.Ident]:
+        """The first of each name; an error at every repeat. `listed`: the names refer to what
+        is declared elsewhere (`using A, B`, `from`, a stage's `learn`), so a repeat is `WHAT
+        names 'A' twice`, not a duplicate definition."""
         seen: dict[str, ast.Ident] = {}
         for n in names:
             if n.text in seen:
                 first = seen[n.text].span
-                self.error(n.span, f"duplicate {what} {n.text!r} (first defined at line "
-                           f"{first.line})")
+                if listed:
+                    self.error(n.span, f"{what} names {n.text!r} twice", "name it once")
+                    continue
+                at = (f"line {first.line}" if first.line != n.span.line
+                      else f"column {first.column} of this line")
+                self.error(n.span, f"duplicate {what} {n.text!r} (first defined at {at})")
             else:
                 seen[n.text] = n
         return seen
@@ -438,7 +446,7 @@ class Compiler:
             self.error(decl.output.span, f"{what}: undefined output {out_name!r}{hint}")
             ok = False
         # a repeated name is one error (the duplicate), not a second one for the same word
-        for name in self.unique(decl.inputs, f"input of {decl.name.text}").values():
+        for name in self.unique(decl.inputs, f"{what}: 'from'", listed=True).values():
             if name.text not in inputs:
                 hint = " (it is an output)" if name.text in outputs else ""
                 self.error(name.span, f"{what}: undefined input {name.text!r}"
@@ -770,7 +778,8 @@ class Compiler:
                     for arm in arms:
                         target[(arm, opt.axis.text)] = v
                 case ast.Using():
-                    for c in self.unique(opt.controllers, f"controller in '{kind}'").values():
+                    named = self.unique(opt.controllers, f"{kind}: 'using'", listed=True)
+                    for c in named.values():
                         if c.text not in controllers:
                             self.error(c.span, f"undefined controller {c.text!r}"
                                        f"{did_you_mean(c.text, controllers)}")
@@ -987,7 +996,8 @@ class Compiler:
                 self.error(decl.task.span, f"stage {decl.name.text}: undefined task "
                            f"{decl.task.text!r}{did_you_mean(decl.task.text, tasks)}")
             ok = False
-        for c in self.unique(decl.learn, f"controller in stage {decl.name.text}").values():
+        learns = self.unique(decl.learn, f"stage {decl.name.text}: 'learn'", listed=True)
+        for c in learns.values():
             if c.text not in specs:
                 self.error(c.span, f"stage {decl.name.text}: undefined controller {c.text!r}"
                            f"{did_you_mean(c.text, specs)}")
