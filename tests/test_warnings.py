@@ -118,6 +118,20 @@ def test_a_controller_only_an_unused_sequence_uses_is_idle_and_says_so() -> None
 
 # ---- 3. variables ----------------------------------------------------------------------------
 
+def test_an_active_controller_with_no_rules_and_no_learning_warns_at_its_name() -> None:
+    """Every vertex stays 0: the subtasks that use it are corrected by nothing."""
+    text = BASE.replace("    IF E IS P THEN M Up\n    learn rule a rate 0.01 mm/N\n", "")
+    assert warned(text) == [(6, 12, "controller C has no rules and does not learn, so its "
+                             "output is always 0", "write its IF ... THEN rules, or a 'learn' "
+                             "clause for it to learn them")]
+    # rules, or a learn clause to learn them from zero, are each fine
+    assert warned(BASE.replace("    IF E IS P THEN M Up\n", "")) == []
+    assert warned(BASE.replace("    learn rule a rate 0.01 mm/N\n", "")) == []
+    # an idle one has its one warning, not this as well
+    idle = text.replace(" using C", "")
+    assert messages(idle) == ["controller C is active in no subtask of any task"]
+
+
 def test_an_input_no_controller_reads_warns_at_its_name() -> None:
     text = BASE.replace("output M", "input F: force(bolt_hand, x) in [-1 N, 1 N] granularity 3\n"
                         "    terms A, B, Q\noutput M")

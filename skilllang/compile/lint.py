@@ -108,9 +108,15 @@ class Linter:
 
     def controllers(self, ctls: Sequence[ast.ControllerDecl], active: set[str],
                     table: SequenceTable) -> None:
-        """A controller no subtask of a task activates: it can never act or learn."""
+        """A controller no subtask of a task activates: it can never act or learn. One with
+        neither rules nor a learn clause: every vertex stays 0, so it never acts."""
+        firsts = {c.name.text: c for c in reversed(ctls)}
         for name, ident in first(ctls).items():
             if name in active:
+                if not firsts[name].rules and firsts[name].learn is None:
+                    self.warn(ident, f"controller {name} has no rules and does not learn, so "
+                              "its output is always 0", "write its IF ... THEN rules, or a "
+                              "'learn' clause for it to learn them")
                 continue
             idle = sorted(n for n, s in table.items()
                           if name in using(p for p in s.steps if isinstance(p, ast.PhaseDecl)))
