@@ -206,7 +206,9 @@ class Compiler:
         return value
 
     def count(self, c: ast.Count, what: str, lo: int, hi: int = MAX_COUNT) -> int | None:
-        if not (math.isfinite(c.value) and c.value == int(c.value)):
+        """A whole number in [lo, hi]; one too large for a float (1e400) is out of range, not
+        a fraction."""
+        if math.isfinite(c.value) and c.value != int(c.value):
             self.error(c.span, f"{what} must be a whole number, got {c.text}")
             return None
         if not lo <= c.value <= hi:
