@@ -142,3 +142,23 @@ def test_export_refuses_to_write_over_the_skill_or_the_vertex_file_it_reads(
     assert (src.read_bytes(), vfile.read_bytes()) == before  # nothing lost
     assert main(["export", str(src), "--vertices", str(vfile), "-o",
                  str(tmp_path / "learned.skill")]) == 0
+
+
+def test_export_counts_one_new_singleton_in_the_singular(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    src = tmp_path / "one.skill"
+    src.write_text("input E: force_error(bolt_hand, z) in [-1 N, 1 N] granularity 3\n"
+                   "    terms N, Z, P\noutput M: translate(bolt_hand, z) in mm\n"
+                   "    singletons Down = -0.1 mm, Stay = 0 mm, Up = 0.1 mm\n"
+                   "controller C: M from E\n    IF E IS N THEN M Down\n    IF E IS Z THEN M Stay\n"
+                   "    IF E IS P THEN M Up\n    learn rule a rate 0.01 mm/N\n"
+                   "task t\n    hold bolt_hand for 1 s using C\n")
+    program = compile_file(src)
+    vertices = program.controllers["C"].controller.vertices.copy()
+    vertices[2] = 0.0003  # m: the middle core vertex (Z), 0.3 mm, near no singleton
+    vfile = tmp_path / "v.json"
+    save_vertices(vfile, program.source_hash, {"C": vertices})
+    assert main(["export", str(src), "--vertices", str(vfile)]) == 0
+    captured = capsys.readouterr()
+    assert "M_L1 = 0.3000 mm" in captured.out and "M_L2" not in captured.out
+    assert "skilllang export: 1 new singleton\n" in captured.err

@@ -321,7 +321,7 @@ def cmd_export(args: argparse.Namespace) -> int:
             return EXIT_FAILED
     else:
         sys.stdout.write(header + report.text)
-    print(f"skilllang export: {report.new_singletons} new singletons", file=sys.stderr)
+    print(f"skilllang export: {count(report.new_singletons, 'new singleton')}", file=sys.stderr)
     for name, n in report.marginal_rules.items():
         unit = program.controllers[name].output.unit
         print(f"skilllang export: {name}: {count(n, 'marginal rule')}, every vertex within "
