@@ -199,3 +199,25 @@ def test_an_and_guard_wraps_before_and_keeping_its_label_on_the_last_part() -> N
     assert all(len(line) <= 100 for line in lines)
     assert format_skill(parse(once, "and.skill")) == once
     same_program(compile_source(text, "and.skill"), compile_source(once, "and.skill"))
+
+
+def test_a_long_from_list_and_a_long_stage_learn_list_wrap_too() -> None:
+    """The inputs after `from` and the controllers a stage learns are lists like the others:
+    they were printed on one line however long."""
+    names = [f"ForceErrorAlongAxis{i}" for i in range(6)]
+    ctls = [f"ControllerOfAxisNumber{i}" for i in range(6)]
+    text = "".join(f"input {n}: force_error(bolt_hand, z) in [-1 N, 1 N] granularity 2\n"
+                   f"    terms Lo, Hi\n" for n in names)
+    text += "".join(f"output Out{i}: translate(bolt_hand, {'xyz'[i % 3]}) in mm\n"
+                    f"    singletons Up = 0.1 mm\n" for i in range(6))
+    text += "".join(f"controller {c}: Out{i} from {', '.join(names)}\n"
+                    f"    IF {names[0]} IS Hi THEN Out{i} Up\n    learn rule a rate 0.01 mm/N\n"
+                    for i, c in enumerate(ctls))
+    text += ("task t\n" + "".join(f"    hold bolt_hand for 1 s using {c}\n" for c in ctls)
+             + f"curriculum\n    stage s: task t learn {', '.join(ctls)} repeat 4 until settled\n")
+    once = format_skill(parse(text, "w.skill"))
+    assert all(len(line) <= 100 for line in once.splitlines()), once
+    assert "\n        ForceErrorAlongAxis" in once  # the from list continues, indented
+    assert "\n        ControllerOfAxisNumber" in once  # and so does the stage's learn list
+    assert format_skill(parse(once, "w.skill")) == once
+    same_program(compile_source(text, "w.skill"), compile_source(once, "w.skill"))

@@ -201,9 +201,9 @@ def _block(item: ast.Item) -> Block:
                 b.add(wrap("singletons", comma_pieces(pieces), INDENT, 2 * INDENT),
                       _at(item.singletons[0].span, item.singletons[-1].span.end_line))
         case ast.ControllerDecl():
-            head = (f"controller {item.name.text}: {item.output.text} from "
-                    + ", ".join(i.text for i in item.inputs))
-            b.add([head], _at(item.span, max(i.span.end_line for i in item.inputs)))
+            head = f"controller {item.name.text}: {item.output.text} from"
+            b.add(wrap(head, comma_pieces([i.text for i in item.inputs]), 0, 2 * INDENT),
+                  _at(item.span, max(i.span.end_line for i in item.inputs)))
             for r in item.rules:
                 conds = " AND ".join(f"{c.input.text} IS {c.term.text}" for c in r.conditions)
                 text = f"IF {conds} THEN {r.output.text} {r.singleton.text}"
@@ -221,14 +221,14 @@ def _block(item: ast.Item) -> Block:
         case ast.CurriculumDecl():
             b.add(["curriculum"], _at(item.span, item.span.line))
             for s in item.stages:
-                text = f"stage {s.name.text}: task {s.task.text}"
-                if s.learn:
-                    text += " learn " + ", ".join(c.text for c in s.learn)
+                pieces = comma_pieces([c.text for c in s.learn])
+                if pieces:
+                    pieces[0] = f"learn {pieces[0]}"
                 if s.repeat is not None:
-                    text += f" repeat {s.repeat.text}"
-                    if s.settle is not None:
-                        text += " until settled"
-                b.add([" " * INDENT + text], _at(s.span))
+                    settle = " until settled" if s.settle is not None else ""
+                    pieces.append(f"repeat {s.repeat.text}{settle}")
+                b.add(wrap(f"stage {s.name.text}: task {s.task.text}", pieces, INDENT,
+                           2 * INDENT), _at(s.span))
     b.pieces.sort(key=lambda p: (p.line, p.column))
     return b
 
