@@ -80,7 +80,8 @@ PHASE_SETTINGS: dict[str, tuple[frozenset[str], frozenset[str]]] = {
 ANGULAR_PHASES = frozenset({"notch_find", "screw_in", "rotate"})
 
 
-MAX_WINDOW = 3600.0  # s: a guard's window is kept cycle by cycle; an hour is plenty
+MAX_WINDOW = 3600.0  # s: a guard's window is kept cycle by cycle; an hour is plenty (and the
+# longest a phase may last by its `for` or its time-out: a simulated hour is minutes of wall time)
 
 
 def did_you_mean(name: str, candidates: Iterable[str]) -> str:
@@ -658,8 +659,9 @@ class Compiler:
             v = self.si(cond.duration, [TIME], "time-out")
             if v is None:
                 return None
-            if not v > 0.0:
-                self.error(cond.duration.span, "a time-out must be longer than 0 s")
+            if not 0.0 < v <= MAX_WINDOW:  # `fail after 1e6 s` would run for days
+                self.error(cond.duration.span, "a time-out must be longer than 0 s and at "
+                           f"most {MAX_WINDOW:g} s")
                 return None
             return P.Guard("timeout", None, ">=", v, 0.0, outcome,  # type: ignore[arg-type]
                            label.text if label else "timeout", where)
@@ -766,8 +768,9 @@ class Compiler:
                     ok &= self._put(params, opt.key, v)
                 case ast.Setting(key="for"):
                     v = self.si(opt.value, [TIME], f"{kind} duration")
-                    if v is not None and v < 0:
-                        self.error(opt.value.span, f"{kind}: the duration must not be negative")
+                    if v is not None and not 0.0 <= v <= MAX_WINDOW:
+                        self.error(opt.value.span, f"{kind}: the duration must be at least 0 s "
+                                   f"and at most {MAX_WINDOW:g} s")
                         v = None
                     ok &= self._put(params, "duration", v)
                 case ast.Desired():
