@@ -540,7 +540,11 @@ class PracticeStep:
                 rg.mode, rg.cycles = "back", 0
             return lift, rot
         if rg.mode == "back":
-            step = min(p.get("back_speed", 3.0 * w) * dt, rg.back_left)
+            # three times the screwing speed, but never over the cell's monitored turn speed:
+            # `screw_in ... speed 130 deg/s` would otherwise trip the speed limit (390 deg/s)
+            # in its first re-grasp, a motion the skill never wrote
+            speed = min(p.get("back_speed", 3.0 * w), self.cell.safety.max_tool_turn_speed)
+            step = min(speed * dt, rg.back_left)
             rg.back_left -= step
             rot[2] = -CLOCKWISE * step
             if rg.back_left <= 1e-12:

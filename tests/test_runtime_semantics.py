@@ -1,0 +1,111 @@
+"""The interpreter's semantics as a skill's author meets them, on a kinematic stand-in for the
+cell (no PyBullet: fast): what a subtask does, how it ends, and what the run says when it fails."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from skilllang.cell.api import ArmState, BodyPose, SafetyLimits, Scenario, VisualShape
+from skilllang.compile import compile_file
+from skilllang.runtime import RunOptions, fuzzy_laws, run_program
+
+WRIST = (math.radians(-150.0), math.radians(150.0))
+
+
+class KinematicCell:
+    """Arms that go exactly where they are commanded, with no load on their sensors; a gripper
+    that holds its part while closed (and grasps again when it closes). Every commanded tool
+    turn per cycle is noted in `turns` (rad)."""
+
+    control_period = 0.02
+    safety = SafetyLimits(max_force=60.0, max_torque=3.0, max_tool_speed=0.25,
+                          max_tool_turn_speed=2.0 * math.pi)
+    arms = ("bolt_hand", "nut_hand")
+
+    def __init__(self, wrist: float = 0.0) -> None:
+        self.start_wrist = wrist
+        self.turns: list[float] = []
+
+    def reset(self, scenario: Scenario, seed: int) -> None:
+        self.t = 0.0
+        self.steps = 0
+        self.pos = {a: np.zeros(3) for a in self.arms}
+        self.wrist = {a: self.start_wrist for a in self.arms}
+        self.closed = {a: True for a in self.arms}
+        self._turn = {a: 0.0 for a in self.arms}
+
+    def state(self, arm: str) -> ArmState:
+        return ArmState(wrench=np.zeros(6), tool_position=self.pos[arm].copy(),
+                        tool_rotation=np.eye(3), shoulder_wrist_distance=0.4,
+                        wrist_angle=self.wrist[arm], wrist_limits=WRIST,
+                        gripper_closed=self.closed[arm], holding=self.closed[arm])
+
+    def command(self, arm: str, translation: np.ndarray, rotation: np.ndarray,
+                frame: str = "tool") -> None:
+        self.pos[arm] = self.pos[arm] + np.asarray(translation, dtype=float)
+        self._turn[arm] += float(rotation[2])
+
+    def open_gripper(self, arm: str) -> None:
+        self.closed[arm] = False
+
+    def close_gripper(self, arm: str) -> None:
+        self.closed[arm] = True
+
+    def tare(self, arm: str) -> None:
+        pass
+
+    def step(self) -> None:
+        for arm in self.arms:
+            self.turns.append(self._turn[arm])
+            self.wrist[arm] = float(np.clip(self.wrist[arm] + self._turn[arm], *WRIST))
+            self._turn[arm] = 0.0
+        self.t += self.control_period
+        self.steps += 1
+
+    def stop(self) -> None:
+        pass
+
+    def time(self) -> float:
+        return self.t
+
+    def visual_shapes(self) -> list[VisualShape]:
+        return []
+
+    def body_poses(self) -> dict[str, BodyPose]:
+        return {}
+
+    def diagnostics(self) -> dict[str, float]:
+        return {}
+
+    def physics_steps(self) -> int:
+        return self.steps
+
+    def close(self) -> None:
+        pass
+
+
+def run_text(tmp_path: Path, text: str, cell: KinematicCell | None = None, **options):
+    path = tmp_path / "s.skill"
+    path.write_text(text)
+    program = compile_file(path)
+    cell = cell or KinematicCell()
+    result = run_program(program, cell, Scenario("kinematic", "screw"),
+                         RunOptions(practice=1, **options), fuzzy_laws(program))
+    return result, cell
+
+
+def test_a_fast_screw_in_turns_back_within_the_cells_turn_speed(tmp_path) -> None:
+    # three times 130 deg/s is over the cell's 360 deg/s: the re-grasp's turn back used to trip
+    # the speed limit, blamed on "the phase's own motion", which the skill never asked for
+    result, cell = run_text(tmp_path, """skill fast
+task t
+    screw_in bolt_hand speed 130 deg/s regrasp margin 5 deg
+        until |rotation(bolt_hand)| > 400 deg as turned
+main t
+""")
+    assert result.success, result.cause
+    assert result.practice[0].regrasps >= 1
+    assert max(abs(u) for u in cell.turns) <= cell.safety.max_tool_turn_speed * 0.02
