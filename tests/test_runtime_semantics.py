@@ -109,3 +109,38 @@ main t
     assert result.success, result.cause
     assert result.practice[0].regrasps >= 1
     assert max(abs(u) for u in cell.turns) <= cell.safety.max_tool_turn_speed * 0.02
+
+
+def test_a_slow_move_that_times_out_says_how_far_it_got(tmp_path) -> None:
+    # it said "time-out after 1.0 s with nothing to end it (no 'for' and no guard)": a move
+    # ends itself when its offset is covered; this one was only too slow for the time-out
+    result, _ = run_text(tmp_path, """skill slow
+task t
+    move bolt_hand by z 7 mm speed 2 mm/s
+main t
+""", max_phase_time=1.0)
+    assert not result.success
+    assert result.cause.endswith("time-out after 1.0 s before the move covered its 7 mm "
+                                 "(2 mm so far, at 2 mm/s)"), result.cause
+
+
+def test_a_slow_rotation_that_times_out_says_how_far_it_got(tmp_path) -> None:
+    result, _ = run_text(tmp_path, """skill slow
+task t
+    rotate bolt_hand by -90 deg speed 30 deg/s
+main t
+""", max_phase_time=1.0)
+    assert not result.success
+    assert result.cause.endswith("time-out after 1.0 s before the rotation covered its 90 deg "
+                                 "(30 deg so far, at 30 deg/s)"), result.cause
+
+
+def test_a_phase_a_terminate_guard_could_end_times_out_without_a_guard_firing(tmp_path) -> None:
+    result, _ = run_text(tmp_path, """skill wait_seat
+task t
+    hold bolt_hand
+    terminate on force(bolt_hand, z) < -5 N as seated
+main t
+""", max_phase_time=1.0)
+    assert not result.success
+    assert result.cause.endswith("time-out after 1.0 s without a guard firing"), result.cause

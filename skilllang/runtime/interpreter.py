@@ -407,8 +407,7 @@ class PracticeStep:
                 if fired is not None:
                     return self._guard_fired(phase, fired, terminal=False)
             if not has_timeout and not ends_itself and t >= opts.max_phase_time:
-                ends = ("without a guard firing" if phase.guards else
-                        "with nothing to end it (no 'for' and no guard)")
+                ends = self._timed_out(phase, covered, length)
                 raise self._abort(phase, f"time-out after {t:.1f} s",
                                   f"time-out after {t:.1f} s {ends}")
             if ends_itself and t >= duration:
@@ -457,6 +456,22 @@ class PracticeStep:
             cell.step()
             cycle += 1
             self.result.cycles += 1
+
+    def _timed_out(self, phase: Phase, covered: float, length: float) -> str:
+        """What was left undone when a phase met the safety time-out (max_phase_time): a
+        move or rotate ends itself once its way is covered, and a task's terminate guard may
+        end any phase, so neither is "nothing to end it"."""
+        p = phase.params
+        if phase.kind == "move":
+            return (f"before the move covered its {length * 1e3:.4g} mm "
+                    f"({covered * 1e3:.4g} mm so far, at {p.get('speed', 0.01) * 1e3:g} mm/s)")
+        if phase.kind == "rotate":
+            return (f"before the rotation covered its {math.degrees(abs(p['angle'])):.4g} deg "
+                    f"({math.degrees(covered):.4g} deg so far, at "
+                    f"{math.degrees(p['angular_speed']):g} deg/s)")
+        if phase.guards or self.task.terminate:
+            return "without a guard firing"
+        return "with nothing to end it (no 'for' and no guard)"
 
     def _wrist_limit(self, phase: Phase, states: dict[str, ArmState],
                      wrist: dict[str, tuple[float, float]]) -> None:
