@@ -144,3 +144,21 @@ main t
 """, max_phase_time=1.0)
     assert not result.success
     assert result.cause.endswith("time-out after 1.0 s without a guard firing"), result.cause
+
+
+def test_a_guard_on_a_length_or_an_angle_is_described_in_the_units_it_is_written_in(
+        tmp_path) -> None:
+    # the cause read "fail guard 'no_notch' fired (rotation.bolt_hand abs> 6.98132)" for a
+    # guard written `|rotation(bolt_hand)| > 400 deg` (and travel in m for one written in mm)
+    result, _ = run_text(tmp_path, """skill units
+task t
+    move bolt_hand by x 10 mm speed 10 mm/s
+        until travel(bolt_hand) > 2 mm as went
+    rotate bolt_hand by 90 deg speed 90 deg/s
+        fail if |rotation(bolt_hand)| > 40 deg as no_notch
+main t
+""")
+    events = [e.message for e in result.practice[0].events]
+    assert any(m.endswith("travel.bolt_hand > 2 mm") for m in events), events
+    assert result.cause.endswith("fail guard 'no_notch' fired (rotation.bolt_hand abs> 40 deg)"
+                                 ), result.cause

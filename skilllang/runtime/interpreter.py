@@ -752,14 +752,22 @@ def describe_guard(g: Guard) -> str:
     return " and ".join(_describe_condition(part) for part in g.parts())
 
 
+# Signals the language writes in mm or deg (docs/language.md) but that are SI (m, rad) in the
+# Program: a guard's text shows them as written, `rotation.bolt_hand abs> 400 deg`, not 6.98132.
+_SHOWN_IN = {"travel": (1e3, "mm"), "drift": (1e3, "mm"), "distance": (1e3, "mm"),
+             "rotation": (180.0 / math.pi, "deg"), "wrist_angle": (180.0 / math.pi, "deg")}
+
+
 def _describe_condition(g: Guard) -> str:
     if g.kind == "timeout":
         return f"time-out {g.value:g} s"
     sig = g.signal.label() if g.signal is not None else "?"
+    scale, unit = _SHOWN_IN.get(g.signal.kind, (1.0, "")) if g.signal is not None else (1.0, "")
+    value = f"{g.value * scale:.6g}{' ' + unit if unit else ''}"
     if g.kind == "impulse":
-        return f"impulse {sig} {g.op} {g.value:g} within {g.window:g} s"
+        return f"impulse {sig} {g.op} {value} within {g.window:g} s"
     held = f" for {g.window:g} s" if g.window > 0.0 else ""
-    return f"{sig} {g.op} {g.value:g}{held}"
+    return f"{sig} {g.op} {value}{held}"
 
 
 def run_program(
