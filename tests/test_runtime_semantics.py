@@ -25,8 +25,9 @@ class KinematicCell:
                           max_tool_turn_speed=2.0 * math.pi)
     arms = ("bolt_hand", "nut_hand")
 
-    def __init__(self, wrist: float = 0.0) -> None:
+    def __init__(self, wrist: float = 0.0, load: tuple[float, ...] = (0.0,) * 6) -> None:
         self.start_wrist = wrist
+        self.load = np.array(load, dtype=float)  # the wrench every sensor reads
         self.turns: list[float] = []
 
     def reset(self, scenario: Scenario, seed: int) -> None:
@@ -38,7 +39,7 @@ class KinematicCell:
         self._turn = {a: 0.0 for a in self.arms}
 
     def state(self, arm: str) -> ArmState:
-        return ArmState(wrench=np.zeros(6), tool_position=self.pos[arm].copy(),
+        return ArmState(wrench=self.load.copy(), tool_position=self.pos[arm].copy(),
                         tool_rotation=np.eye(3), shoulder_wrist_distance=0.4,
                         wrist_angle=self.wrist[arm], wrist_limits=WRIST,
                         gripper_closed=self.closed[arm], holding=self.closed[arm])
@@ -162,3 +163,13 @@ main t
     assert any(m.endswith("travel.bolt_hand > 2 mm") for m in events), events
     assert result.cause.endswith("fail guard 'no_notch' fired (rotation.bolt_hand abs> 40 deg)"
                                  ), result.cause
+
+
+def test_a_force_just_over_the_limit_is_printed_so_that_it_is_over(tmp_path) -> None:
+    # the cause read "force limit: bolt_hand |F| = 60.0 N > 60.0 N"
+    text = "skill f\ntask t\n    hold bolt_hand for 1 s\nmain t\n"
+    result, _ = run_text(tmp_path, text, KinematicCell(load=(60.04, 0, 0, 0, 0, 0)))
+    assert result.cause.endswith("force limit: bolt_hand |F| = 60.04 N > 60.00 N"), result.cause
+    result, _ = run_text(tmp_path, text, KinematicCell(load=(0, 0, 0, 0, 0, 3.0004)))
+    assert result.cause.endswith("torque limit: bolt_hand |M| = 3.0004 N*m > 3.0000 N*m"), \
+        result.cause

@@ -253,9 +253,11 @@ class PracticeStep:
             f = float(np.linalg.norm(st.wrench[:3]))
             m = float(np.linalg.norm(st.wrench[3:]))
             if f > lim.max_force:
-                return f"force limit: {arm} |F| = {f:.1f} N > {lim.max_force:.1f} N"
+                got, limit = over_limit(f, lim.max_force, 1)
+                return f"force limit: {arm} |F| = {got} N > {limit} N"
             if m > lim.max_torque:
-                return f"torque limit: {arm} |M| = {m:.3f} N*m > {lim.max_torque:.3f} N*m"
+                got, limit = over_limit(m, lim.max_torque, 3)
+                return f"torque limit: {arm} |M| = {got} N*m > {limit} N*m"
             if self.track[arm].expect_holding and not st.holding:
                 return f"lost part: {arm} no longer holds its part"
         return None
@@ -738,6 +740,16 @@ def shortfall_mm(advanced: float, want: float) -> tuple[str, str]:
         if got != needed:
             break
     return got, needed
+
+
+def over_limit(value: float, limit: float, digits: int) -> tuple[str, str]:
+    """A value over its limit and the limit, with `digits` decimals or as many more (up to 6)
+    as tell them apart: at one, 60.04 N read as "|F| = 60.0 N > 60.0 N"."""
+    for d in range(digits, 7):
+        got, bound = f"{value:.{d}f}", f"{limit:.{d}f}"
+        if got != bound:
+            break
+    return got, bound
 
 
 def counterpart_hand(arm: str, states: dict[str, ArmState]) -> ArmState | None:
