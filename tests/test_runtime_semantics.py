@@ -173,3 +173,22 @@ def test_a_force_just_over_the_limit_is_printed_so_that_it_is_over(tmp_path) -> 
     result, _ = run_text(tmp_path, text, KinematicCell(load=(0, 0, 0, 0, 0, 3.0004)))
     assert result.cause.endswith("torque limit: bolt_hand |M| = 3.0004 N*m > 3.0000 N*m"), \
         result.cause
+
+
+def test_a_screw_in_after_a_rotation_does_not_take_the_rotation_for_its_own_turn(
+        tmp_path) -> None:
+    # the second screw_in starts at -146 deg, turning clockwise towards +150: nowhere near its
+    # limit. Its first cycle took the rotate's -166 deg for its wrist velocity, saw itself
+    # turning towards -150 and re-grasped at once, turning back into that limit.
+    result, _ = run_text(tmp_path, """skill after_rotate
+task t
+    screw_in bolt_hand speed 60 deg/s regrasp margin 5 deg
+        until |rotation(bolt_hand)| > 20 deg as a
+    rotate bolt_hand by -166 deg speed 90 deg/s
+    screw_in bolt_hand speed 60 deg/s regrasp margin 5 deg
+        until |rotation(bolt_hand)| > 20 deg as b
+main t
+""")
+    step = result.practice[0]
+    assert step.success, step.cause
+    assert step.regrasps == 0, [e.message for e in step.events]

@@ -350,6 +350,11 @@ class PracticeStep:
             tr.phase_start = np.array(st.tool_position, dtype=float)
             tr.rotation = 0.0
             tr.last_wrist = st.wrist_angle
+            if phase.kind != "screw_in" or arm not in phase.arms:
+                # the wrist's velocity is measured between screwing cycles: across a rotate,
+                # a notch_find or a hold it would be their whole turn (a screw_in after a
+                # rotate to -146 deg re-grasped at once, turning back into the other limit)
+                tr.turn_wrist = None
         self._begin_laws(phase)
         regrasp = {arm: _Regrasp() for arm in phase.arms}
         jam = {arm: (deque(maxlen=max(2, round(opts.jam_window / dt))),
