@@ -192,3 +192,33 @@ main t
     step = result.practice[0]
     assert step.success, step.cause
     assert step.regrasps == 0, [e.message for e in step.events]
+
+
+def bounded(cycles: int):
+    """A stop_requested that stops a run that would go on for ever (a regression) after
+    `cycles` control cycles: the run then raises RunInterrupted."""
+    polls = iter(range(cycles))
+    return lambda: next(polls, None) is None
+
+
+def test_a_regrasp_margin_that_leaves_no_room_to_turn_back_fails_at_once(tmp_path) -> None:
+    # 160 deg before each limit of a 300 deg wrist: the open hand turned back past the other
+    # limit, and then re-grasped again and again
+    from skilllang.runtime import RunInterrupted
+
+    try:
+        result, _ = run_text(tmp_path, """skill wide
+task t
+    screw_in bolt_hand speed 60 deg/s regrasp margin 160 deg
+        until |rotation(bolt_hand)| > 700 deg as turned
+main t
+""", stop_requested=bounded(5000))
+    except RunInterrupted:
+        raise AssertionError("the run went on re-grasping") from None
+    step = result.practice[0]
+    assert not step.success and step.regrasps == 0
+    assert step.cause.endswith(
+        "bolt_hand cannot re-grasp: a regrasp margin of 160 deg leaves no room to turn back "
+        "within its wrist's -150 to 150 deg (the margin must be under a third of that range, "
+        "100 deg)"), step.cause
+

@@ -113,6 +113,7 @@ class _Regrasp:
     mode: str = "turn"
     cycles: int = 0
     back_left: float = 0.0
+    back_dir: float = -CLOCKWISE  # the direction the open hand turns back in
     count: int = 0
     quiet: int = 0  # cycles left in which the guards still ignore the re-grasp's transient
     released_at: np.ndarray | None = None  # tool position where the hand let go of the part
@@ -531,10 +532,23 @@ class PracticeStep:
             if near_wrist_limit(st.wrist_angle, velocity, st.wrist_limits, margin):
                 if rg.advance is not None:  # never let go of a bolt that is not in its thread
                     self._advance_short(phase, arm, rg.advance.before_release(), p["pitch"])
-                rg.mode, rg.cycles = "open", 0
                 lo, hi = st.wrist_limits
                 # turn back to two margins from the other limit (or by `regrasp_back`)
                 target = lo + 2.0 * margin if velocity > 0 else hi - 2.0 * margin
+                # away from the limit it reached (clockwise turns the wrist towards +)
+                rg.back_dir = -CLOCKWISE if velocity > 0 else CLOCKWISE
+                if (target - st.wrist_angle) * rg.back_dir <= 0.0:
+                    # the margins overlap: turning back would reach the other limit's margin,
+                    # and the hand would re-grasp again at once, for ever (the guards, paused
+                    # while it re-grasps, never saw a cycle)
+                    raise self._abort(
+                        phase, "no room to re-grasp",
+                        f"{arm} cannot re-grasp: a regrasp margin of "
+                        f"{math.degrees(margin):.3g} deg leaves no room to turn back within "
+                        f"its wrist's {math.degrees(lo):.0f} to {math.degrees(hi):.0f} deg "
+                        f"(the margin must be under a third of that range, "
+                        f"{math.degrees(hi - lo) / 3.0:.0f} deg)", arm)
+                rg.mode, rg.cycles = "open", 0
                 rg.back_left = min(p.get("regrasp_back", math.inf), abs(st.wrist_angle - target))
                 tr.turn_wrist = None
                 rg.released_at = np.array(st.tool_position, dtype=float)
@@ -568,7 +582,7 @@ class PracticeStep:
             speed = min(p.get("back_speed", 3.0 * w), self.cell.safety.max_tool_turn_speed)
             step = min(speed * dt, rg.back_left)
             rg.back_left -= step
-            rot[2] = -CLOCKWISE * step
+            rot[2] = rg.back_dir * step
             if rg.back_left <= 1e-12:
                 rg.mode, rg.cycles = "lower", 0
             return lift, rot
