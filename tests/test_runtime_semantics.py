@@ -222,3 +222,24 @@ main t
         "within its wrist's -150 to 150 deg (the margin must be under a third of that range, "
         "100 deg)"), step.cause
 
+
+def test_a_fail_after_ends_a_phase_that_does_nothing_but_re_grasp(tmp_path) -> None:
+    # turning back by 1 deg, each grasp turns about 1 deg: the next re-grasp starts before the
+    # guards' quiet time after the last is over, so the guards never ran and `fail after 3 s`
+    # never fired (the run went on for ever)
+    from skilllang.runtime import RunInterrupted
+
+    try:
+        result, _ = run_text(tmp_path, """skill short_back
+task t
+    screw_in bolt_hand speed 60 deg/s regrasp margin 5 deg back 1 deg
+        until |rotation(bolt_hand)| > 700 deg as turned
+        fail after 5 s as too_slow
+main t
+""", stop_requested=bounded(5000))
+    except RunInterrupted:
+        raise AssertionError("the run went on re-grasping past its fail after") from None
+    step = result.practice[0]
+    assert not step.success and step.regrasps > 0
+    assert step.cause.endswith("fail guard 'too_slow' fired (time-out 5 s)"), step.cause
+    assert step.sim_time_s < 5.1

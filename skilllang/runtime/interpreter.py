@@ -403,7 +403,14 @@ class PracticeStep:
                 monitor.reset()
                 terminate.reset()
             was_busy = busy
-            if not busy:
+            if busy:
+                # the guards pause while a hand re-grasps, but not the phase's own time-out:
+                # re-grasps one after another (a short `back`) would otherwise run for ever
+                over = next((g for g in phase.guards if g.kind == "timeout" and not g.also
+                             and g.outcome == "fail" and t >= g.value), None)
+                if over is not None:
+                    return self._guard_fired(phase, over, terminal=False)
+            else:
                 # a fail guard of the phase wins over the task's terminate (e.g. a torque
                 # impulse that, this early in the thread, is a jam and not the seating)
                 fired = monitor.check(read, t)
