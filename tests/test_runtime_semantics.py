@@ -1,5 +1,7 @@
-"""The interpreter's semantics as a skill's author meets them, on a kinematic stand-in for the
-cell (no PyBullet: fast): what a subtask does, how it ends, and what the run says when it fails."""
+"""The interpreter's semantics as a skill's author meets them: what a subtask does, how it ends,
+and what the run says when it fails. On the real cell where it can show them; on a kinematic
+stand-in (the runtime's Cell interface, no PyBullet) for the re-grasp loops, whose real-cell
+versions would need a bolt in its thread, and for a wrench of an exact size."""
 
 from __future__ import annotations
 
@@ -89,13 +91,19 @@ class KinematicCell:
 
 
 def run_text(tmp_path: Path, text: str, cell: KinematicCell | None = None, **options):
+    """The skill `text` run once, on `cell` (a stand-in) or else on the real cell's default
+    scenario."""
     path = tmp_path / "s.skill"
     path.write_text(text)
     program = compile_file(path)
-    cell = cell or KinematicCell()
-    result = run_program(program, cell, Scenario("kinematic", "screw"),
-                         RunOptions(practice=1, **options), fuzzy_laws(program))
-    return result, cell
+    if cell is not None:
+        return run_program(program, cell, Scenario("kinematic", "screw"),
+                           RunOptions(practice=1, **options), fuzzy_laws(program)), cell
+    from skilllang.cell import PyBulletCell, named_scenario
+
+    with PyBulletCell() as real:
+        return run_program(program, real, named_scenario("default"),
+                           RunOptions(practice=1, **options), fuzzy_laws(program)), real
 
 
 def test_a_fast_screw_in_turns_back_within_the_cells_turn_speed(tmp_path) -> None:
@@ -106,7 +114,7 @@ task t
     screw_in bolt_hand speed 130 deg/s regrasp margin 5 deg
         until |rotation(bolt_hand)| > 400 deg as turned
 main t
-""")
+""", KinematicCell())
     assert result.success, result.cause
     assert result.practice[0].regrasps >= 1
     assert max(abs(u) for u in cell.turns) <= cell.safety.max_tool_turn_speed * 0.02
@@ -188,7 +196,7 @@ task t
     screw_in bolt_hand speed 60 deg/s regrasp margin 5 deg
         until |rotation(bolt_hand)| > 20 deg as b
 main t
-""")
+""", KinematicCell())
     step = result.practice[0]
     assert step.success, step.cause
     assert step.regrasps == 0, [e.message for e in step.events]
@@ -212,7 +220,7 @@ task t
     screw_in bolt_hand speed 60 deg/s regrasp margin 160 deg
         until |rotation(bolt_hand)| > 700 deg as turned
 main t
-""", stop_requested=bounded(5000))
+""", KinematicCell(), stop_requested=bounded(5000))
     except RunInterrupted:
         raise AssertionError("the run went on re-grasping") from None
     step = result.practice[0]
@@ -236,7 +244,7 @@ task t
         until |rotation(bolt_hand)| > 700 deg as turned
         fail after 5 s as too_slow
 main t
-""", stop_requested=bounded(5000))
+""", KinematicCell(), stop_requested=bounded(5000))
     except RunInterrupted:
         raise AssertionError("the run went on re-grasping past its fail after") from None
     step = result.practice[0]
