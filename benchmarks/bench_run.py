@@ -3,7 +3,10 @@
 All figures come from this one run, on this machine: the full run (interpreter, controllers,
 learning and the Rerun recording, on the real PyBulletCell) against a bare `stepSimulation`
 loop of the same scene for the same number of physics steps, plus the cell alone (`Cell.step`
-with no commands) and the run without recording, to show where the time goes.
+with no commands) and the run without recording, to show where the time goes. The machine is
+shared and its speed drifts over a minute: each of `--rounds` rounds times a recorded run, a
+bare loop, a run without recording and a bare loop again, back to back; a round's ratios are
+against its own bare loops, and the headline ratios are the medians of the rounds'.
 Targets (issue 4): overhead_vs_bare <= 1.5 and realtime_factor >= 5; overhead_vs_cell isolates
 what the interpreter and the recording add to the cell's own stepping.
 The last line printed is one JSON object.
@@ -97,22 +100,31 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--skill", type=Path, default=ROOT / "skills" / "screw.skill")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--rounds", type=int, default=3,
+                    help="interleaved rounds of recorded run, bare loop, run, bare loop")
     args = ap.parse_args(argv)
 
     program = compile_file(args.skill)
     scenario = load_scenario(program.scenario or "default")
-    with tempfile.TemporaryDirectory() as tmp:
-        rrd = Path(tmp) / "bench.rrd"
-        wall_rec, result = timed_run(program, scenario, args.seed, rrd)
-        rrd_bytes = rrd.stat().st_size
-    steps = result.physics_steps
+    recs, norecs, bares, rec_ratios, norec_ratios = [], [], [], [], []
+    for _ in range(max(args.rounds, 1)):
+        with tempfile.TemporaryDirectory() as tmp:
+            rrd = Path(tmp) / "bench.rrd"
+            wall_rec, result = timed_run(program, scenario, args.seed, rrd)
+            rrd_bytes = rrd.stat().st_size
+        steps = result.physics_steps
+        bare_rec = bare_loop(scenario, args.seed, steps)
+        wall_norec, _ = timed_run(program, scenario, args.seed, None)
+        bare_norec = bare_loop(scenario, args.seed, steps)
+        recs.append(wall_rec)
+        norecs.append(wall_norec)
+        bares += [bare_rec, bare_norec]
+        rec_ratios.append(wall_rec / bare_rec)
+        norec_ratios.append(wall_norec / bare_norec)
     cycles = sum(p.cycles for p in result.practice)
     sim_time = sum(p.sim_time_s for p in result.practice)
-    # the bare loop after each run, and its median: the machine's speed drifts over a minute
-    bares = [bare_loop(scenario, args.seed, steps)]
-    wall_norec, _ = timed_run(program, scenario, args.seed, None)
-    bares.append(bare_loop(scenario, args.seed, steps))
-    # a third, instrumented run: where the wall time of a recorded run goes
+    wall_rec, wall_norec = statistics.median(recs), statistics.median(norecs)
+    # an instrumented run: where the wall time of a recorded run goes
     spent = {"cell_step": 0.0, "record": 0.0}
     with tempfile.TemporaryDirectory() as tmp:
         wall_inst, _ = timed_run(program, scenario, args.seed, Path(tmp) / "inst.rrd", spent)
@@ -138,9 +150,11 @@ def main(argv: list[str] | None = None) -> int:
         "wall_cell_only_s": round(wall_cell, 3),
         "wall_bare_loop_s": round(wall_bare, 3),
         "wall_bare_loops_s": [round(b, 3) for b in bares],
+        "wall_runs_recording_s": [round(w, 3) for w in recs],
         "recording_bytes": rrd_bytes,
-        "overhead_vs_bare": round(wall_rec / wall_bare, 3),
-        "overhead_no_recording_vs_bare": round(wall_norec / wall_bare, 3),
+        "overhead_vs_bare": round(statistics.median(rec_ratios), 3),
+        "overhead_rounds": [round(r, 3) for r in rec_ratios],
+        "overhead_no_recording_vs_bare": round(statistics.median(norec_ratios), 3),
         "cell_only_vs_bare": round(wall_cell / wall_bare, 3),
         # what this layer adds on top of the cell: interpreter, controllers, learning, recording
         "overhead_vs_cell": round(wall_rec / wall_cell, 3),
@@ -156,8 +170,11 @@ def main(argv: list[str] | None = None) -> int:
     print(f"  bare stepSimulation loop      {wall_bare:7.3f} s   1.00x   (median of "
           f"{', '.join(f'{b:.2f}' for b in bares)} s)")
     print(f"  cell only (Cell.step)         {wall_cell:7.3f} s   {wall_cell / wall_bare:.2f}x")
-    print(f"  run without recording         {wall_norec:7.3f} s   {wall_norec / wall_bare:.2f}x")
-    print(f"  run with recording            {wall_rec:7.3f} s   {wall_rec / wall_bare:.2f}x")
+    print(f"  run without recording         {wall_norec:7.3f} s   "
+          f"{statistics.median(norec_ratios):.2f}x   (median of the rounds' ratios)")
+    print(f"  run with recording            {wall_rec:7.3f} s   "
+          f"{statistics.median(rec_ratios):.2f}x   (rounds "
+          f"{', '.join(f'{r:.2f}' for r in rec_ratios)}x)")
     print(f"  run with recording / cell only {wall_rec / wall_cell:6.2f}x")
     print(f"  real-time factor (recording)  {sim_time / wall_rec:7.2f}x")
     print(f"  instrumented recorded run: Cell.step {100 * shares['cell_step']:.0f}%, recording "
