@@ -33,12 +33,19 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     # imported here, inside main's Ctrl-C handling: they load numpy and the compiler (0.5 s)
-    from skilllang.cli import lang_commands, record_commands, run_commands, sweep_commands
+    from skilllang.cli import (
+        lang_commands,
+        record_commands,
+        run_commands,
+        scenario_commands,
+        sweep_commands,
+    )
 
     lang_commands.register(sub)
     run_commands.register(sub)
     sweep_commands.register(sub)
     record_commands.register(sub)
+    scenario_commands.register(sub)
     return parser
 
 

@@ -1,0 +1,66 @@
+"""`skilllang scenarios`: the shipped scenarios, and one scenario's parameters and ranges."""
+
+from __future__ import annotations
+
+import tomllib
+
+from test_e2e_screw import cli_json  # the CLI's one JSON object, parsed
+
+from skilllang.cell import named_scenario, scenario_names
+from skilllang.cell.description import data_dir
+from skilllang.cell.scenario import PARAMS, RANGES
+from skilllang.cli import main
+
+
+def test_the_listing_names_every_shipped_scenario_with_its_task_and_settings(capsys) -> None:
+    code, doc = cli_json(["scenarios", "--json"])
+    assert code == 0
+    assert [s["name"] for s in doc["scenarios"]] == scenario_names()
+    for s in doc["scenarios"]:
+        raw = tomllib.loads((data_dir() / "scenarios" / f"{s['name']}.toml").read_text())
+        assert s["task"] == raw["task"] and s["params"] == raw.get("params", {})
+    assert main(["scenarios"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    offset = next(ln for ln in lines if ln.startswith("offset_2mm "))
+    assert offset.split() == ["offset_2mm", "screw", "grasp_offset_mm=2"]
+
+
+def test_one_scenario_lists_every_parameter_with_its_value_default_and_range(capsys) -> None:
+    code, doc = cli_json(["scenarios", "offset_2mm", "--json"])
+    assert code == 0 and doc["name"] == "offset_2mm" and doc["task"] == "screw"
+    assert list(doc["params"]) == list(PARAMS)
+    for name, row in doc["params"].items():
+        assert row["default"] == PARAMS[name][0] and row["range"] == list(RANGES[name])
+    assert doc["params"]["grasp_offset_mm"]["value"] == 2.0
+    assert doc["params"]["grasp_tilt_deg"]["value"] == 0.0
+    assert main(["scenarios", "offset_2mm"]) == 0
+    out = capsys.readouterr().out
+    row = next(ln for ln in out.splitlines() if ln.startswith("grasp_offset_mm "))
+    assert row.split()[:5] == ["grasp_offset_mm", "2", "*", "0", "[0,"]  # * = not the default
+    tilt = next(ln for ln in out.splitlines() if ln.startswith("grasp_tilt_deg "))
+    assert "*" not in tilt.split()[:3]
+
+
+def test_set_and_a_file_give_the_scenario_a_run_would_get(tmp_path) -> None:
+    code, doc = cli_json(["scenarios", "default", "--set", "grasp_tilt_deg=3", "--json"])
+    assert code == 0 and doc["name"] == "default+grasp_tilt_deg=3"
+    assert doc["params"]["grasp_tilt_deg"]["value"] == 3.0
+    scene = tmp_path / "mine.toml"
+    scene.write_text('name = "mine"\ntask = "grind"\n\n[params]\nbar_friction = 0.5\n')
+    code, doc = cli_json(["scenarios", str(scene), "--json"])
+    assert code == 0 and (doc["name"], doc["task"]) == ("mine", "grind")
+    assert doc["params"]["bar_friction"]["value"] == 0.5
+    # the same values the cell would be reset with
+    assert named_scenario("grind").params["bar_friction"] != 0.5
+
+
+def test_an_unknown_scenario_or_setting_is_a_usage_error(capsys) -> None:
+    assert main(["scenarios", "defualt"]) == 2
+    err = capsys.readouterr().err
+    assert "unknown scenario 'defualt'" in err and "Traceback" not in err
+    assert main(["scenarios", "default", "--set", "grasp_tilt=3"]) == 2
+    assert "did you mean grasp_tilt_deg?" in capsys.readouterr().err
+    assert main(["scenarios", "default", "--set", "grasp_tilt_deg=90"]) == 2
+    assert "outside [0, 30]" in capsys.readouterr().err
+    assert main(["scenarios", "--set", "grasp_tilt_deg=3"]) == 2
+    assert "--set needs a scenario" in capsys.readouterr().err
