@@ -790,10 +790,13 @@ def describe_guard(g: Guard) -> str:
     return " and ".join(_describe_condition(part) for part in g.parts())
 
 
-# Signals the language writes in mm or deg (docs/language.md) but that are SI (m, rad) in the
-# Program: a guard's text shows them as written, `rotation.bolt_hand abs> 400 deg`, not 6.98132.
+# Each signal's unit as the language writes it (docs/language.md): lengths and angles are SI
+# (m, rad) in the Program, so a guard's text shows them as written,
+# `rotation.bolt_hand abs> 400 deg`, not 6.98132; forces and torques keep their unit too.
 _SHOWN_IN = {"travel": (1e3, "mm"), "drift": (1e3, "mm"), "distance": (1e3, "mm"),
-             "rotation": (180.0 / math.pi, "deg"), "wrist_angle": (180.0 / math.pi, "deg")}
+             "rotation": (180.0 / math.pi, "deg"), "wrist_angle": (180.0 / math.pi, "deg"),
+             "force": (1.0, "N"), "force_error": (1.0, "N"),
+             "torque": (1.0, "N*m"), "torque_error": (1.0, "N*m")}
 
 
 def _describe_condition(g: Guard) -> str:
