@@ -9,6 +9,7 @@ import math
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from skilllang.cell.api import ArmState, BodyPose, SafetyLimits, Scenario, VisualShape
 from skilllang.compile import compile_file
@@ -251,3 +252,27 @@ main t
     assert not step.success and step.regrasps > 0
     assert step.cause.endswith("fail guard 'too_slow' fired (time-out 5 s)"), step.cause
     assert step.sim_time_s < 5.1
+
+
+def test_progress_reports_the_force_error_per_axis_and_numbers_steps_as_the_table(
+        tmp_path, capsys) -> None:
+    # a norm over x, y and z read 1.18 N all through a hold whose z loop held 0.2 N: the
+    # uncontrolled cross force was most of it; and the line said "practice 1/1" for step 0
+    import sys
+
+    from skilllang.cli.run_commands import ProgressLine
+
+    path = tmp_path / "s.skill"
+    path.write_text("skill p\ntask t\n    hold bolt_hand for 0.2 s\nmain t\n")
+    program = compile_file(path)
+    cell = KinematicCell(load=(0.3, -0.4, 1.2, 0.0, 0.0, 0.0))
+    seen = []
+    run_program(program, cell, Scenario("kinematic", "screw"),
+                RunOptions(practice=1, progress_every=1), fuzzy_laws(program),
+                on_progress=seen.append)
+    assert seen and all(p.force_error == pytest.approx((0.3, 0.4, 1.2)) for p in seen)
+    line = ProgressLine(total=2, enabled=True)
+    line(seen[-1])
+    sys.stderr.flush()
+    err = capsys.readouterr().err
+    assert "step 0 (1 of 2) [" in err and "F err x/y/z =  0.30/ 0.40/ 1.20 N" in err

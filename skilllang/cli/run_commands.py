@@ -344,8 +344,11 @@ class ProgressLine:
     def __call__(self, p: Any) -> None:
         if not self.enabled:
             return
-        text = (f"{self.prefix}practice {p.practice + 1}/{self.total} [{p.stage}] {p.phase:<14} "
-                f"t = {p.time:6.2f} s  |F err| = {p.force_error:6.2f} N")
+        x, y, z = p.force_error
+        # step K as the table numbers it (from 0), and how far along the run is
+        text = (f"{self.prefix}step {p.practice} ({p.practice + 1} of {self.total}) "
+                f"[{p.stage}] {p.phase:<14} t = {p.time:6.2f} s  "
+                f"F err x/y/z = {x:5.2f}/{y:5.2f}/{z:5.2f} N")
         self.width = max(self.width, len(text))
         sys.stderr.write("\r" + text.ljust(self.width))
         sys.stderr.flush()

@@ -89,7 +89,7 @@ class Progress:
     stage: str
     phase: str
     time: float
-    force_error: float  # N, norm of the force error of the headline arms
+    force_error: tuple[float, float, float]  # N, x/y/z, RMS over the headline arms
 
 
 class RunAborted(Exception):
@@ -735,8 +735,10 @@ class PracticeStep:
                 time=cell.time(), practice=self.planned.index, phase_index=index,
                 phase=phase.name, arms=frames, poses=poses))
         if self.on_progress is not None and self.result.cycles % self.options.progress_every == 0:
-            err = float(np.sqrt(sum(float(np.dot(readings[a].error[:3], readings[a].error[:3]))
-                                    for a in head if a in readings)))
+            # per axis: a norm over all three hid a working z loop under an uncontrolled x
+            arms = [a for a in head if a in readings]
+            sq = sum((readings[a].error[:3] ** 2 for a in arms), np.zeros(3)) / max(len(arms), 1)
+            err = (float(np.sqrt(sq[0])), float(np.sqrt(sq[1])), float(np.sqrt(sq[2])))
             self.on_progress(Progress(self.planned.index, self.planned.stage, phase.name,
                                       cell.time(), err))
 
