@@ -162,3 +162,27 @@ def test_export_counts_one_new_singleton_in_the_singular(
     captured = capsys.readouterr()
     assert "M_L1 = 0.3000 mm" in captured.out and "M_L2" not in captured.out
     assert "skilllang export: 1 new singleton\n" in captured.err
+
+
+def test_loading_vertices_into_an_exported_skill_says_it_holds_them_already(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    # the tutorial's user ran `run learned.skill --load v.json` and got only the hash mismatch
+    src = tmp_path / "grind.skill"
+    shutil.copy(REPO / "skills" / "grind.skill", src)
+    program = compile_file(src)
+    vfile = tmp_path / "v.json"
+    save_vertices(vfile, program.source_hash, learned_like(program, 1))
+    out = tmp_path / "learned.skill"
+    assert main(["export", str(src), "--vertices", str(vfile), "-o", str(out)]) == 0
+    capsys.readouterr()
+    rrd = tmp_path / "r.rrd"
+    assert main(["run", str(out), "--load", str(vfile), "--record", str(rrd)]) == 1
+    err = capsys.readouterr().err
+    assert "another version of the skill" in err
+    assert "written by `skilllang export`, with learned vertices in its rules: run it without " \
+           "--load" in err
+    assert not rrd.exists()  # refused before the run
+    # a skill that was not exported gets no such hint
+    src.write_text(src.read_text().replace("rate 0.01 mm/N", "rate 0.02 mm/N", 1))
+    assert main(["run", str(src), "--load", str(vfile), "--record", str(rrd)]) == 1
+    assert "skilllang export" not in capsys.readouterr().err

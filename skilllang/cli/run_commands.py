@@ -134,14 +134,30 @@ def load_program(path: Path) -> Any:
 def start_vertices(path: Path | None, program: Any) -> dict[str, Any] | None:
     """The vertices of `--load`, checked against the skill (None without it)."""
     from skilllang.fuzzy import VertexFileError, load_vertices
+    from skilllang.fuzzy.store import OtherSkillError
 
     if path is None:
         return None
     shapes = {n: s.controller.vertices.shape for n, s in program.controllers.items()}
     try:
         return load_vertices(path, program.source_hash, shapes)
+    except OtherSkillError as exc:
+        hint = ""
+        if exported(Path(program.source_path)):
+            hint = ("; this skill was written by `skilllang export`, with learned vertices in "
+                    "its rules: run it without --load")
+        raise CommandError(f"{exc}{hint}") from None
     except VertexFileError as exc:
         raise CommandError(str(exc)) from None
+
+
+def exported(skill: Path) -> bool:
+    """Whether `skill` begins with the line `skilllang export` writes."""
+    try:
+        with skill.open(encoding="utf-8-sig") as fh:
+            return fh.readline().startswith("# Exported by skilllang from ")
+    except (OSError, UnicodeDecodeError):
+        return False
 
 
 def writable_file(path: Path, flag: str, example: str, replaced: bool = False) -> None:

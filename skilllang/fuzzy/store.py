@@ -24,6 +24,10 @@ class VertexFileError(ValueError):
     """A vertex file that cannot be used: missing, corrupt, for another skill, wrong shapes."""
 
 
+class OtherSkillError(VertexFileError):
+    """A vertex file saved for another skill, or another version of this one (its hash)."""
+
+
 def _encode(source_hash: str, vertices: Mapping[str, np.ndarray], meta: dict | None) -> str:
     controllers: dict[str, dict[str, object]] = {}
     for name, value in vertices.items():
@@ -144,7 +148,7 @@ def load_vertices(path: str | os.PathLike[str], expected_hash: str,
         meta = doc.get("meta")
         learned_for = meta.get("skill") if isinstance(meta, dict) else None
         where = f" (saved from {learned_for})" if isinstance(learned_for, str) else ""
-        raise VertexFileError(f"{target}: vertices were learned for another version of the skill "
+        raise OtherSkillError(f"{target}: vertices were learned for another version of the skill "
                               f"or another skill{where} (hash {doc['source_hash'][:12]}..., "
                               f"expected {expected_hash[:12]}...)")
     out: dict[str, np.ndarray] = {}
