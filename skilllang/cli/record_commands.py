@@ -30,7 +30,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     ins.add_argument("--signal", action="append", metavar="NAME", default=[],
                      help="print a recorded signal as CSV instead (repeatable), e.g. "
                      "force_error.bolt_hand.z, wrist_angle.nut_hand, tool_position.bolt_hand, "
-                     "phase, or a controller's name for its output")
+                     "phase, or a controller's name for its output; in SI units (N, N*m, m, "
+                     "rad; a controller's output in m or rad per cycle)")
     ins.add_argument("--step", type=int, metavar="K",
                      help="only practice step K (0-based) in the events and signals")
     ins.add_argument("--json", action="store_true",
