@@ -64,7 +64,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     run.add_argument("skill", type=Path, help="the .skill file")
     run.add_argument("--practice", type=positive_int, metavar="N",
-                     help="practice steps (default: the curriculum, then the main task once)")
+                     help="run the first N practice steps: the curriculum's steps in order, "
+                     "then the main task again and again (default: the whole curriculum, then "
+                     "the main task once; with a curriculum, --practice 1 runs its first "
+                     "step only)")
     run.add_argument("--seed", type=seed_int, default=0,
                      help="seed of the scenario's draws, 0 or more (default 0)")
     add_scenario_options(run)
@@ -89,8 +92,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                      help="pid: a tuned PID force loop per controller; none: no force control "
                      "(default pid)")
     cmp.add_argument("--practice", type=positive_int, metavar="N",
-                     help="practice steps of the skill's run (default: the curriculum, then the "
-                     "main task once); the baseline runs the main task once")
+                     help="the first N practice steps of the skill's run, as run takes them "
+                     "(default: the curriculum, then the main task once); the baseline runs "
+                     "the main task once")
     cmp.add_argument("--seed", type=seed_int, default=0,
                      help="seed of the scenario's draws, 0 or more (default 0)")
     add_scenario_options(cmp)

@@ -79,8 +79,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                     help="seeds such as 0-7, 0,3,5 or 0-3,9 (default 0-4)")
     add_scenario_options(sw)
     sw.add_argument("--practice", type=positive_int, metavar="N",
-                    help="practice steps per seed (default: the curriculum, then the main "
-                    "task once)")
+                    help="the first N practice steps per seed, as run takes them (default: "
+                    "the curriculum, then the main task once)")
     sw.add_argument("--load", type=Path, metavar="VERTICES",
                     help="every seed starts from these saved vertices")
     sw.add_argument("--jobs", type=job_count, default=1, metavar="N",
