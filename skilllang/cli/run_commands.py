@@ -617,7 +617,10 @@ def _compare(args: argparse.Namespace) -> int:
             print("PID: the skill has no controllers, so there were no gains to tune")
         elif tuning is not None:
             trials = f"{tuning.trials} trial" + ("s" if tuning.trials != 1 else "")
-            print(f"PID gains tuned in {trials} (cost {tuning.cost:.3f} N^2): "
+            # SI, as the controllers' vertices: m (or rad) per cycle per N (or N*m) of error
+            print(f"PID gains tuned in {trials} (cost: the best trial's mean-squared force "
+                  f"error over x, y, z, {tuning.cost:.3f} N^2; gains in m or rad per cycle "
+                  "per N or N*m): "
                   + ", ".join(f"{n} kp={g.kp:.3g} ki={g.ki:.3g} kd={g.kd:.3g}"
                               for n, g in tuning.gains.items()))
         if skill.recording:
