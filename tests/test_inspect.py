@@ -191,3 +191,18 @@ def test_inspect_shows_the_learning_curve_of_the_recording(recorded, capsys) -> 
     code, out, _ = inspect([str(rrd)], capsys)
     row = next(line for line in out.splitlines() if line.strip().startswith("bolt_hand.z"))
     assert [float(v) for v in row.split()[1:]] == pytest.approx(curve, rel=5e-3)  # 3 digits
+
+
+def test_the_learning_curve_shows_the_arms_the_table_pools(recorded, capsys) -> None:
+    # the nut-hand, which no controller drives, showed 4 N^2 beside the table's bolt-hand
+    rrd, doc = recorded
+    assert {a for p in doc["practice"] for a in p["arms"]} == {"bolt_hand"}
+    code, out, _ = inspect([str(rrd), "--json"], capsys)
+    assert {k.split(".")[0] for k in json.loads(out)["mse_force_n2"]} == {"bolt_hand",
+                                                                         "nut_hand"}
+    code, out, _ = inspect([str(rrd)], capsys)
+    curve = out.split("learning curve:")[1].split("\n\n")[0].splitlines()[1:]
+    assert [ln.split()[0] for ln in curve[:3]] == ["bolt_hand.x", "bolt_hand.y", "bolt_hand.z"]
+    assert not any(ln.strip().startswith("nut_hand.") for ln in curve)
+    assert "(nut_hand too, outside the table: no controller drives it; --json has every arm)" \
+        in out

@@ -203,9 +203,17 @@ def _inspect(args: argparse.Namespace) -> int:
     curves = rec.mse_force()
     if curves and len(steps) > 1:  # seed 000 Fig. 4a, in numbers
         print("learning curve: mean-squared force error per practice step, N^2")
-        width = max(len(k) for k in curves)
-        for key, curve in curves.items():
+        # the arms the table pools (older recordings do not say: all of them)
+        table_arms = {a for p in doc["practice"] for a in p.get("arms", ())}
+        shown = {k: c for k, c in curves.items()
+                 if not table_arms or k.split(".")[0] in table_arms}
+        width = max(len(k) for k in shown)
+        for key, curve in shown.items():
             print(f"  {key:<{width}}  " + "  ".join(f"{curve[i]:7.3g}" for i in sorted(curve)))
+        others = sorted({k.split(".")[0] for k in curves if k not in shown})
+        if others:
+            print(f"  ({', '.join(others)} too, outside the table: no controller drives "
+                  f"{'it' if len(others) == 1 else 'them'}; --json has every arm)")
     if args.events:
         print()
         print(f"{'step':>4} {'sim s':>8}  what")

@@ -90,6 +90,7 @@ class PracticeResult:
             "index": self.index,
             "stage": self.stage,
             "task": self.task,
+            "arms": list(self.arms),  # whose force errors the figures pool
             "success": self.success,
             "cause": self.cause,
             "interrupted": self.interrupted,
