@@ -206,3 +206,12 @@ def test_the_learning_curve_shows_the_arms_the_table_pools(recorded, capsys) -> 
     assert not any(ln.strip().startswith("nut_hand.") for ln in curve)
     assert "(nut_hand too, outside the table: no controller drives it; --json has every arm)" \
         in out
+
+
+def test_no_table_line_ends_in_spaces(recorded, capsys) -> None:
+    from skilllang.cli.sweep_commands import sweep_table
+    from skilllang.runtime import summary_table
+
+    _, doc = recorded
+    assert all(ln == ln.rstrip() for ln in summary_table(doc).splitlines())
+    assert all(ln == ln.rstrip() for ln in sweep_table("touch", "default", []).splitlines())

@@ -274,7 +274,7 @@ def sweep_table(skill: str, scenario: str, results: list[Any]) -> str:
     head = (f"{'seed':>6} {'ok':<3} {'steps':>5} {'sim s':>7} {'regr':>4}  "
             f"{'RMS err x/y/z N':^20}  {'peak err x/y/z N':^20}")
     lines = [f"{skill} on {scenario}, {len(results)} seed{'' if len(results) == 1 else 's'}: "
-             "each run learns anew; the figures are its last practice step's", head,
+             "each run learns anew; the figures are its last practice step's", head.rstrip(),
              "-" * len(head)]
     for r in results:
         steps = r.practice

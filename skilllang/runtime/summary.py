@@ -175,7 +175,7 @@ def summary_table(result: RunResult | Mapping[str, Any]) -> str:
     head = (f"{'step':>4} {'stage':<18} {'ok':<3} {'sim s':>7} {'regr':>4}  "
             f"{'RMS err x/y/z N':^20}  {'peak err x/y/z N':^20}")
     lines = [f"{doc['skill']} on {doc['scenario']} (seed {doc['seed']}, {doc['controller']})",
-             head, "-" * len(head)]
+             head.rstrip(), "-" * len(head)]
     steps: list[Mapping[str, Any]] = list(doc["practice"])
     for p in steps:
         lines.append(
