@@ -202,7 +202,8 @@ def test_the_learning_curve_shows_the_arms_the_table_pools(recorded, capsys) -> 
                                                                          "nut_hand"}
     code, out, _ = inspect([str(rrd)], capsys)
     curve = out.split("learning curve:")[1].split("\n\n")[0].splitlines()[1:]
-    assert [ln.split()[0] for ln in curve[:3]] == ["bolt_hand.x", "bolt_hand.y", "bolt_hand.z"]
+    assert curve[0].split() == ["step", "0", "1"]  # a column per practice step
+    assert [ln.split()[0] for ln in curve[1:4]] == ["bolt_hand.x", "bolt_hand.y", "bolt_hand.z"]
     assert not any(ln.strip().startswith("nut_hand.") for ln in curve)
     assert "(nut_hand too, outside the table: no controller drives it; --json has every arm)" \
         in out

@@ -208,8 +208,10 @@ def _inspect(args: argparse.Namespace) -> int:
         shown = {k: c for k, c in curves.items()
                  if not table_arms or k.split(".")[0] in table_arms}
         width = max(len(k) for k in shown)
+        numbers = sorted({i for c in shown.values() for i in c})
+        print(f"  {'step':<{width}}  " + "  ".join(f"{i:>8}" for i in numbers))
         for key, curve in shown.items():
-            print(f"  {key:<{width}}  " + "  ".join(f"{curve[i]:7.3g}" for i in sorted(curve)))
+            print(f"  {key:<{width}}  " + "  ".join(f"{curve[i]:8.3g}" for i in sorted(curve)))
         others = sorted({k.split(".")[0] for k in curves if k not in shown})
         if others:
             print(f"  ({', '.join(others)} too, outside the table: no controller drives "
