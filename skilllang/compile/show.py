@@ -80,11 +80,14 @@ def show_controller(spec: ControllerSpec) -> list[str]:
         lines.append(f"  input {var.name}: {var.signal.label()} in [{num(part.lo / iscale)}, "
                      f"{num(part.hi / iscale)}] {var.unit}, order {part.order}, "
                      f"{part.n_core} terms + {2 * part.n_virtual} virtual")
-        for i, name in enumerate(term_names(var, part)):
-            a, b = part.support(i)
+        # each term's support (the outer ones reach past the universe: docs/fuzzy.md), in
+        # one aligned column
+        spans = [f"({num(a / iscale)}, {num(b / iscale)}) {var.unit}"
+                 for a, b in (part.support(i) for i in range(len(term_names(var, part))))]
+        width = max(len(sp) for sp in spans)
+        for i, (name, span) in enumerate(zip(term_names(var, part), spans, strict=True)):
             kind = "core" if i in part.core_range else "virtual"
-            lines.append(f"    {i:>3} {name:<14} ({num(a / iscale)}, {num(b / iscale)}) "
-                         f"{var.unit}  {kind}")
+            lines.append(f"    {i:>3} {name:<14} {span:<{width}}  {kind}")
     singles = ", ".join(f"{k} = {num(v / oscale) if v is not None else '?'}"
                         for k, v in out_var.singletons.items())
     lines.append(f"  output {out_var.name} singletons ({out_var.unit}): {singles}")
