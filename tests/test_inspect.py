@@ -102,6 +102,17 @@ def test_inspect_signal_csv_is_the_recorded_series(recorded, capsys) -> None:
     assert all(float(r[1]) > 0.0 for r in active)
 
 
+def test_a_signal_named_without_its_axis_gives_all_three(recorded, capsys) -> None:
+    # `--signal tool_position.bolt_hand` gave x/y/z, `--signal force.bolt_hand` an error
+    rrd, _ = recorded
+    code, out, _ = inspect([str(rrd), "--signal", "force.bolt_hand", "--step", "0"], capsys)
+    assert code == 0
+    rows = list(csv.reader(io.StringIO(out)))
+    assert rows[0] == ["practice", "sim_time_s", *(f"force.bolt_hand.{a}" for a in "xyz")]
+    code, one, _ = inspect([str(rrd), "--signal", "force.bolt_hand.y", "--step", "0"], capsys)
+    assert [r[3] for r in rows[1:]] == [r[2] for r in list(csv.reader(io.StringIO(one)))[1:]]
+
+
 @pytest.mark.parametrize("argv, message", [
     (["--signal", "force.bolt_hand.w"], "did you mean force.bolt_hand.z?"),
     (["--step", "5"], "--step 5: the recording has steps 0 to 1"),

@@ -30,7 +30,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     ins.add_argument("--signal", action="append", metavar="NAME", default=[],
                      help="print a recorded signal as CSV instead (repeatable), e.g. "
                      "force_error.bolt_hand.z, wrist_angle.nut_hand, tool_position.bolt_hand, "
-                     "phase, or a controller's name for its output; in SI units (N, N*m, m, "
+                     "phase, or a controller's name for its output (force.bolt_hand: all "
+                     "three axes); in SI units (N, N*m, m, "
                      "rad; a controller's output in m or rad per cycle)")
     ins.add_argument("--step", type=int, metavar="K",
                      help="only practice step K (0-based) in the events and signals")
@@ -82,12 +83,22 @@ def describe_signals(known: dict[str, str]) -> str:
     return "; ".join(parts) or "no signals"
 
 
+def expand_axes(names: list[str], known: dict[str, str]) -> list[str]:
+    """`force.bolt_hand` for its three axes, as `tool_position.bolt_hand` has them: each name
+    that is not a signal but whose `.x`, `.y` and `.z` are."""
+    out: list[str] = []
+    for name in names:
+        axes = [f"{name}.{a}" for a in "xyz"]
+        out += axes if name not in known and all(a in known for a in axes) else [name]
+    return out
+
+
 def read_signals(rec: Any, names: list[str], step: int | None) -> dict[str, dict[str, list]]:
     """name -> {"practice", "sim_time_s", "values"} (values a list of floats, or of lists
-    for tool_position), only step `step` if given."""
+    for tool_position), only step `step` if given; `force.bolt_hand` reads its three axes."""
     known = rec.signal_names()
     out: dict[str, dict[str, list]] = {}
-    for name in names:
+    for name in expand_axes(names, known):
         if name not in known:
             guess = difflib.get_close_matches(name, list(known), n=1)
             hint = f" (did you mean {guess[0]}?)" if guess else ""
