@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import tomllib
 
+import pytest
 from test_e2e_screw import cli_json  # the CLI's one JSON object, parsed
 
 from skilllang.cell import named_scenario, scenario_names
@@ -64,3 +65,26 @@ def test_an_unknown_scenario_or_setting_is_a_usage_error(capsys) -> None:
     assert "outside [0, 30]" in capsys.readouterr().err
     assert main(["scenarios", "--set", "grasp_tilt_deg=3"]) == 2
     assert "--set needs a scenario" in capsys.readouterr().err
+
+
+def test_a_scenario_says_what_its_scene_holds_and_how_the_tools_face(capsys) -> None:
+    """The frames a skill's author needs, checked against the cell itself at reset."""
+    import numpy as np
+
+    from skilllang.cell import PyBulletCell
+
+    code, doc = cli_json(["scenarios", "transport", "--json"])
+    assert code == 0 and "ledge" in doc["scene"] and "N along world -y" in doc["scene"]
+    with PyBulletCell() as cell:
+        cell.reset(named_scenario("transport"), 0)
+        for arm in cell.arms:
+            rot = np.asarray(cell.state(arm).tool_rotation)
+            assert rot[:, 0] == pytest.approx([0, -1, 0], abs=1e-3)  # N along world -y
+            assert rot[:, 1] == pytest.approx([-1, 0, 0], abs=1e-3)  # O along world -x
+            assert rot[:, 2] == pytest.approx([0, 0, -1], abs=1e-3)  # A down
+        cell.reset(named_scenario("default"), 0)  # screw: "N is world +x, O world -y"
+        rot = np.asarray(cell.state("bolt_hand").tool_rotation)
+        assert rot[:, 0] == pytest.approx([1, 0, 0], abs=1e-3)
+        assert rot[:, 1] == pytest.approx([0, -1, 0], abs=1e-3)
+    assert main(["scenarios", "default"]) == 0
+    assert "The bolt-hand holds a bolt" in capsys.readouterr().out

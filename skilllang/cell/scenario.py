@@ -15,6 +15,31 @@ from skilllang.cell.description import CellConfigError, data_dir
 
 TASKS: tuple[str, ...] = ("screw", "screw_both", "transport", "grind", "hole_search", "slot")
 
+_LEDGE = ("Both hands hold a wooden ledge (260 mm along world y, 0.3 kg) 100 mm either side of "
+          "its centre, a closed chain, at reset. Both tools face down (A = world -z), N along "
+          "world -y (along the ledge: a squeeze between the hands reads with opposite signs on "
+          "the two sensors' x), O along world -x.")
+# task -> what a skill's author needs to know of the scene (docs/cell.md has the details)
+SCENES: dict[str, str] = {
+    "screw": "The bolt-hand holds a bolt (3 mm pitch) tip down, bolt_start_height_mm above the "
+             "threaded hole of a block that the nut-hand holds on a fixture bar. Both tools "
+             "face down (A = world -z); the bolt-hand's N is world +x, O world -y.",
+    "screw_both": "The thread axis lies along world y between the hands, which face each other "
+                  "(the bolt-hand's A along world +y with its N up, the nut-hand's A along "
+                  "-y, the nut-hand turned 90 deg about it at reset: its O up). The bolt-hand "
+                  "holds the bolt, the nut-hand a nut, the bolt's tip bolt_start_height_mm "
+                  "from the nut's face.",
+    "transport": _LEDGE,
+    "grind": _LEDGE + " A fixed metal bar along world x lies ledge_start_height_mm below the "
+                      "ledge (friction bar_friction).",
+    "hole_search": _LEDGE + " The ledge has a 12 mm square hole in its middle, "
+                            "ledge_start_height_mm above a peg (4.5 mm radius) standing on the "
+                            "table.",
+    "slot": _LEDGE + " The ledge carries a 20 x 20 x 30 mm block under its middle, above a slot "
+                     "along world x between two fixed walls (slot_clearance_mm wider than the "
+                     "block).",
+}
+
 # name -> (default, meaning). Every uncertainty is drawn from the seed in `draw_uncertainties`.
 PARAMS: dict[str, tuple[float, str]] = {
     "grasp_offset_mm": (0.0, "bolt axis off the gripper's rotation axis by this distance, mm; "

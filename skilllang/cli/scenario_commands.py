@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import textwrap
 from typing import Any
 
 from skilllang.cli.run_commands import (
@@ -57,13 +58,19 @@ def _scenarios(args: argparse.Namespace) -> int:
         scenario = with_params(load_scenario(args.scenario), dict(args.settings))
     except (KeyError, ValueError, OSError) as exc:
         raise CommandError(str(exc.args[0] if exc.args else exc), EXIT_USAGE) from None
+    from skilllang.cell.scenario import SCENES
+
     rows = parameter_rows(scenario)
+    scene = SCENES[scenario.task]
     if args.json:
-        print(json.dumps({"name": scenario.name, "task": scenario.task,
+        print(json.dumps({"name": scenario.name, "task": scenario.task, "scene": scene,
                           "params": {r["name"]: {k: v for k, v in r.items() if k != "name"}
                                      for r in rows}}))
         return EXIT_OK
-    print(f"scenario {scenario.name}: builds the {scenario.task} scene; * = not the default")
+    print(f"scenario {scenario.name}: builds the {scenario.task} scene")
+    print(textwrap.fill(scene, width=96))
+    print()
+    print("parameters (* = not the default):")
     print(parameter_table(rows))
     return EXIT_OK
 
