@@ -64,13 +64,19 @@ def test_export_round_trip_reproduces_the_learned_vertices(
     assert rule_single == program.controllers[first].rule_singletons[keep]
 
 
-def test_export_refuses_vertices_of_another_skill_version(
-        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def grind_with_learned_vertices(tmp_path: Path) -> tuple[Path, object, Path]:
+    """A copy of grind.skill, its program and a vertex file saved for it."""
     src = tmp_path / "grind.skill"
     shutil.copy(REPO / "skills" / "grind.skill", src)
     program = compile_file(src)
     vfile = tmp_path / "v.json"
     save_vertices(vfile, program.source_hash, learned_like(program, 1))
+    return src, program, vfile
+
+
+def test_export_refuses_vertices_of_another_skill_version(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    src, program, vfile = grind_with_learned_vertices(tmp_path)
     # a comment and the canonical layout do not change what the skill is: still its vertices
     src.write_text(src.read_text().replace("\n", "  # a comment\n", 1) + "# edited\n")
     assert main(["fmt", str(src)]) == 0
@@ -127,11 +133,7 @@ def test_unknown_singletons_never_name_a_learned_vertex(tmp_path: Path,
 
 def test_export_refuses_to_write_over_the_skill_or_the_vertex_file_it_reads(
         tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    src = tmp_path / "grind.skill"
-    shutil.copy(REPO / "skills" / "grind.skill", src)
-    program = compile_file(src)
-    vfile = tmp_path / "v.json"
-    save_vertices(vfile, program.source_hash, learned_like(program, 1))
+    src, _, vfile = grind_with_learned_vertices(tmp_path)
     before = (src.read_bytes(), vfile.read_bytes())
     link = tmp_path / "link.skill"
     link.symlink_to(src)
@@ -167,11 +169,7 @@ def test_export_counts_one_new_singleton_in_the_singular(
 def test_loading_vertices_into_an_exported_skill_says_it_holds_them_already(
         tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     # the tutorial's user ran `run learned.skill --load v.json` and got only the hash mismatch
-    src = tmp_path / "grind.skill"
-    shutil.copy(REPO / "skills" / "grind.skill", src)
-    program = compile_file(src)
-    vfile = tmp_path / "v.json"
-    save_vertices(vfile, program.source_hash, learned_like(program, 1))
+    src, _, vfile = grind_with_learned_vertices(tmp_path)
     out = tmp_path / "learned.skill"
     assert main(["export", str(src), "--vertices", str(vfile), "-o", str(out)]) == 0
     capsys.readouterr()
