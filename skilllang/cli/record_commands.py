@@ -31,8 +31,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                      help="print a recorded signal as CSV instead (repeatable), e.g. "
                      "force_error.bolt_hand.z, wrist_angle.nut_hand, tool_position.bolt_hand, "
                      "phase, or a controller's name for its output (force.bolt_hand: all "
-                     "three axes); in SI units (N, N*m, m, "
-                     "rad; a controller's output in m or rad per cycle)")
+                     "three axes); in SI units (N, N*m, m, rad; a controller's output in m or "
+                     "rad per cycle)")
     ins.add_argument("--step", type=int, metavar="K",
                      help="only practice step K (0-based) in the events and signals")
     ins.add_argument("--json", action="store_true",
@@ -217,7 +217,7 @@ def _inspect(args: argparse.Namespace) -> int:
         # the arms the table pools (older recordings do not say: all of them)
         table_arms = {a for p in doc["practice"] for a in p.get("arms", ())}
         shown = {k: c for k, c in curves.items()
-                 if not table_arms or k.split(".")[0] in table_arms}
+                 if not table_arms or k.split(".")[0] in table_arms} or curves
         width = max(len(k) for k in shown)
         numbers = sorted({i for c in shown.values() for i in c})
         print(f"  {'step':<{width}}  " + "  ".join(f"{i:>8}" for i in numbers))

@@ -82,10 +82,11 @@ def show_controller(spec: ControllerSpec) -> list[str]:
                      f"{part.n_core} terms + {2 * part.n_virtual} virtual")
         # each term's support (the outer ones reach past the universe: docs/fuzzy.md), in
         # one aligned column
+        names = term_names(var, part)
         spans = [f"({num(a / iscale)}, {num(b / iscale)}) {var.unit}"
-                 for a, b in (part.support(i) for i in range(len(term_names(var, part))))]
+                 for a, b in (part.support(i) for i in range(len(names)))]
         width = max(len(sp) for sp in spans)
-        for i, (name, span) in enumerate(zip(term_names(var, part), spans, strict=True)):
+        for i, (name, span) in enumerate(zip(names, spans, strict=True)):
             kind = "core" if i in part.core_range else "virtual"
             lines.append(f"    {i:>3} {name:<14} {span:<{width}}  {kind}")
     singles = ", ".join(f"{k} = {num(v / oscale) if v is not None else '?'}"
