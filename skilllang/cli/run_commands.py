@@ -216,10 +216,14 @@ def param_setting(text: str) -> tuple[str, float]:
 
 def add_scenario_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--scenario", metavar="NAME|FILE", help="scenario name or TOML file")
+    add_set_option(parser, "set a parameter of the scenario (repeatable), e.g. "
+                   "--set grasp_tilt_deg=3 --set sensor_noise_n=0.2")
+
+
+def add_set_option(parser: argparse.ArgumentParser, text: str) -> None:
+    """`--set KEY=VALUE` (repeatable), parsed into `args.settings`: (key, number) pairs."""
     parser.add_argument("--set", type=param_setting, action="append", default=[],
-                        metavar="KEY=VALUE", dest="settings",
-                        help="set a parameter of the scenario (repeatable), e.g. "
-                        "--set grasp_tilt_deg=3 --set sensor_noise_n=0.2")
+                        metavar="KEY=VALUE", dest="settings", help=text)
 
 
 def load_scene(name: str | None, program: Any,

@@ -11,7 +11,7 @@ from skilllang.cli.run_commands import (
     EXIT_OK,
     EXIT_USAGE,
     CommandError,
-    param_setting,
+    add_set_option,
     run_guarded,
 )
 
@@ -28,9 +28,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     sc.add_argument("scenario", nargs="?", metavar="NAME|FILE",
                     help="a shipped scenario's name or a scenario TOML file")
-    sc.add_argument("--set", type=param_setting, action="append", default=[],
-                    metavar="KEY=VALUE", dest="settings",
-                    help="show the scenario with a parameter set, as run --set would run it")
+    add_set_option(sc, "show the scenario with a parameter set, as run --set would run it")
     sc.add_argument("--json", action="store_true", help="print the listing as one JSON object")
     sc.set_defaults(func=cmd_scenarios)
 
