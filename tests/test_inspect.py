@@ -84,6 +84,29 @@ def test_inspect_events_lists_phases_and_guards_of_one_step(recorded, capsys) ->
     assert float(rows[1].split()[1]) == pytest.approx(t_contact, abs=0.005)
 
 
+def test_a_phase_its_guard_ends_before_its_first_cycle_is_in_the_phase_log(tmp_path,
+                                                                          capsys) -> None:
+    # the phase log came from the cycles' frames alone: a hold whose guard held at once ran
+    # no cycle and was missing between the two moves, its guard event left under the first
+    skill = tmp_path / "instant.skill"
+    skill.write_text("skill instant\ntask t\n"
+                     "    move bolt_hand by z 1 mm speed 10 mm/s\n"
+                     "    hold bolt_hand for 1 s\n"
+                     "        until force(bolt_hand, z) > -100 N as at_once\n"
+                     "    move bolt_hand by z -1 mm speed 10 mm/s\n"
+                     "main t\n")
+    rrd = tmp_path / "instant.rrd"
+    assert main(["run", str(skill), "--practice", "1", "--record", str(rrd)]) == 0
+    capsys.readouterr()
+    code, out, _ = inspect([str(rrd), "--json"], capsys)
+    assert code == 0
+    got = [(e["kind"], e["label"], e["time"]) for e in json.loads(out)["events"]]
+    assert [(k, label) for k, label, _ in got] == [
+        ("phase", "move"), ("phase", "hold"), ("event", "at_once"), ("phase", "move_2")]
+    assert got[1][2] == got[2][2] == got[3][2] == pytest.approx(0.1, abs=1e-6)
+    assert [p.phase_index for p in load_recording(rrd).phases()] == [0, 1, 2]
+
+
 def test_inspect_signal_csv_is_the_recorded_series(recorded, capsys) -> None:
     rrd, _ = recorded
     code, out, _ = inspect([str(rrd), "--signal", "force.bolt_hand.z", "--signal", "ZCtl",

@@ -160,6 +160,19 @@ def test_a_cell_without_bodies_or_arms_still_records_the_phases(tmp_path: Path) 
     np.testing.assert_array_equal(out.scalars("phase/index").values, [0, 1, 2])
 
 
+def test_an_announced_phase_is_logged_once_and_one_without_cycles_too(tmp_path: Path) -> None:
+    with Recorder(tmp_path / "p.rrd", {}) as rec:
+        rec.log_phase(0.0, 0, 0, "p0")
+        rec.log_cycle(CycleFrame(0.0, 0, 0, "p0", {}, {}))
+        rec.log_phase(0.02, 0, 1, "p1")  # its guard held at once: no cycle
+        rec.log_event(0.02, 0, "at_once", "p1 ended", phase_index=1)
+        rec.log_cycle(CycleFrame(0.02, 0, 2, "p2", {}, {}))  # not announced: from its frame
+    out = load_recording(tmp_path / "p.rrd")
+    assert [(p.phase, p.time) for p in out.phases()] == [("p0", 0.0), ("p1", 0.02),
+                                                         ("p2", 0.02)]
+    assert [(e.label, e.phase_index) for e in out.events()] == [("at_once", 1)]
+
+
 @pytest.mark.parametrize("content", [b"", b"garbage\n", b"RRF2" + b"\0" * 40])
 def test_a_file_that_is_not_a_recording_is_a_clear_value_error(tmp_path: Path,
                                                                 content: bytes) -> None:

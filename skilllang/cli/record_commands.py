@@ -135,21 +135,24 @@ def write_csv(signals: dict[str, dict[str, list]], stream: Any) -> None:
 
 
 def timeline(rec: Any, step: int | None) -> list[dict[str, Any]]:
-    """Phase changes and guard events of each step, in time order (an event first when both
-    fall on one cycle: it is the guard that ended the phase before)."""
-    items = [
-        {"practice": c.practice, "time": round(c.time, 6), "kind": "phase",
-         "label": c.phase, "phase_index": c.phase_index, "message": "", "arm": None,
-         "level": "INFO"}
+    """Phase changes and guard events of each step, in time order; on one cycle, a phase's
+    events after its line and before the next phase's (a guard may end a phase before its first
+    cycle); an event of no known phase first (it is the guard that ended the phase before)."""
+    keyed = [
+        ((c.practice, round(c.time, 6), c.phase_index, 0),
+         {"practice": c.practice, "time": round(c.time, 6), "kind": "phase",
+          "label": c.phase, "phase_index": c.phase_index, "message": "", "arm": None,
+          "level": "INFO"})
         for c in rec.phases()
     ] + [
-        {"practice": e.practice, "time": round(e.time, 6), "kind": "event", "label": e.label,
-         "message": e.message, "arm": e.arm, "level": e.level}
+        ((e.practice, round(e.time, 6), -1 if e.phase_index is None else e.phase_index, 1),
+         {"practice": e.practice, "time": round(e.time, 6), "kind": "event", "label": e.label,
+          "message": e.message, "arm": e.arm, "level": e.level})
         for e in rec.events()
     ]
     if step is not None:
-        items = [i for i in items if i["practice"] == step]
-    return sorted(items, key=lambda i: (i["practice"], i["time"], i["kind"] == "phase"))
+        keyed = [(k, i) for k, i in keyed if i["practice"] == step]
+    return [i for _, i in sorted(keyed, key=lambda ki: ki[0])]
 
 
 def run_document(rec: Any) -> tuple[dict[str, Any], bool]:

@@ -63,11 +63,12 @@ class Event:
     message: str
     arm: str | None
     level: str
+    phase_index: int | None = None  # the phase it happened in (None: outside one, or unknown)
 
 
 @dataclass(frozen=True)
 class PhaseChange:
-    time: float  # sim_time of the first cycle in the phase
+    time: float  # sim_time at the phase's start (its first cycle's, if it had one)
     practice: int
     phase_index: int
     phase: str
@@ -291,13 +292,15 @@ class Recording:
                 message=message or "",
                 arm=arm or None,
                 level=level,
+                phase_index=None if k is None else int(k),
             )
-            for i, (label, message, arm, level) in enumerate(
+            for i, (label, message, arm, level, k) in enumerate(
                 zip(
                     t.first("label"),
                     t.first("message"),
                     t.first("arm"),
                     t.first("TextLog:level"),
+                    t.first("phase_index"),
                     strict=True,
                 )
             )

@@ -184,6 +184,7 @@ class Recorder:
         self._controller_arm: dict[str, str] = {}
         self._surface_slot: dict[str, int] = {}
         self._styled: set[str] = set()
+        self._phases_logged: set[tuple[int, int]] = set()  # (practice, phase) from log_phase
         self._log(paths.CELL, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         self._log_document(paths.RUN_PARAMS, "Run parameters", run_params, "params_json")
 
@@ -213,25 +214,41 @@ class Recorder:
         message: str,
         arm: str | None = None,
         level: str | None = None,
+        phase_index: int | None = None,
     ) -> None:
-        """A guard event (contact, hole_found, notch, regrasp, seated, abort...) at its time."""
+        """A guard event (contact, hole_found, notch, regrasp, seated, abort...) at its time;
+        `phase_index` is the phase it happened in (orders it among phases of no cycles)."""
         self._check_open()
         if not label:
             raise ValueError("an event needs a label (contact, hole_found, notch, ...)")
         lvl = level or ("ERROR" if label in ERROR_LABELS else "INFO")
         text = f"{label} [{arm}]: {message}" if arm else f"{label}: {message}"
         run = self._offset(practice) + time
+        # AnyValues drops empty strings: no arm (or message) means the value is absent.
+        values: dict[str, object] = {"label": label, "message": message, "arm": arm or ""}
+        if phase_index is not None:
+            values["phase_index"] = phase_index
         self._log_at(
             paths.EVENTS,
-            [
-                rr.TextLog(text, level=lvl),
-                # AnyValues drops empty strings: no arm (or message) means the value is absent.
-                rr.AnyValues(label=label, message=message, arm=arm or ""),
-            ],
+            [rr.TextLog(text, level=lvl), rr.AnyValues(**values)],
             sim_time=time,
             run_time=run,
             practice=practice,
         )
+
+    def log_phase(self, time: float, practice: int, phase_index: int, phase: str) -> None:
+        """A phase begins: its line in the phase log, sent now, so that a phase whose guard
+        fires before its first cycle is in the log too (frames alone never show it)."""
+        self._check_open()
+        self._log_at(
+            paths.PHASE,
+            [rr.TextLog(f"phase {phase_index}: {phase}", level="INFO"),
+             rr.AnyValues(phase=phase, phase_index=phase_index)],
+            sim_time=time,
+            run_time=self._offset(practice) + time,
+            practice=practice,
+        )
+        self._phases_logged.add((practice, phase_index))
 
     def end_practice(
         self,
@@ -417,7 +434,17 @@ class Recorder:
                 sparse.append(columns.scalar_column(entity, values))
                 self._stream.send_record_batch(columns.record_batch(sparse))
         self._stream.send_record_batch(columns.record_batch(batch))
-        rows = np.asarray([r for r, _, _ in cols.phase_changes], dtype=np.int64)
+        # the phase log from the frames, for the phases log_phase did not announce
+        logged = self._phases_logged
+        changes = [c for c in cols.phase_changes if (cols.practice, c[1]) not in logged]
+        if changes:
+            self._send_phase_changes(cols, run, practice, changes)
+        if clashes:
+            raise ValueError("; ".join(clashes) + "; controller names must be unique in a run")
+
+    def _send_phase_changes(self, cols: StepColumns, run: np.ndarray, practice: np.ndarray,
+                            changes: list[tuple[int, int, str]]) -> None:
+        rows = np.asarray([r for r, _, _ in changes], dtype=np.int64)
         self._stream.send_columns(
             paths.PHASE,
             [
@@ -427,18 +454,16 @@ class Recorder:
             ],
             [
                 *rr.TextLog.columns(
-                    text=[f"phase {i}: {name}" for _, i, name in cols.phase_changes],
+                    text=[f"phase {i}: {name}" for _, i, name in changes],
                     level=["INFO"] * len(rows),
                 ),
                 *rr.AnyValues.columns(
-                    phase=[name for _, _, name in cols.phase_changes],
-                    phase_index=np.asarray([i for _, i, _ in cols.phase_changes]),
+                    phase=[name for _, _, name in changes],
+                    phase_index=np.asarray([i for _, i, _ in changes]),
                 ),
             ],
             strict=True,
         )
-        if clashes:
-            raise ValueError("; ".join(clashes) + "; controller names must be unique in a run")
 
     def _log_surface(self, s: Surface, *, run_time: float, practice: int) -> None:
         """Mesh for the eye (one unit cube per controller, side by side) + exact grid values."""

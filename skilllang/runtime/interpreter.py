@@ -58,7 +58,9 @@ class RecorderLike(Protocol):
     def log_scene(self, shapes: list[VisualShape]) -> None: ...
     def log_cycle(self, frame: CycleFrame) -> None: ...
     def log_event(self, time: float, practice: int, label: str, message: str,
-                  arm: str | None = None) -> None: ...
+                  arm: str | None = None, level: str | None = None,
+                  phase_index: int | None = None) -> None: ...
+    def log_phase(self, time: float, practice: int, phase_index: int, phase: str) -> None: ...
     def end_practice(self, practice: int, summary: dict[str, object],
                      mse_force: dict[str, float], surfaces: list[Surface]) -> None: ...
 
@@ -204,6 +206,7 @@ class PracticeStep:
         self.input_counts: dict[str, int] = {}
         self.experience: dict[str, int] = {}
         self.phase: Phase | None = None  # the phase running (None before the first, after the last)
+        self.phase_index: int | None = None  # its index in the task
 
     # -- helpers -----------------------------------------------------------------------------
 
@@ -211,7 +214,8 @@ class PracticeStep:
         t = self.cell.time()
         self.result.events.append(Event(t, label, message, arm))
         if self.recorder is not None:
-            self.recorder.log_event(t, self.planned.index, label, message, arm)
+            self.recorder.log_event(t, self.planned.index, label, message, arm,
+                                    phase_index=self.phase_index)
 
     def _abort(self, phase: Phase, event: str, cause: str, arm: str | None = None) -> RunAborted:
         """Log the `abort` event and make the step's cause, both naming the phase and where it
@@ -330,12 +334,14 @@ class PracticeStep:
 
     def _run_phases(self) -> None:
         for index, phase in enumerate(self.task.phases):
-            self.phase = phase
+            self.phase, self.phase_index = phase, index
+            if self.recorder is not None:
+                self.recorder.log_phase(self.cell.time(), self.planned.index, index, phase.name)
             self.result.phase = phase.name
             self.result.phase_source = phase.span.where() if phase.span is not None else None
             if self._run_phase(index, phase):
                 return  # a terminate guard ended the task with success
-        self.phase = None
+        self.phase, self.phase_index = None, None
         self.result.phase, self.result.phase_source = "end", None
 
     def _run_phase(self, index: int, phase: Phase) -> bool:
