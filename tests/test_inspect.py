@@ -192,6 +192,8 @@ def test_a_recording_cut_off_mid_frame_is_read_up_to_the_cut(recorded, tmp_path,
     code, out, _ = inspect([str(cut)], capsys)
     assert code == 0 and f"cut off after {start} of {size} bytes" in out
     assert "the run did not finish" in out
+    # the table's title names the skill as the run's own did, not by its file's path
+    assert got["summary"]["skill"] == doc["skill"] == "touch"
 
 
 def test_output_into_a_closed_pipe_stops_quietly_with_141(recorded) -> None:

@@ -163,7 +163,9 @@ def run_document(rec: Any) -> tuple[dict[str, Any], bool]:
     params = rec.params
     steps = rec.practice_summaries()
     return {
-        "skill": params.get("skill", "?"), "scenario": params.get("scenario", "?"),
+        # the summary names the skill by its name; a recording older than skill_name, by path
+        "skill": params.get("skill_name", params.get("skill", "?")),
+        "scenario": params.get("scenario", "?"),
         "seed": params.get("seed", "?"), "controller": params.get("controller", "?"),
         "success": False, "cause": "the run did not finish (no run summary in the recording)",
         # a step's document is its `run --json` entry with its index and learning-curve point

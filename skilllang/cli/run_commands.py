@@ -508,7 +508,7 @@ def _run(args: argparse.Namespace) -> int:
         writable_file(args.save, "--save", "vertices.json", replaced=True)
     record = args.record or default_recording(args.skill)
     params = {
-        "skill": str(args.skill), "source_hash": program.source_hash,
+        "skill": str(args.skill), "skill_name": program.name, "source_hash": program.source_hash,
         "scenario": scenario.name, "seed": args.seed, "practice": args.practice,
         "controller": "fuzzy", "load": str(args.load) if args.load else None,
     }
@@ -579,7 +579,8 @@ def _compare(args: argparse.Namespace) -> int:
     common = {"seed": args.seed, "gui": False, "show_progress": tty,
               "stop_requested": args.stop_requested}
     # the same run parameters as `run` records (a compare has no --load)
-    params = {"skill": str(args.skill), "source_hash": program.source_hash,
+    params = {"skill": str(args.skill), "skill_name": program.name,
+              "source_hash": program.source_hash,
               "scenario": scenario.name, "seed": args.seed, "practice": args.practice}
     skill = execute(program, scenario, practice=args.practice, record=args.record,
                     laws=fuzzy_laws(program), kind="fuzzy",

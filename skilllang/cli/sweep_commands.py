@@ -121,7 +121,8 @@ def _sweep(args: argparse.Namespace) -> int:
     tty = sys.stderr.isatty() and not args.json
     jobs = [SeedJob(str(args.skill), scenario, args.practice, vertices, seed,
                     None if (path := recording_for(args, seed)) is None else str(path),
-                    {"skill": str(args.skill), "source_hash": program.source_hash,
+                    {"skill": str(args.skill), "skill_name": program.name,
+                     "source_hash": program.source_hash,
                      "scenario": scenario.name, "seed": seed, "practice": args.practice,
                      "controller": "fuzzy", "load": str(args.load) if args.load else None,
                      "sweep": args.seeds})
