@@ -254,6 +254,26 @@ main t
     assert step.sim_time_s < 5.1
 
 
+def test_an_until_after_ends_a_phase_that_does_nothing_but_re_grasp(tmp_path) -> None:
+    # the re-grasp pause let only a `fail after` through: `until after 5 s` never fired and the
+    # run went on re-grasping; it ends the phase once the hand holds its part again
+    from skilllang.runtime import RunInterrupted
+
+    try:
+        result, _ = run_text(tmp_path, """skill short_back
+task t
+    screw_in bolt_hand speed 60 deg/s regrasp margin 5 deg back 1 deg
+        until after 5 s as enough
+main t
+""", KinematicCell(), stop_requested=bounded(5000))
+    except RunInterrupted:
+        raise AssertionError("the run went on re-grasping past its until after") from None
+    step = result.practice[0]
+    assert step.success and step.regrasps > 0, step.cause
+    assert [e.label for e in step.events][-1] == "enough"
+    assert 5.0 <= step.sim_time_s < 5.5
+
+
 def test_progress_reports_the_force_error_per_axis_and_numbers_steps_as_the_table(
         tmp_path, capsys) -> None:
     # a norm over x, y and z read 1.18 N all through a hold whose z loop held 0.2 N: the

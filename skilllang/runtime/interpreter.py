@@ -411,9 +411,11 @@ class PracticeStep:
             was_busy = busy
             if busy:
                 # the guards pause while a hand re-grasps, but not the phase's own time-out:
-                # re-grasps one after another (a short `back`) would otherwise run for ever
+                # re-grasps one after another (a short `back`) would otherwise run for ever;
+                # an `until after` waits for the hands to hold their parts again
+                holding = all(r.mode == "turn" for r in regrasp.values())
                 over = next((g for g in phase.guards if g.kind == "timeout" and not g.also
-                             and g.outcome == "fail" and t >= g.value), None)
+                             and (g.outcome == "fail" or holding) and t >= g.value), None)
                 if over is not None:
                     return self._guard_fired(phase, over, terminal=False)
             else:
