@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable, Iterator
 
 import numpy as np
@@ -440,6 +441,35 @@ def test_the_gui_without_a_display_is_a_clear_error(monkeypatch: pytest.MonkeyPa
     monkeypatch.setattr("sys.platform", "linux")
     with pytest.raises(RuntimeError, match="needs a display"):
         PyBulletCell(gui=True)
+
+
+def test_the_gui_with_no_x_server_at_the_display_is_a_clear_error(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    # a DISPLAY nobody serves: PyBullet printed "cannot connect to X server" and ended the
+    # process (exit 1, no word from skilllang)
+    from skilllang.cell.pybullet_cell import x_display_reachable
+
+    assert not os.path.exists("/tmp/.X11-unix/X987")
+    monkeypatch.setenv("DISPLAY", ":987")
+    monkeypatch.setattr("sys.platform", "linux")
+    with pytest.raises(RuntimeError, match="no X server answers at DISPLAY=:987"):
+        PyBulletCell(gui=True)
+    assert not x_display_reachable("nonsense")
+
+
+def test_a_display_whose_server_listens_is_reachable() -> None:
+    import socket
+
+    from skilllang.cell.pybullet_cell import x_display_reachable
+
+    with socket.socket() as server:
+        server.bind(("127.0.0.1", 0))
+        server.listen(1)
+        port = server.getsockname()[1]
+        if port < 6000:
+            pytest.skip("the ephemeral port is under X's 6000")
+        assert x_display_reachable(f"127.0.0.1:{port - 6000}.0")
+    assert not x_display_reachable(f"127.0.0.1:{port - 6000}")  # closed now
 
 
 def test_two_cells_in_one_process_do_not_interfere(cell: PyBulletCell) -> None:

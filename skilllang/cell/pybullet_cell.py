@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import socket
 import sys
 from pathlib import Path
 
@@ -25,6 +26,31 @@ THREAD_STATES = {"free": 0.0, "on_start": 1.0, "engaged": 2.0, "jammed": 3.0, "s
 _RGB = 255.0
 
 
+def x_display_reachable(display: str, timeout: float = 1.0) -> bool:
+    """Whether an X server listens at `display` ("[host]:N[.S]"): its Unix socket
+    /tmp/.X11-unix/XN (abstract or on disk) for a local display, TCP port 6000 + N for a host."""
+    host, _, rest = display.rpartition(":")
+    number = rest.split(".", 1)[0]
+    if not number.isdigit():
+        return False
+    if host in ("", "unix"):
+        path = f"/tmp/.X11-unix/X{int(number)}"
+        for address in ("\0" + path, path):
+            with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as s:
+                s.settimeout(timeout)
+                try:
+                    s.connect(address)
+                    return True
+                except OSError:
+                    continue
+        return False
+    try:
+        socket.create_connection((host, 6000 + int(number)), timeout=timeout).close()
+        return True
+    except OSError:
+        return False
+
+
 class PyBulletCell:
     """Two PUMA-260-like arms with wrist F/T sensors and parallel-jaw grippers in PyBullet.
 
@@ -37,10 +63,15 @@ class PyBulletCell:
         self.desc = load_description(Path(description) if description is not None else None)
         self.control_period = self.desc.control_period
         self.safety = self.desc.safety
-        if gui and sys.platform.startswith("linux") and not os.environ.get("DISPLAY"):
+        if gui and sys.platform.startswith("linux"):
             # PyBullet would print "cannot connect to X server" and end the process.
-            raise RuntimeError("the PyBullet GUI needs a display (DISPLAY is not set); "
-                               "run headless instead")
+            display = os.environ.get("DISPLAY")
+            if not display:
+                raise RuntimeError("the PyBullet GUI needs a display (DISPLAY is not set); "
+                                   "run headless instead")
+            if not x_display_reachable(display):
+                raise RuntimeError(f"the PyBullet GUI needs a display: no X server answers at "
+                                   f"DISPLAY={display}; run headless instead")
         self.gui = gui
         self.client = pb.connect(pb.GUI if gui else pb.DIRECT)
         if self.client < 0:
