@@ -68,6 +68,29 @@ def test_the_table_has_a_row_per_seed_the_causes_and_the_rate(offset_skill, caps
     assert f"success: {ok} of 3 seeds ({100 * ok / 3:.0f}%)" in out
 
 
+def test_every_practice_step_is_summed_up_over_the_seeds_that_ran_it(offset_skill,
+                                                                      capsys) -> None:
+    code, doc = cli_json(["sweep", str(offset_skill), "--seeds", "0-2", "--scenario",
+                          "uncertain", "--practice", "2", "--json"])
+    ran = [r["practice"] for r in doc["runs"]]
+    assert sorted(len(steps) for steps in ran)[0] == 1 < len(max(ran, key=len))  # one stopped
+    assert [s["seeds"] for s in doc["steps"]] == [3, sum(len(steps) > 1 for steps in ran)]
+    for k, step in enumerate(doc["steps"]):
+        got = [steps[k] for steps in ran if len(steps) > k]
+        assert step["succeeded"] == sum(p["success"] for p in got)
+        for a in "xyz":
+            values = [p["rms_force_error_n"][a] for p in got]
+            assert step["mean_rms_force_error_n"][a] == pytest.approx(sum(values) / len(values))
+            assert step["worst_rms_force_error_n"][a] == max(values)
+    main(["sweep", str(offset_skill), "--seeds", "0-2", "--scenario", "uncertain",
+          "--practice", "2"])
+    out = capsys.readouterr().out
+    rows = out.split("every practice step over the seeds that ran it:\n", 1)[1].splitlines()
+    first = doc["steps"][0]
+    assert rows[2].split()[:3] == ["0", "main", f"{first['succeeded']}/3"]
+    assert rows[2].split()[3] == f"{first['mean_rms_force_error_n']['x']:.2f}"
+
+
 def test_every_seed_succeeding_exits_0_and_recordings_go_one_per_seed(tmp_path,
                                                                       capsys) -> None:
     skill = tmp_path / "still.skill"

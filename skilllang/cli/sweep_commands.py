@@ -152,6 +152,7 @@ def _sweep(args: argparse.Namespace) -> int:
             "success_rate": succeeded / len(done) if done else None,
             "interrupted": stopped,
             "runs": [r.to_dict() for r in results],
+            "steps": step_summaries(results),
             "warnings": program.warnings.headlines(),
         }))
     else:
@@ -270,6 +271,22 @@ def _fmt3(values: dict[str, float]) -> str:
     return " ".join(f"{values[a]:6.2f}" for a in "xyz")
 
 
+def step_summaries(results: list[Any]) -> list[dict[str, Any]]:
+    """Each practice step over the seeds that ran it (the learning curve of a sweep): how many
+    succeeded, and the mean and worst of their RMS force errors per axis."""
+    out: list[dict[str, Any]] = []
+    for k in range(max((len(r.practice) for r in results), default=0)):
+        docs = [r.practice[k].to_dict() for r in results if len(r.practice) > k]
+        rms = [d["rms_force_error_n"] for d in docs]
+        out.append({
+            "index": k, "stage": docs[0]["stage"], "seeds": len(docs),
+            "succeeded": sum(bool(d["success"]) for d in docs),
+            "mean_rms_force_error_n": {a: sum(x[a] for x in rms) / len(rms) for a in "xyz"},
+            "worst_rms_force_error_n": {a: max(x[a] for x in rms) for a in "xyz"},
+        })
+    return out
+
+
 def sweep_table(skill: str, scenario: str, results: list[Any]) -> str:
     """One row per seed (its last practice step), the causes of failures, the success rate."""
     head = (f"{'seed':>6} {'ok':<3} {'steps':>5} {'sim s':>7} {'regr':>4}  "
@@ -291,6 +308,17 @@ def sweep_table(skill: str, scenario: str, results: list[Any]) -> str:
     for r in results:
         if r.cause:
             lines.append(f"seed {r.seed} {'stopped' if r.interrupted else 'failed'}: {r.cause}")
+    steps = step_summaries(results)
+    if len(steps) > 1:
+        head = (f"{'step':>4} {'stage':<18} {'ok':>5}  {'mean RMS err x/y/z N':^20}  "
+                f"{'worst RMS err x/y/z N':^20}")
+        lines += ["every practice step over the seeds that ran it:", head.rstrip(),
+                  "-" * len(head)]
+        for st in steps:
+            ok = f"{st['succeeded']}/{st['seeds']}"
+            lines.append(f"{st['index']:>4} {st['stage']:<18} {ok:>5}  "
+                         f"{_fmt3(st['mean_rms_force_error_n'])}  "
+                         f"{_fmt3(st['worst_rms_force_error_n'])}")
     done = [r for r in results if not r.interrupted]
     succeeded = sum(r.success for r in done)
     if done:
