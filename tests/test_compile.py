@@ -444,6 +444,46 @@ def test_near_misses_are_suggested() -> None:
                                                    r"unknown arm")
 
 
+def test_a_name_that_differs_only_in_case_is_suggested() -> None:
+    """Names are case-sensitive; `fzerr` for `FzErr` is not close enough for difflib."""
+    assert "did you mean 'FzErr'" in one_error(
+        mutate("IF FzErr IS Pos THEN", "IF fzerr IS Pos THEN"), r"has no input 'fzerr'")
+    assert "did you mean 'Zero'" in one_error(
+        mutate("IF FzErr IS Pos THEN", "IF FzErr IS zero THEN"), r"not a term")
+    assert "did you mean 'ZCtl'" in one_error(
+        mutate("using ZCtl, RCtl", "using zctl, RCtl"), r"undefined controller 'zctl'")
+
+
+@pytest.mark.parametrize(("old", "new", "message", "note"), [
+    ("using ZCtl, RCtl", "using MoveZ, RCtl", "'MoveZ' is an output, not a controller",
+     "the controller that drives it is ZCtl: name that"),
+    ("using ZCtl, RCtl", "using ZCtl, TzErr", "'TzErr' is an input, not a controller",
+     "the controller that reads it is RCtl: name that"),
+    ("learn ZCtl, RCtl", "learn ZCtl, Turn", "stage two: 'Turn' is an output, not a controller",
+     "the controller that drives it is RCtl: name that"),
+    ("main screw", "main ZCtl", "main: 'ZCtl' is a controller, not a task", ""),
+    ("task other learn", "task RCtl learn", "stage one: 'RCtl' is a controller, not a task", ""),
+    ("using ZCtl, RCtl", "using other, RCtl", "'other' is a task, not a controller", ""),
+])
+def test_a_name_of_another_kind_says_what_it_is(old: str, new: str, message: str,
+                                                 note: str) -> None:
+    """`using MoveZ` (the output, not its controller) is not a misspelling: say what it is."""
+    with pytest.raises(SkillErrors) as info:
+        compile_source(mutate(old, new), "t.skill")
+    found = [(d.message, d.note) for d in info.value.diagnostics]
+    assert (message, note) in found, found
+
+
+def test_a_variable_no_controller_uses_named_as_a_controller() -> None:
+    text = mutate("controller RCtl: Turn from TzErr",
+                  "output Spare: translate(nut_hand, x) in mm\ncontroller RCtl: Turn from TzErr")
+    with pytest.raises(SkillErrors) as info:
+        compile_source(text.replace("using ZCtl, RCtl", "using ZCtl, Spare"), "t.skill")
+    d = next(d for d in info.value.diagnostics if "Spare" in d.message)
+    assert d.message == "'Spare' is an output, not a controller"
+    assert d.note.startswith("no controller uses it yet")
+
+
 def test_two_controllers_on_one_axis_of_one_arm_are_refused() -> None:
     text = mutate("controller RCtl: Turn from TzErr", "controller Z2: MoveZ from TzErr\n"
                   "    IF TzErr IS Neg THEN MoveZ Down\ncontroller RCtl: Turn from TzErr")

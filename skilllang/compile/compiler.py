@@ -85,8 +85,11 @@ MAX_WINDOW = 3600.0  # s: a guard's window is kept cycle by cycle; an hour is pl
 
 
 def did_you_mean(name: str, candidates: Iterable[str]) -> str:
-    """` (did you mean 'X'?)` for a near miss among `candidates`, else ''."""
-    close = difflib.get_close_matches(name, list(candidates), n=1, cutoff=0.7)
+    """` (did you mean 'X'?)` for a near miss among `candidates`, else ''. Names are
+    case-sensitive, so one that differs only in case (`fzerr` for `FzErr`) is the nearest."""
+    names = list(candidates)
+    same = [c for c in names if c.lower() == name.lower() and c != name]
+    close = same or difflib.get_close_matches(name, names, n=1, cutoff=0.7)
     return f" (did you mean {close[0]!r}?)" if close else ""
 
 
@@ -174,8 +177,36 @@ class Compiler:
     # each phase declaration compiled once, so an error in a sequence is reported once
     # however many tasks do it
     compiled: dict[ast.PhaseDecl, P.Phase | None] = field(default_factory=dict)
+    # what each declared name is ('input', 'output', 'controller', 'task', 'sequence'), and
+    # the controllers that read an input or drive an output: for the hint when a name is
+    # used as another kind of thing (`using MoveZ`)
+    kinds: dict[str, str] = field(default_factory=dict)
+    users: dict[str, list[str]] = field(default_factory=dict)
 
     # ---- helpers -------------------------------------------------------------------------
+    def undefined(self, name: ast.Ident, what: str, candidates: Iterable[str],
+                  prefix: str = "") -> None:
+        """`'MoveZ' is an output, not a controller` with what to write instead, or `undefined
+        controller 'ZCtrl'` with a near miss among `candidates` when the name is nothing else
+        of the file."""
+        kind = self.kinds.get(name.text)
+        if kind is None or kind == what:
+            self.error(name.span, f"{prefix}undefined {what} {name.text!r}"
+                       f"{did_you_mean(name.text, candidates)}")
+            return
+        note = ""
+        if what == "controller" and kind in ("input", "output"):
+            users = self.users.get(name.text, [])
+            verb = "reads" if kind == "input" else "drives"
+            if len(users) == 1:
+                note = f"the controller that {verb} it is {users[0]}: name that"
+            elif users:
+                note = f"the controllers that {verb[:-1]} it: {', '.join(users)}"
+            else:
+                note = "no controller uses it yet: 'controller NAME: OUTPUT from INPUT' is one"
+        self.error(name.span, f"{prefix}{name.text!r} is {_article(kind)} {kind}, not "
+                   f"{_article(what)} {what}", note)
+
     def error(self, span: ast.Span, message: str, note: str = "") -> None:
         self.diags.append(Diagnostic(self.file.path, span.line, span.column, message, note))
 
@@ -786,8 +817,7 @@ class Compiler:
                     named = self.unique(opt.controllers, f"{kind}: 'using'", listed=True)
                     for c in named.values():
                         if c.text not in controllers:
-                            self.error(c.span, f"undefined controller {c.text!r}"
-                                       f"{did_you_mean(c.text, controllers)}")
+                            self.undefined(c, "controller", controllers)
                             ok = False
                             continue
                         out = self.output_of.get(c.text)
@@ -998,14 +1028,12 @@ class Compiler:
         if decl.task.text not in tasks:
             if not self.not_a_sequence(decl.task, table or {}, f"stage {decl.name.text}",
                                        "a stage practises"):
-                self.error(decl.task.span, f"stage {decl.name.text}: undefined task "
-                           f"{decl.task.text!r}{did_you_mean(decl.task.text, tasks)}")
+                self.undefined(decl.task, "task", tasks, f"stage {decl.name.text}: ")
             ok = False
         learns = self.unique(decl.learn, f"stage {decl.name.text}: 'learn'", listed=True)
         for c in learns.values():
             if c.text not in specs:
-                self.error(c.span, f"stage {decl.name.text}: undefined controller {c.text!r}"
-                           f"{did_you_mean(c.text, specs)}")
+                self.undefined(c, "controller", specs, f"stage {decl.name.text}: ")
                 ok = False
             elif specs[c.text].learn is None:
                 self.error(c.span, f"stage {decl.name.text}: controller {c.text} has no "
@@ -1050,6 +1078,16 @@ class Compiler:
         self.unique([d.name for d in sequence_decls], "sequence")
         self.name_clashes(task_decls, sequence_decls)
         self.unique([s.name for s in stages], "stage")
+
+        for kind, decls in (("sequence", sequence_decls), ("task", task_decls),
+                            ("controller", ctl_decls), ("output", out_decls),
+                            ("input", in_decls)):  # the first declared wins a clash
+            self.kinds.update((d.name.text, kind) for d in decls)
+        for d in ctl_decls:
+            for used in (d.output, *d.inputs):
+                users = self.users.setdefault(used.text, [])
+                if d.name.text not in users:
+                    users.append(d.name.text)
 
         inputs: dict[str, _Input | None] = {}
         for d in in_decls:
@@ -1101,8 +1139,7 @@ class Compiler:
             main_task = main.name.text
             if main_task not in tasks and not self.not_a_sequence(main.name, table, "main",
                                                                    "main runs"):
-                self.error(main.name.span, f"main: undefined task {main_task!r}"
-                           f"{did_you_mean(main_task, tasks)}")
+                self.undefined(main.name, "task", tasks, "main: ")
         elif len({d.name.text for d in task_decls}) == 1:  # one task (maybe duplicated: that
             main_task = task_decls[0].name.text  # error is reported where it repeats)
         else:
@@ -1140,6 +1177,10 @@ _EXAMPLES: dict[tuple[str, str], str] = {
     ("rotate", "by"): "e.g. 'by 90 deg'",
     ("wait", "for"): "e.g. 'for 0.5 s'",
 }
+
+
+def _article(word: str) -> str:
+    return "an" if word[0] in "aeiou" else "a"
 
 
 def _stem(path: str) -> str:
