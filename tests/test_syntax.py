@@ -352,3 +352,37 @@ def test_a_keyword_that_is_read_as_itself_is_not_taken_for_a_missing_name() -> N
         parse("task t\n    wait\n        until 5\n", "w.skill")
     d = info.value.diagnostics[0]
     assert (d.line, d.column, d.message) == (3, 15, "unexpected '5'"), d
+
+
+@pytest.mark.parametrize(("text", "at", "message", "word"), [
+    ("input X: force(bolt_hand, z) in [-1 N, 1 N\n    granularity 3\n", (1, 43), "']'",
+     "granularity"),
+    ("output M: translate(bolt_hand, z)\n    singletons A = 0 mm\n", (1, 34), "'in'",
+     "singletons"),
+    ("controller C: M\n    IF E IS A THEN M B\n", (1, 16), "'from'", "IF"),
+    ("task t\n    hold bolt_hand\n        fail after\n    wait for 1 s\n", (3, 19), "a number",
+     "wait"),
+    ("task t\n    hold bolt_hand\n        until force(bolt_hand, z\n        fail after 1 s\n",
+     (3, 33), "')' or ','", "fail"),
+    ("curriculum\n    stage s\n        task t\n", (2, 12), "':'", "task"),
+])
+def test_a_line_short_of_its_last_piece_is_reported_where_it_ends(
+        text: str, at: tuple[int, int], message: str, word: str) -> None:
+    """The parser trips on the next line's first word, which is fine: the caret goes where
+    the line before stops, after its last character."""
+    with pytest.raises(SkillErrors) as info:
+        parse(text, "e.skill")
+    d = info.value.diagnostics[0]
+    assert ((d.line, d.column), d.message) == (at, f"{message} is missing at the end of this "
+                                                   "line"), d
+    assert d.note == (f"the line ends there, and '{word}' on line {at[0] + 1} cannot continue "
+                      "it")
+
+
+def test_a_misspelt_keyword_that_starts_a_line_is_still_reported_at_itself() -> None:
+    """When the line before may be complete, the word that starts the next line is the
+    mistake (`untill` after a whole subtask), not the end of the line before."""
+    with pytest.raises(SkillErrors) as info:
+        parse("task t\n    hold bolt_hand for 1 s\n        untill time > 1 s\n", "u.skill")
+    d = info.value.diagnostics[0]
+    assert (d.line, d.column) == (3, 9) and d.message.startswith("unexpected 'untill'"), d

@@ -216,6 +216,39 @@ def _short_rule(text: str, tok: Token, parser: Lark) -> Diagnostic | None:
                       f"'{swallowed}' on line {word_line} was read as part of it")
 
 
+# What the parser may still want when a line stopped short of it: pieces that go at the end of
+# the line they complete, never at the start of the next line (every construct starts with a
+# keyword, and none of these is one).
+LINE_END_PIECES = frozenset({"']'", "')'", "':'", "','", "'='", "'|'", "'IS'", "a number",
+                             "'in'", "'from'", "'within'", "'on'", "'every'", "'margin'",
+                             "'settled'", "'rule'"})
+
+
+def _line_ends_early(text: str, tok: Token, accepts: set[str] | frozenset[str],
+                     parser: Lark) -> Diagnostic | None:
+    """A line that stops before its last piece (`in [-10 N, 10 N` without ']', an output
+    without `in mm`, a stage without ':') makes the parser trip on the first word of the next
+    line, which is fine: the mistake is where the short line ends. (path is filled in by the
+    caller.)"""
+    if tok.start_pos is None or tok.line is None:
+        return None
+    start = text.rfind("\n", 0, tok.start_pos) + 1
+    if text[start: tok.start_pos].strip() or not accepts:
+        return None  # the word does not start its line
+    wanted = {_describe(n, parser) for n in accepts}
+    if not wanted <= LINE_END_PIECES:
+        return None  # the line before may have been complete
+    head = _code(text[:start]).rstrip()
+    if not head:
+        return None
+    shown = sorted(wanted)
+    what = shown[0] if len(shown) == 1 else ", ".join(shown[:-1]) + " or " + shown[-1]
+    line, column = _position(text, len(head))
+    return Diagnostic("", line, column, f"{what} is missing at the end of this line",
+                      f"the line ends there, and {_token_text(tok)} on line {tok.line} cannot "
+                      "continue it")
+
+
 def _offset(text: str, line: int, column: int) -> int:
     """The offset of 1-based `line` and `column` (lines counted at newlines, as the parser)."""
     return sum(len(ln) + 1 for ln in text.split("\n")[: line - 1]) + column - 1
@@ -357,7 +390,8 @@ def _syntax_diagnostic(err: UnexpectedInput, path: str, parser: Lark) -> Diagnos
             unfinished = (None if swallowed is not None and _declared(text, swallowed)
                           else _comma_before(text, tok, parser) or _short_rule(text, tok, parser))
             if unfinished is None and swallowed is None:
-                unfinished = _keyword_taken(text, before, parser)
+                unfinished = (_keyword_taken(text, before, parser)
+                              or _line_ends_early(text, tok, accepts, parser))
             if unfinished is not None:
                 return dataclasses.replace(unfinished, path=path)
             if swallowed is not None:
