@@ -386,3 +386,34 @@ def test_a_misspelt_keyword_that_starts_a_line_is_still_reported_at_itself() -> 
         parse("task t\n    hold bolt_hand for 1 s\n        untill time > 1 s\n", "u.skill")
     d = info.value.diagnostics[0]
     assert (d.line, d.column) == (3, 9) and d.message.startswith("unexpected 'untill'"), d
+
+
+@pytest.mark.parametrize(("text", "note"), [
+    ("input X: force(bolt_hand, z) in [-1, 1] N granularity 2\n",
+     "each end of the universe takes its unit inside the brackets: '[-1 N, 1 N]'"),
+    ("curriculum\n    stage s: task t repeat 3 s\n",
+     "'repeat' takes a plain count, without a unit"),
+    ("input X: force(bolt_hand, z) in [-1 N, 1 N] granularity 3 mm\n",
+     "'granularity' takes a plain count, without a unit"),
+    (RULES.replace("THEN MoveZ Up", "THEN MoveZ 0.1 mm"),
+     "a rule names one of MoveZ's singletons, not a value: declare it after 'singletons' "
+     "(e.g. 'Stay = 0 mm')"),
+    (RULES.replace("rate 0.01 mm/N\n", "rate 0.01 mm/N\n    learn rule b rate 0.01 mm/N\n"),
+     "a controller has one learn clause: give all its options there"),
+    ("input X: force(bolt_hand, z) in [\u221210 N, 10 N]\n",
+     "'\u2212' (U+2212) is not ASCII: write '-'"),
+    ("input X: torque(bolt_hand, z) in [-1 N\u00b7m, 1 N*m]\n",
+     "'\u00b7' (U+00B7) is not ASCII: write '*'"),
+])
+def test_a_value_or_character_where_the_grammar_has_none_is_explained(text: str,
+                                                                       note: str) -> None:
+    with pytest.raises(SkillErrors) as info:
+        parse(text, "v.skill")
+    assert info.value.diagnostics[0].note == note, info.value.diagnostics[0]
+
+
+def test_a_misspelt_keyword_after_a_count_is_not_taken_for_a_unit() -> None:
+    with pytest.raises(SkillErrors) as info:
+        parse("curriculum\n    stage s: task t repeat 3 untill settled\n", "c.skill")
+    d = info.value.diagnostics[0]
+    assert "did you mean 'until'" in d.message and "count" not in d.note, d

@@ -42,6 +42,10 @@ ABSENT: dict[str, str] = {
     "or": "there is no OR: write one rule per combination (an input left out means any term)",
     "not": "there is no NOT: write the rules for the other terms",
 }
+# Characters that typeset text (a PDF, a word processor, these docs' prose) puts where the
+# language has an ASCII one.
+LOOKALIKES: dict[str, str] = {"\u2212": "-", "\u2013": "-", "\u2014": "-", "\u00b7": "*",
+                              "\u22c5": "*", "\u00d7": "*", "\u2264": "<=", "\u2265": ">="}
 _MAX_EXPECTED = 16  # beyond this the list stops helping
 
 
@@ -338,6 +342,42 @@ def _axis_read_as_unit(text: str, tok: Token) -> tuple[str, str] | None:
     return (match.group(1), match.group(2)) if match else None
 
 
+_BARE = r"[+-]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?"
+COUNTS = ("repeat", "granularity", "order", "window", "every")  # words a plain count follows
+
+
+def _misplaced_value(text: str, tok: Token, accepts: set[str] | frozenset[str],
+                     parser: Lark) -> str:
+    """The hint for a value or unit where the grammar has none: a unit after a universe's
+    ']' (`[-10, 10] N`), a unit after a count (`repeat 6 s`), a number after a rule's THEN
+    (`THEN MoveZ 0 mm`), a second learn clause; '' for anything else."""
+    head = _code(text[: tok.start_pos or 0])
+    word = str(tok)
+    universe = re.search(rf"\[\s*({_BARE})\s*,\s*({_BARE})\s*\]\s*$", head)
+    if universe is not None and tok.type != "NUMBER":
+        lo, hi = universe.groups()
+        return (f"each end of the universe takes its unit inside the brackets: "
+                f"'[{lo} {word}, {hi} {word}]'")
+    count = re.search(rf"(?<!\w)({'|'.join(COUNTS)})\s+{_BARE}\s*$", head)
+    if (count is not None and re.fullmatch(r"[A-Za-z]{1,4}", word)
+            and not _near_keyword(word, accepts, parser)):
+        return f"'{count.group(1)}' takes a plain count, without a unit"
+    then = re.search(r"(?<!\w)THEN\s+([A-Za-z_]\w*)(?:\s+IS)?\s*$", head, re.I)
+    if then is not None and tok.type == "NUMBER":
+        out = then.group(1)
+        return (f"a rule names one of {out}'s singletons, not a value: declare it after "
+                "'singletons' (e.g. 'Stay = 0 mm')")
+    if word == "learn" and _terminal_of("rate", parser) in accepts:
+        return "a controller has one learn clause: give all its options there"
+    return ""
+
+
+def _terminal_of(keyword: str, parser: Lark) -> str:
+    """The name of the grammar's terminal for `keyword` (`rate` -> 'RATE')."""
+    return next((t.name for t in parser.terminals if isinstance(t.pattern, PatternStr)
+                 and t.pattern.value == keyword), keyword)
+
+
 def _token_text(tok: Token) -> str:
     if tok.type == "$END":
         return "end of file"
@@ -357,6 +397,8 @@ def _syntax_diagnostic(err: UnexpectedInput, path: str, parser: Lark) -> Diagnos
         note = expected_words(accepts, parser)
         if not char.isascii() and ("a" + char).isidentifier():  # `Förce`, `µm`
             note = f"names and units are ASCII (letters, digits, '_'): {shown} cannot be in one"
+        if char in LOOKALIKES:  # pasted from typeset text: `−10 N`, `N·m`
+            note = f"{shown} (U+{ord(char):04X}) is not ASCII: write {LOOKALIKES[char]!r}"
         return Diagnostic(path, line, column, f"unexpected character {shown}", note)
     if isinstance(err, UnexpectedToken):
         tok = err.token
@@ -404,6 +446,7 @@ def _syntax_diagnostic(err: UnexpectedInput, path: str, parser: Lark) -> Diagnos
                 note = (f"'{name}' was read as the unit of {number}: a unit is missing after "
                         f"{number}, or a comma before {name} (e.g. 'by x {number} mm, {name} "
                         f"{tok} mm')")
+            note = _misplaced_value(text, tok, accepts, parser) or note
         return Diagnostic(path, line, column, message, note)
     if isinstance(err, UnexpectedEOF):
         return Diagnostic(path, line, column, "unexpected end of file",
