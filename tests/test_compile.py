@@ -356,6 +356,22 @@ def test_an_output_with_errors_still_gives_its_learning_rate_the_right_unit() ->
     assert any("learning rate: mm/N" in e for e in found), found
 
 
+def test_a_rate_of_the_other_motion_says_which_motion_the_output_has() -> None:
+    """`rate 0.5 mm/N` on a rotation: the message must not read 'mm/N is a learning rate in
+    mm/N', and the hint says why the rotation's unit is another."""
+    with pytest.raises(SkillErrors) as info:
+        compile_source(mutate("rate 0.5 deg/(N*m)", "rate 0.5 mm/N"), "t.skill")
+    (d,) = info.value.diagnostics
+    assert d.message == ("learning rate: mm/N is a translation's learning rate (mm/N), expected "
+                         "a rotation's learning rate (deg/(N*m))")
+    assert d.note == ("the output rotates, so the controller learns from the torque error: a "
+                      "rate is deg of correction per N*m of error")
+    with pytest.raises(SkillErrors) as info:
+        compile_source(mutate("min 0.001 mm/N", "min 0.001 mm"), "t.skill")
+    (d,) = info.value.diagnostics
+    assert d.note.startswith("the output translates, so the controller learns from the force")
+
+
 def test_every_error_of_one_input_is_reported() -> None:
     # an empty universe and two knots out of order: all three, not only the first
     text = BASE.replace("in [-10 N, 10 N] order 3\n    knots -10 N, -2 N, -0.5 N, 0.5 N, 2 N, 10 N",

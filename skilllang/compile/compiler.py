@@ -213,8 +213,10 @@ class Compiler:
     def source_span(self, span: ast.Span) -> P.SourceSpan:
         return P.SourceSpan(self.file.path, span.line, span.column)
 
-    def si(self, q: ast.Quantity, dims: Sequence[Dim], what: str) -> float | None:
-        """The quantity in SI, or None (and an error) if its unit does not fit `dims`."""
+    def si(self, q: ast.Quantity, dims: Sequence[Dim], what: str,
+           why: str = "") -> float | None:
+        """The quantity in SI, or None (and an error) if its unit does not fit `dims`; `why`
+        is the hint of that error: why these dimensions."""
         if not math.isfinite(q.value):
             self.error(q.span, f"{what}: the number {q.text} is out of range")
             return None
@@ -229,7 +231,7 @@ class Compiler:
             return None
         if unit.dim not in dims:
             self.error(q.unit_span or q.span, f"{what}: {q.unit} is {describe(unit.dim)}, expected "
-                       + " or ".join(describe(d) for d in dims))
+                       + " or ".join(describe(d) for d in dims), why)
             return None
         value = q.value * unit.scale
         if not math.isfinite(value):
@@ -625,9 +627,13 @@ class Compiler:
         rate_dims: list[Dim] = [tuple(o - e for o, e in zip(out_dim, error_dim, strict=True))  # type: ignore[misc]
                                 for out_dim, error_dim in kinds]
         values: dict[str, float] = {}
+        why = ("" if motion is None else "the output rotates, so the controller learns from "
+               "the torque error: a rate is deg of correction per N*m of error" if rotate else
+               "the output translates, so the controller learns from the force error: a rate "
+               "is mm of correction per N of error")
         for key in ("rate", "min", "oscillation"):
             if key in opts:
-                v = self.si(opts[key].value, rate_dims, f"learning {key}")  # type: ignore[arg-type]
+                v = self.si(opts[key].value, rate_dims, f"learning {key}", why)  # type: ignore[arg-type]
                 if v is None or v < 0:
                     if v is not None:
                         self.error(opts[key].span, f"learning {key} must not be negative")
