@@ -22,7 +22,7 @@ def test_check_all_examples_ok(capsys: pytest.CaptureFixture[str]) -> None:
 def test_check_reports_errors_and_exits_1(tmp_path: Path,
                                           capsys: pytest.CaptureFixture[str]) -> None:
     bad = tmp_path / "bad.skill"
-    bad.write_text("task t\n    approach bolt_hand speed 5 N\n    wait for 1 mm\n")
+    bad.write_text("task t\n    approach bolt_hand speed 5 N until time > 1 s\n    wait for 1 mm\n")
     assert main(["check", SKILLS[0], str(bad)]) == 1
     err = capsys.readouterr().err.splitlines()
     heads = [line for line in err if not line.startswith(" ")]
@@ -174,7 +174,8 @@ def test_the_documented_examples_hold(tmp_path: Path, capsys: pytest.CaptureFixt
     assert main(["check", str(skill)]) == 0
     bad = tmp_path / "bad.skill"
     bad.write_text("skill bad\ninput Dist: distance(bolt_hand) in [300 mm, 500 mm] granularity 3\n"
-                   "    terms Near, Far\ntask t\n    approach bolt_hand speed 3 N\n")
+                   "    terms Near, Far\ntask t\n"
+                   "    approach bolt_hand speed 3 N until force(bolt_hand, z) < -2 N\n")
     capsys.readouterr()
     assert main(["check", str(bad)]) == 1
     shown = capsys.readouterr().err.replace(str(bad), "bad.skill")

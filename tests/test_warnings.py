@@ -411,3 +411,40 @@ def test_a_misspelt_using_gets_its_error_and_no_idle_warning_for_the_controller_
     errors, warns = found(named.replace("using C", "using Unrelated"))
     assert not any("did you mean" in e for e in errors)
     assert warns == ["controller ZCtl is active in no subtask of any task"]
+
+
+# ---- subtasks that can only end by failing ---------------------------------------------------
+
+APPROACH = "    approach bolt_hand speed 5 mm/s\n"
+
+
+@pytest.mark.parametrize(("steps", "warns"), [
+    (APPROACH, True),
+    (APPROACH + "        until force(bolt_hand, z) < -1 N as contact\n", False),
+    (APPROACH + "        until after 5 s\n", False),  # a time-out that ends it as done
+    (APPROACH + "        fail after 5 s\n", True),  # ends it, but as a failure
+    (APPROACH + "    terminate on force(bolt_hand, z) < -3 N\n", False),
+    ("    hold bolt_hand\n", True),
+    ("    hold bolt_hand for 1 s\n", False),
+    ("    spiral_search both radius 3 mm pitch 1 mm speed 2 mm/s\n", True),
+    ("    move bolt_hand by z 5 mm speed 5 mm/s\n", False),  # ends when the move is done
+])
+def test_a_subtask_with_no_until_guard_is_warned_about(steps: str, warns: bool) -> None:
+    text = BASE.replace("task t\n", "task t\n" + steps)
+    found = [w for w in warned(text) if "no 'until' guard" in w[2]]
+    assert bool(found) == warns, found
+    if warns:
+        line, column, message, note = found[0]
+        kind = steps.split()[0]
+        assert (line, column) == (line_of(text, "    " + kind), 5)
+        assert message == f"{kind} has no 'until' guard, so it can only end by failing"
+        assert "bolt_hand" in note or kind == "hold"  # the example names an arm (both: one)
+
+
+def test_a_subtask_of_a_sequence_is_warned_about_unless_a_task_doing_it_terminates() -> None:
+    seq = "sequence touch\n" + APPROACH
+    text = BASE.replace("task t\n", seq + "task t\n    do touch\n")
+    assert [m for m in messages(text) if "until" in m] == [
+        "approach has no 'until' guard, so it can only end by failing"]
+    ends = text.replace("    do touch\n", "    do touch\n    terminate on time > 3 s\n")
+    assert not [m for m in messages(ends) if "until" in m]

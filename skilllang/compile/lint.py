@@ -207,6 +207,42 @@ class Linter:
                           + (", yet counts toward halving its rate" if halves else ""))
 
 
+    def endless(self, tasks: Sequence[ast.TaskDecl], table: SequenceTable) -> None:
+        """A subtask that only an `until` guard (or the task's `terminate on`) can end well:
+        without one it runs on until a fail guard, its time-out or the cell's safety limit
+        ends the run. Warned about where it is written, when no task that runs it has a
+        terminate guard."""
+        ended: dict[ast.PhaseDecl, bool] = {}  # phase -> some task running it can terminate
+        for task in tasks:
+            terminates = any(isinstance(s, ast.Terminate) for s in task.steps)
+            for phase in reach(task.steps, table).phases:
+                ended[phase] = ended.get(phase, False) or terminates
+        for phase, terminates in ended.items():
+            kind = phase.kind.text
+            timed = any(isinstance(o, ast.Setting) and o.key == "for" for o in phase.options)
+            if (terminates or kind not in UNTIL_ENDS or (kind == "hold" and timed)
+                    or any(g.outcome == "done" for g in phase.guards)):
+                continue
+            arm = phase.arm.text if phase.arm is not None and phase.arm.text != "both" else (
+                "bolt_hand")
+            self.warn(phase.kind, f"{kind} has no 'until' guard, so it can only end by failing",
+                      UNTIL_ENDS[kind].format(arm=arm))
+
+
+# The subtasks that end well only when an `until` guard fires, with what to write.
+UNTIL_ENDS: dict[str, str] = {
+    "approach": "it goes on until the contact is too hard: add e.g. 'until force({arm}, z) "
+                "< -2 N as contact'",
+    "spiral_search": "it fails when the spiral passes its radius: add e.g. 'until "
+                     "force({arm}, z) > -1 N as in_hole'",
+    "notch_find": "it turns until the wrist's limit: add e.g. 'until impulse force({arm}, z) "
+                  "> 1.5 N within 0.1 s as notch'",
+    "screw_in": "it fails at its time-out: add e.g. 'until |rotation({arm})| > 720 deg', or "
+                "'terminate on ...' to the task",
+    "hold": "without 'for' it fails at the 60 s time-out: add 'for 2 s' or an 'until' guard",
+}
+
+
 # signals that are never below zero, whatever the cell does
 NONNEGATIVE_SIGNALS = frozenset({"travel", "time", "distance"})
 
@@ -266,4 +302,5 @@ def lint(file: ast.SkillFile) -> list[Diagnostic]:
     learns = {n: c.learn for n, c in firsts.items() if c.learn is not None}
     linter.stages(stages, by_name, table, active, learns, declared)
     linter.guards(c for body in (*tasks, *seqs) for c in conditions(body.steps))
+    linter.endless(tasks, table)
     return linter.found
