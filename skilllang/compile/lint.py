@@ -10,7 +10,8 @@ one that never runs too: that task gets the one warning, not what only it uses. 
 count as used when any controller names them: an idle controller gets its own warning, not
 one per variable. Each name is warned about at its first declaration (a second is an error).
 A guard condition that holds always or never whatever the cell does (`|force| < -2 N`) is
-warned about where it is written.
+warned about where it is written, and so is a subtask that only an `until` guard could end well
+but that has none (`approach` with no `until`, in a task with no `terminate on`).
 """
 
 from __future__ import annotations
