@@ -490,6 +490,25 @@ def test_a_name_of_another_kind_says_what_it_is(old: str, new: str, message: str
     assert (message, note) in found, found
 
 
+def test_a_rule_on_a_declared_input_its_controller_does_not_read() -> None:
+    """TzErr is declared, but ZCtl does not read it: no 'did you mean FzErr', but the 'from'
+    to write."""
+    with pytest.raises(SkillErrors) as info:
+        compile_source(mutate("IF FzErr IS Pos THEN", "IF TzErr IS Pos THEN"), "t.skill")
+    (d,) = info.value.diagnostics
+    assert d.message == "controller ZCtl does not read input TzErr"
+    assert d.note == ("add it after 'from' to write rules on it: 'controller ZCtl: MoveZ from "
+                      "FzErr, Dist, TzErr'")
+
+
+def test_a_singleton_of_another_output_is_named_as_such() -> None:
+    with pytest.raises(SkillErrors) as info:
+        compile_source(mutate("THEN MoveZ Up", "THEN MoveZ Left"), "t.skill")
+    (d,) = info.value.diagnostics
+    assert d.message == "'Left' is not a singleton of output MoveZ"
+    assert d.note.endswith("(Left is one of Turn: declare one for MoveZ too)"), d.note
+
+
 def test_a_variable_no_controller_uses_named_as_a_controller() -> None:
     text = mutate("controller RCtl: Turn from TzErr",
                   "output Spare: translate(nut_hand, x) in mm\ncontroller RCtl: Turn from TzErr")

@@ -182,6 +182,7 @@ class Compiler:
     # used as another kind of thing (`using MoveZ`)
     kinds: dict[str, str] = field(default_factory=dict)
     users: dict[str, list[str]] = field(default_factory=dict)
+    owners: dict[str, list[str]] = field(default_factory=dict)  # singleton -> its outputs
 
     # ---- helpers -------------------------------------------------------------------------
     def undefined(self, name: ast.Ident, what: str, candidates: Iterable[str],
@@ -557,18 +558,28 @@ class Compiler:
             self.error(rule.output.span, f"{what} drives {out_name}, not {rule.output.text}")
             ok = False
         elif singletons is not None and rule.singleton.text not in singletons:
+            others = [o for o in self.owners.get(rule.singleton.text, []) if o != out_name]
             self.error(rule.singleton.span, f"{rule.singleton.text!r} is not a singleton of "
                        f"output {out_name}{did_you_mean(rule.singleton.text, singletons)}",
-                       "its singletons: " + ", ".join(singletons))
+                       "its singletons: " + ", ".join(singletons)
+                       + (f" ({rule.singleton.text} is one of {', '.join(others)}: declare "
+                          f"one for {out_name} too)" if others else ""))
             ok = False
         choice: list[list[int]] = [t.core_indices() if t else [] for t in terms_of]
         seen: set[str] = set()
         for cond in rule.conditions:
             name = cond.input.text
             if name not in position:
-                self.error(cond.input.span, f"{what} has no input {name!r}"
-                           f"{did_you_mean(name, position)}",
-                           "its inputs: " + ", ".join(n.text for n in decl.inputs))
+                listed = [n.text for n in decl.inputs]
+                if self.kinds.get(name) == "input":  # declared, but not after this 'from'
+                    self.error(cond.input.span, f"{what} does not read input {name}",
+                               f"add it after 'from' to write rules on it: 'controller "
+                               f"{decl.name.text}: {decl.output.text} from "
+                               f"{', '.join([*listed, name])}'")
+                else:
+                    self.error(cond.input.span, f"{what} has no input {name!r}"
+                               f"{did_you_mean(name, position)}",
+                               "its inputs: " + ", ".join(listed))
                 ok = False
                 continue
             if name in seen:
@@ -1089,6 +1100,9 @@ class Compiler:
                             ("controller", ctl_decls), ("output", out_decls),
                             ("input", in_decls)):  # the first declared wins a clash
             self.kinds.update((d.name.text, kind) for d in decls)
+        for d in out_decls:
+            for sing in d.singletons:
+                self.owners.setdefault(sing.name.text, []).append(d.name.text)
         for d in ctl_decls:
             for used in (d.output, *d.inputs):
                 users = self.users.setdefault(used.text, [])
