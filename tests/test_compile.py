@@ -217,7 +217,7 @@ def test_rule_b_gamma_in_si() -> None:
         ("force(bolt_hand, z) < -2 N", "force(bolt_hand, z) < -2 mm", r"mm is a length"),
         ("force(bolt_hand, z) < -2 N", "force(left_hand, z) < -2 N", r"unknown arm 'left_hand'"),
         ("force(bolt_hand, z) < -2 N", "force(bolt_hand, w) < -2 N", r"unknown axis 'w'"),
-        ("force(bolt_hand, z) < -2 N", "distance(bolt_hand, z) < -2 N", r"takes 1 argument"),
+        ("force(bolt_hand, z) < -2 N", "distance(bolt_hand, z) < -2 N", r"takes an arm only"),
         ("within 0.1 s as notch", "within 0.1 mm as notch", r"impulse window"),
         ("using ZCtl, RCtl", "using ZCtl, QCtl", r"undefined controller 'QCtl'"),
         ("main screw", "main nope", r"undefined task 'nope'"),
@@ -499,6 +499,19 @@ def test_a_rule_on_a_declared_input_its_controller_does_not_read() -> None:
     assert d.message == "controller ZCtl does not read input TzErr"
     assert d.note == ("add it after 'from' to write rules on it: 'controller ZCtl: MoveZ from "
                       "FzErr, Dist, TzErr'")
+
+
+@pytest.mark.parametrize(("old", "new", "message"), [
+    ("until force(bolt_hand, z) < -2 N", "until force(bolt_hand) < -2 N",
+     "signal force takes an arm and an axis, got 1 argument"),
+    ("until force(bolt_hand, z) < -2 N", "until distance(bolt_hand, z) < 2 mm",
+     "signal distance takes an arm only, got 2 arguments"),
+    ("until force(bolt_hand, z) < -2 N", "until time(bolt_hand) > 2 s",
+     "signal time takes no arm or axis, got 1 argument"),
+])
+def test_a_signal_with_the_wrong_arguments_says_which_it_takes(old: str, new: str,
+                                                                message: str) -> None:
+    assert one_error(mutate(old, new), "signal").endswith(message)
 
 
 def test_a_singleton_of_another_output_is_named_as_such() -> None:

@@ -302,8 +302,10 @@ class Compiler:
         want = int(needs_arm) + int(needs_axis)
         if len(sig.args) != want:
             shape = {0: name, 1: f"{name}(arm)", 2: f"{name}(arm, axis)"}[want]
-            self.error(sig.span, f"signal {name} takes {want} argument(s), got "
-                       f"{len(sig.args)}", f"write {shape}")
+            takes = {0: "no arm or axis", 1: "an arm only", 2: "an arm and an axis"}[want]
+            got = len(sig.args)
+            self.error(sig.span, f"signal {name} takes {takes}, got {got} argument"
+                       f"{'' if got == 1 else 's'}", f"write {shape}")
             return None
         arm = sig.args[0] if needs_arm else None
         axis = sig.args[1] if needs_axis else None
