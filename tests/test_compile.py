@@ -514,6 +514,20 @@ def test_a_signal_with_the_wrong_arguments_says_which_it_takes(old: str, new: st
     assert one_error(mutate(old, new), "signal").endswith(message)
 
 
+def test_an_output_and_input_written_the_wrong_way_round_are_two_errors_of_that_line() -> None:
+    """`RCtl: TzErr from Turn`: the two names of the 'from' line, with the line to write; not
+    also one error per rule for naming TzErr, which the controller now 'does not read'."""
+    text = mutate("controller RCtl: Turn from TzErr", "controller RCtl: TzErr from Turn")
+    with pytest.raises(SkillErrors) as info:
+        compile_source(text, "t.skill")
+    found = [(d.message, d.note) for d in info.value.diagnostics]
+    assert found == [
+        ("controller RCtl: undefined output 'TzErr' (it is an input)",
+         "the output comes first: 'controller RCtl: Turn from TzErr'"),
+        ("controller RCtl: undefined input 'Turn' (it is an output)", ""),
+    ], found
+
+
 def test_a_singleton_of_another_output_is_named_as_such() -> None:
     with pytest.raises(SkillErrors) as info:
         compile_source(mutate("THEN MoveZ Up", "THEN MoveZ Left"), "t.skill")

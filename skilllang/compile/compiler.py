@@ -479,10 +479,14 @@ class Compiler:
         what = f"controller {decl.name.text}"
         ok = True
         out_name = decl.output.text
+        swapped = [n.text for n in decl.inputs if n.text in outputs]
         if out_name not in outputs:
             hint = " (it is an input)" if out_name in input_names else ""
             hint = hint or did_you_mean(out_name, outputs)
-            self.error(decl.output.span, f"{what}: undefined output {out_name!r}{hint}")
+            note = (f"the output comes first: 'controller {decl.name.text}: {swapped[0]} from "
+                    f"{out_name}'" if hint == " (it is an input)" and len(swapped) == 1
+                    and len(decl.inputs) == 1 else "")
+            self.error(decl.output.span, f"{what}: undefined output {out_name!r}{hint}", note)
             ok = False
         # a repeated name is one error (the duplicate), not a second one for the same word
         for name in self.unique(decl.inputs, f"{what}: 'from'", listed=True).values():
@@ -573,7 +577,9 @@ class Compiler:
             name = cond.input.text
             if name not in position:
                 listed = [n.text for n in decl.inputs]
-                if self.kinds.get(name) == "input":  # declared, but not after this 'from'
+                if name == decl.output.text:
+                    pass  # `C: FzErr from MoveZ`, the two swapped: an error of the 'from' line
+                elif self.kinds.get(name) == "input":  # declared, but not after this 'from'
                     self.error(cond.input.span, f"{what} does not read input {name}",
                                f"add it after 'from' to write rules on it: 'controller "
                                f"{decl.name.text}: {decl.output.text} from "
