@@ -404,6 +404,12 @@ def test_a_misspelt_keyword_that_starts_a_line_is_still_reported_at_itself() -> 
      "'\u2212' (U+2212) is not ASCII: write '-'"),
     ("input X: torque(bolt_hand, z) in [-1 N\u00b7m, 1 N*m]\n",
      "'\u00b7' (U+00B7) is not ASCII: write '*'"),
+    ("input X: force(bolt_hand, z) in [-1 N, 1 N] granularity 2\n    terms Neg Pos\n",
+     "expected ',' before 'Pos': the items of a list are separated by commas"),
+    ("input X: force(bolt_hand, z) in [-1 N, 1 N]\n    knots -1 N 0 N, 1 N\n",
+     "expected ',' before '0': the items of a list are separated by commas"),
+    (RULES.replace("using ZCtl", "using ZCtl XCtl"),
+     "expected ',' before 'XCtl': the items of a list are separated by commas"),
 ])
 def test_a_value_or_character_where_the_grammar_has_none_is_explained(text: str,
                                                                        note: str) -> None:

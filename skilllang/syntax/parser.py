@@ -350,7 +350,8 @@ def _misplaced_value(text: str, tok: Token, accepts: set[str] | frozenset[str],
                      parser: Lark) -> str:
     """The hint for a value or unit where the grammar has none: a unit after a universe's
     ']' (`[-10, 10] N`), a unit after a count (`repeat 6 s`), a number after a rule's THEN
-    (`THEN MoveZ 0 mm`), a second learn clause; '' for anything else."""
+    (`THEN MoveZ 0 mm`), a second learn clause, a list item without its comma (`terms A B`);
+    '' for anything else."""
     head = _code(text[: tok.start_pos or 0])
     word = str(tok)
     universe = re.search(rf"\[\s*({_BARE})\s*,\s*({_BARE})\s*\]\s*$", head)
@@ -369,6 +370,10 @@ def _misplaced_value(text: str, tok: Token, accepts: set[str] | frozenset[str],
                 "'singletons' (e.g. 'Stay = 0 mm')")
     if word == "learn" and _terminal_of("rate", parser) in accepts:
         return "a controller has one learn clause: give all its options there"
+    same_line = "\n" not in head[len(head.rstrip()):]
+    if (tok.type in ("NAME", "NUMBER") and same_line and _terminal_of(",", parser) in accepts
+            and not _near_keyword(word, accepts, parser)):
+        return f"expected ',' before {word!r}: the items of a list are separated by commas"
     return ""
 
 
@@ -446,7 +451,8 @@ def _syntax_diagnostic(err: UnexpectedInput, path: str, parser: Lark) -> Diagnos
                 note = (f"'{name}' was read as the unit of {number}: a unit is missing after "
                         f"{number}, or a comma before {name} (e.g. 'by x {number} mm, {name} "
                         f"{tok} mm')")
-            note = _misplaced_value(text, tok, accepts, parser) or note
+            else:
+                note = _misplaced_value(text, tok, accepts, parser) or note
         return Diagnostic(path, line, column, message, note)
     if isinstance(err, UnexpectedEOF):
         return Diagnostic(path, line, column, "unexpected end of file",
