@@ -408,6 +408,10 @@ def test_a_misspelt_keyword_that_starts_a_line_is_still_reported_at_itself() -> 
      "expected ',' before 'Pos': the items of a list are separated by commas"),
     ("input X: force(bolt_hand, z) in [-1 N, 1 N]\n    knots -1 N 0 N, 1 N\n",
      "expected ',' before '0': the items of a list are separated by commas"),
+    (RULES.replace("task t\n", "task t:\n"),
+     "'task' takes no ':' (only input, output, controller and stage have one): remove it"),
+    ("curriculum:\n    stage s: task t\n",
+     "'curriculum' takes no ':' (only input, output, controller and stage have one): remove it"),
     (RULES.replace("using ZCtl", "using ZCtl XCtl"),
      "expected ',' before 'XCtl': the items of a list are separated by commas"),
 ])

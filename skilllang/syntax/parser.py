@@ -370,6 +370,11 @@ def _misplaced_value(text: str, tok: Token, accepts: set[str] | frozenset[str],
                 "'singletons' (e.g. 'Stay = 0 mm')")
     if word == "learn" and _terminal_of("rate", parser) in accepts:
         return "a controller has one learn clause: give all its options there"
+    header = re.search(r"(?<!\w)(task|sequence|skill|scenario|main)\s+[A-Za-z_]\w*\s*$"
+                       r"|(?<!\w)(curriculum)\s*$", head)
+    if word == ":" and header is not None:
+        return (f"'{header.group(1) or header.group(2)}' takes no ':' (only input, output, "
+                "controller and stage have one): remove it")
     same_line = "\n" not in head[len(head.rstrip()):]
     if (tok.type in ("NAME", "NUMBER") and same_line and _terminal_of(",", parser) in accepts
             and not _near_keyword(word, accepts, parser)):
