@@ -60,3 +60,12 @@ def test_the_tutorials_run_prints_the_table_it_shows(tmp_path, capsys) -> None:
     assert rows(got) == rows(shown) and len(rows(got)) == 5  # 4 of 6 learn_z steps, then main
     note = next(ln for ln in shown if ln.startswith("note: "))
     assert note in got
+
+
+def test_the_tutorials_warning_is_the_one_it_shows(tmp_path, capsys) -> None:
+    path = tmp_path / "press.skill"
+    path.write_text(SKILL.replace("        until force(bolt_hand, z) < -1 N as contact\n", ""))
+    assert main(["check", str(path)]) == 0
+    out, err = capsys.readouterr()
+    shown = block_after("Leave out the\napproach's `until` line")
+    assert (err + out).replace(str(path), "press.skill") == shown.split("\n", 1)[1]
