@@ -448,3 +448,28 @@ def test_a_subtask_of_a_sequence_is_warned_about_unless_a_task_doing_it_terminat
         "approach has no 'until' guard, so it can only end by failing"]
     ends = text.replace("    do touch\n", "    do touch\n    terminate on time > 3 s\n")
     assert not [m for m in messages(ends) if "until" in m]
+
+
+@pytest.mark.parametrize(("learn", "warns"), [
+    ("learn rule b rate 0.01 mm/N", True),
+    ("learn rule b rate 0.01 mm/N gamma 0 N/mm^3", True),
+    ("learn rule b rate 0.01 mm/N gamma 0.2 N/mm^3", False),
+    ("learn rule a rate 0.01 mm/N", False),
+])
+def test_a_rule_b_without_its_anti_drift_gain_is_warned_about(learn: str, warns: bool) -> None:
+    text = BASE.replace("learn rule a rate 0.01 mm/N", learn)
+    found = [w for w in warned(text) if "rule b" in w[2]]
+    assert bool(found) == warns, found
+    if warns:
+        assert found[0][:3] == (line_of(text, "    learn"), 16, "controller C learns by rule b "
+                                "with no anti-drift gain, which is rule a")
+
+
+def test_a_curriculum_with_no_stages_is_warned_about() -> None:
+    assert not warned(BASE)
+    text = BASE + "curriculum\n"
+    assert warned(text) == [(line_of(text, "curriculum"), 1, "curriculum has no stages, so the "
+                             "run practises the main task only", "add 'stage NAME: task T learn "
+                             "C repeat N' lines, or remove it")]
+    staged = text + "    stage s: task t learn C repeat 1\n"
+    assert not warned(staged)

@@ -11,7 +11,8 @@ count as used when any controller names them: an idle controller gets its own wa
 one per variable. Each name is warned about at its first declaration (a second is an error).
 A guard condition that holds always or never whatever the cell does (`|force| < -2 N`) is
 warned about where it is written, and so is a subtask that only an `until` guard could end well
-but that has none (`approach` with no `until`, in a task with no `terminate on`).
+but that has none (`approach` with no `until`, in a task with no `terminate on`); a rule b with
+no `gamma` (it is rule a) and a curriculum with no stages, where they are written.
 """
 
 from __future__ import annotations
@@ -230,6 +231,26 @@ class Linter:
                       UNTIL_ENDS[kind].format(arm=arm))
 
 
+    def learning(self, ctls: Sequence[ast.ControllerDecl]) -> None:
+        """A rule b without its anti-drift gain: gamma 0 (the default) is rule a."""
+        for c in ctls:
+            if c.learn is None or c.learn.kind.text != "b":
+                continue
+            gamma = next((o.value for o in c.learn.options if o.key == "gamma"), None)
+            if gamma is None or (isinstance(gamma, ast.Quantity) and gamma.value == 0):
+                self.warn(c.learn.kind, f"controller {c.name.text} learns by rule b with no "
+                          "anti-drift gain, which is rule a",
+                          "give it 'gamma', e.g. 'gamma 0.2 N/mm^3', or write 'rule a'")
+
+    def curricula(self, curricula: Sequence[ast.CurriculumDecl]) -> None:
+        """A curriculum with no stages: it practises nothing before the main task."""
+        for cur in curricula:
+            if not cur.stages:
+                self.warn_at(cur.span, "curriculum has no stages, so the run practises the main "
+                             "task only", "add 'stage NAME: task T learn C repeat N' lines, or "
+                             "remove it")
+
+
 # The subtasks that end well only when an `until` guard fires, with what to write.
 UNTIL_ENDS: dict[str, str] = {
     "approach": "it goes on until the contact is too hard: add e.g. 'until force({arm}, z) "
@@ -304,4 +325,6 @@ def lint(file: ast.SkillFile) -> list[Diagnostic]:
     linter.stages(stages, by_name, table, active, learns, declared)
     linter.guards(c for body in (*tasks, *seqs) for c in conditions(body.steps))
     linter.endless(tasks, table)
+    linter.learning(ctls)
+    linter.curricula(file.of(ast.CurriculumDecl))
     return linter.found
