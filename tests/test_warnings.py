@@ -473,3 +473,18 @@ def test_a_curriculum_with_no_stages_is_warned_about() -> None:
                              "C repeat N' lines, or remove it")]
     staged = text + "    stage s: task t learn C repeat 1\n"
     assert not warned(staged)
+
+
+def test_a_warning_where_an_error_is_is_left_out() -> None:
+    # the arity error and "never holds" were both printed at the same caret, and a task with
+    # no subtasks was also "never runs"; a warning elsewhere in the file stays
+    text = BASE.replace("task t\n", "task t\n    approach bolt_hand speed 5 mm/s\n"
+                        "        until distance(bolt_hand, z) < -1 mm\n") + "task x\n"
+    text = text.replace("input E:", "input Unused: force_error(bolt_hand, x) in [-1 N, 1 N] "
+                        "granularity 3\n    terms N, Z, P\ninput E:")
+    with pytest.raises(SkillErrors) as info:
+        compile_source(text, "w.skill")
+    errors = {(d.line, d.column) for d in info.value.diagnostics}
+    assert {(line_of(text, "        until"), 15), (line_of(text, "task x"), 6)} <= errors
+    assert [(w.line, w.message) for w in info.value.warnings] == [
+        (2, "input Unused is read by no controller")]

@@ -1223,6 +1223,10 @@ def compile_ast(file: ast.SkillFile) -> P.Program:
     prog = compiler.program()
     warnings = lint(file)
     if prog is None:
+        # an error says what is wrong there: a warning at the same place only adds noise
+        # (`distance(bolt_hand, z) < -1 mm` is an error of arguments, not a guard to reword)
+        errors_at = {(d.line, d.column) for d in compiler.diags}
+        warnings = [w for w in warnings if (w.line, w.column) not in errors_at]
         raise SkillErrors(compiler.diags, file.source, warnings)
     return dataclasses.replace(prog, warnings=Diagnostics.of(warnings, file.source))
 
