@@ -129,6 +129,21 @@ def test_every_parameter_has_a_range_that_holds_its_default_and_is_enforced() ->
         scenario_params(load_scenario(name))  # every shipped scenario is within range
 
 
+@pytest.mark.parametrize(("name", "value", "shown"), [
+    ("slot_clearance_mm", 20.000001, "20.000001"),
+    ("grip_force_n", 1000.0001, "1000.0001"),
+    ("ledge_mass_kg", 0.0099999, "0.0099999"),
+    ("calibration_diff", -0.5000001, "-0.5000001"),
+])
+def test_a_value_just_outside_its_range_is_shown_as_written_not_rounded_onto_the_bound(
+        name: str, value: float, shown: str) -> None:
+    # `:g` wrote these as "20 is outside [0, 20]"
+    lo, hi = RANGES[name]
+    with pytest.raises(CellConfigError) as err:
+        scenario_params(Scenario("edge", "slot", {name: value}))
+    assert f"{name} = {shown} is outside [{lo:g}, {hi:g}]" in str(err.value)
+
+
 def test_draws_are_seeded_and_scaled_by_the_scenario() -> None:
     sc = Scenario("u", "screw", {"grasp_offset_mm": 2.0, "grasp_tilt_deg": 1.0,
                                  "tracking_error_deg": 0.1, "sensor_offset_n": 0.2,

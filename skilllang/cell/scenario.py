@@ -142,8 +142,10 @@ def scenario_params(scenario: Scenario) -> dict[str, float]:
             raise CellConfigError(f"scenario {scenario.name!r}: {k} = {v} is not finite")
         lo, hi = RANGES[k]
         if not lo <= float(v) <= hi:
-            raise CellConfigError(f"scenario {scenario.name!r}: {k} = {v:g} is outside "
-                                  f"[{lo:g}, {hi:g}] ({PARAMS[k][1]})")
+            # every digit when :g would round the value onto its bound (20.000001 read "20
+            # is outside [0, 20]")
+            raise CellConfigError(f"scenario {scenario.name!r}: {k} = {_exact(float(v))} is "
+                                  f"outside [{lo:g}, {hi:g}] ({PARAMS[k][1]})")
         out[k] = float(v)
     return out
 
