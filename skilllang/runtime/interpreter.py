@@ -132,6 +132,7 @@ class _ArmTrack:
     rotation: float = 0.0
     last_wrist: float = 0.0
     expect_holding: bool = False
+    lost_at_reset: bool = False  # the cell closed the gripper on a part that slipped out at once
     turn_wrist: float | None = None  # wrist angle at the last screwing cycle (its velocity)
 
 
@@ -264,6 +265,9 @@ class PracticeStep:
                 got, limit = over_limit(m, lim.max_torque, 3)
                 return f"torque limit: {arm} |M| = {got} N*m > {limit} N*m"
             if self.track[arm].expect_holding and not st.holding:
+                if self.track[arm].lost_at_reset:
+                    return (f"lost part: {arm} dropped its part before the first cycle, while "
+                            "the cell settled after reset (its grip cannot hold the part)")
                 return f"lost part: {arm} no longer holds its part"
         return None
 
@@ -309,8 +313,13 @@ class PracticeStep:
         cell.reset(scenario, seed)
         for arm in cell.arms:
             st = cell.state(arm)
-            self.track[arm].expect_holding = st.holding
-            self.track[arm].last_wrist = st.wrist_angle
+            # reset closes a gripper only on a part it hands the arm: closed and not holding,
+            # the grasp broke while the cell settled (before, the run went on without the part
+            # and failed later for a wrong reason, a spiral that found no hole)
+            tr = self.track[arm]
+            tr.expect_holding = st.holding or st.gripper_closed
+            tr.lost_at_reset = st.gripper_closed and not st.holding
+            tr.last_wrist = st.wrist_angle
         for law in self.laws.values():
             law.reset_state()
         try:

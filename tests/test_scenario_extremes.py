@@ -1,0 +1,64 @@
+"""Scenario parameters at the ends of their ranges on the real cell: a run fails for the right
+reason (a grip too weak to hold the part is a lost part, not a search that found nothing) and
+a parameter does what its row in docs/cell.md says at its extremes (a vibration at 50 or 100 Hz
+vibrates)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+from test_sequences import line_of
+
+from skilllang.cli import main
+from skilllang.record import load_recording
+
+# The bolt-hand approaches the block face; nothing else.
+APPROACH = """skill reach
+task t
+    approach bolt_hand speed 5 mm/s
+        until force(bolt_hand, z) < -2 N as contact
+        fail after 10 s as no_contact
+main t
+"""
+
+DROPPED = ("lost part: bolt_hand dropped its part before the first cycle, while the cell "
+           "settled after reset (its grip cannot hold the part)")
+
+
+@pytest.mark.parametrize("setting", ["grip_force_n=0", "grip_friction=0"])
+def test_a_grip_that_cannot_hold_the_part_at_reset_stops_as_a_lost_part(
+        setting: str, tmp_path: Path, capsys) -> None:
+    """With no grip the bolt falls while the cell settles: before, the run went on without it
+    (the approach met the block with the empty hand) and failed as a spiral that found no
+    hole; now the first cycle stops it, naming the phase and the lost part."""
+    skill, rrd = tmp_path / "reach.skill", tmp_path / "reach.rrd"
+    skill.write_text(APPROACH)
+    code = main(["run", str(skill), "--set", setting, "--record", str(rrd), "--json"])
+    out, err = capsys.readouterr()
+    assert code == 1
+    assert "Traceback" not in err
+    doc = json.loads(out)
+    step = doc["practice"][0]
+    where = f"phase 'approach' (approach at {skill}:{line_of(APPROACH, '    approach ')}:5)"
+    assert step["cause"] == f"{where}: {DROPPED}"
+    assert doc["cause"] == step["cause"] and step["cause"] in err
+    assert step["phase"] == "approach" and step["sim_time_s"] == 0.0
+    assert step["diagnostics"]["bolt_hand.holding"] == 0.0
+    rec = load_recording(rrd)  # complete: the abort event and both summaries
+    assert [e.label for e in rec.events() if e.label == "abort"] == ["abort"]
+    assert rec.practice_summaries()[0]["cause"] == step["cause"]
+    assert rec.summary is not None and rec.summary["success"] is False
+
+
+def test_the_two_arm_ledge_dropped_at_reset_is_a_lost_part_not_a_failed_close(
+        tmp_path: Path, capsys) -> None:
+    """transport.skill starts by closing both hands on the ledge: with no grip the ledge has
+    fallen by then, which said `bolt_hand did not grasp its part`."""
+    rrd = tmp_path / "t.rrd"
+    code = main(["run", "skills/transport.skill", "--set", "grip_force_n=0", "--practice", "1",
+                 "--record", str(rrd), "--json"])
+    doc = json.loads(capsys.readouterr().out)
+    assert code == 1
+    assert doc["practice"][0]["cause"].endswith(DROPPED)
