@@ -8,9 +8,13 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
+import pybullet as pb
 import pytest
 from test_sequences import line_of
 
+from skilllang.cell import PyBulletCell
+from skilllang.cell.api import Scenario
 from skilllang.cli import main
 from skilllang.record import load_recording
 
@@ -62,3 +66,40 @@ def test_the_two_arm_ledge_dropped_at_reset_is_a_lost_part_not_a_failed_close(
     doc = json.loads(capsys.readouterr().out)
     assert code == 1
     assert doc["practice"][0]["cause"].endswith(DROPPED)
+
+
+def wrist_per_physics_step(cell: PyBulletCell, cycles: int) -> np.ndarray:
+    """The bolt-hand's wrist joint after every physics step of `cycles` control cycles."""
+    arm = cell._arms["bolt_hand"]
+    out: list[float] = []
+    sample = arm.sample
+
+    def spy() -> None:
+        sample()
+        out.append(pb.getJointState(arm.body, arm.joints[5], physicsClientId=cell.client)[0])
+
+    arm.sample = spy  # type: ignore[method-assign]
+    try:
+        for _ in range(cycles):
+            cell.step()
+    finally:
+        del arm.sample
+    return np.array(out)
+
+
+@pytest.mark.parametrize("hz", [50.0, 100.0])
+def test_a_vibration_at_a_multiple_of_the_control_rate_vibrates(hz: float) -> None:
+    """The joint-target vibration was evaluated once per 20 ms control cycle: at 50 or 100 Hz
+    every cycle saw the same phase, a constant offset (runs at 100 Hz were bit for bit those at
+    0 Hz). Sampled at the physics rate the wrist swings within every cycle."""
+    cell = PyBulletCell()
+    try:
+        swing = {}
+        for f in (0.0, hz):
+            cell.reset(Scenario("v", "screw", {"vibration_deg": 1.0, "vibration_hz": f}), 3)
+            q = wrist_per_physics_step(cell, 30)[50:]  # past the switch-on
+            swing[f] = float(np.ptp(q))
+        assert swing[0.0] < np.radians(0.05)  # a constant offset: the wrist settles
+        assert swing[hz] > np.radians(0.1), np.degrees(swing[hz])
+    finally:
+        cell.close()

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -55,6 +56,7 @@ class SimArm:
     _pd_velocity: list = field(default_factory=lambda: [0.0] * 6)
     _pd_feedforward: list = field(default_factory=lambda: [0.0] * 6)
     _pd_active: bool = False
+    _vibration_time: float = 0.0  # s, the time of the physics step the vibration was last at
     _gravity: np.ndarray = field(default_factory=lambda: np.zeros(6))
     _gravity_age: int = 0
     _solved_for: tuple[bytes, bytes] | None = None
@@ -194,9 +196,9 @@ class SimArm:
                                          forces=[EXACT_HOLD_FORCE] * 6, physicsClientId=c)
         else:
             target = q_t + self.joint_offsets
-            if self.vibration_amplitude > 0.0:
-                target = target + self.vibration_amplitude * np.sin(
-                    2.0 * np.pi * self.vibration_hz * t + self.vibration_phase)
+            # the vibration is added in every physics step (torque_step): sampled once per
+            # cycle, any multiple of the 50 Hz control rate was a constant offset
+            self._vibration_time = t
             tau = np.zeros(6)
             if self.gravity_compensation:
                 # The configuration changes little in a few cycles: the torques are reused.
@@ -247,16 +249,29 @@ class SimArm:
         dt = self.desc.physics_dt
         states = self._joint_states()
         tau, target = [], []
-        for s, qt, vt, ff, kp, kd, lim in zip(states, self._pd_target, self._pd_velocity,
-                                               self._pd_feedforward, self._kp, self.kd,
-                                               self.max_torque, strict=True):
+        vibration = self._vibration() if self.vibration_amplitude > 0.0 else None
+        for j, (s, qt, vt, ff, kp, kd, lim) in enumerate(zip(
+                states, self._pd_target, self._pd_velocity, self._pd_feedforward, self._kp,
+                self.kd, self.max_torque, strict=True)):
             qt += vt * dt
             target.append(qt)
-            t = kp * (qt - s[0]) + kd * (vt - s[1]) + ff
+            if vibration is not None:
+                t = kp * (qt + vibration[0][j] - s[0]) + kd * (vt + vibration[1][j] - s[1]) + ff
+            else:
+                t = kp * (qt - s[0]) + kd * (vt - s[1]) + ff
             tau.append(lim if t > lim else -lim if t < -lim else t)
         self._pd_target = target
         pb.setJointMotorControlArray(self.body, self.joints, pb.TORQUE_CONTROL, forces=tau,
                                      physicsClientId=self.client)
+
+    def _vibration(self) -> tuple[list[float], list[float]]:
+        """The joint-target vibration at the end of this physics step: offsets (rad) and
+        their rates (rad/s), the sinusoid sampled at the physics rate."""
+        self._vibration_time += self.desc.physics_dt
+        w = 2.0 * math.pi * self.vibration_hz
+        a, t = self.vibration_amplitude, self._vibration_time
+        angles = [w * t + float(p) for p in self.vibration_phase]
+        return [a * math.sin(x) for x in angles], [a * w * math.cos(x) for x in angles]
 
     def sample(self) -> None:
         """Every physics step, after it: keep the F/T joint's reaction (force the arm exerts on
