@@ -103,3 +103,22 @@ def test_a_vibration_at_a_multiple_of_the_control_rate_vibrates(hz: float) -> No
         assert swing[hz] > np.radians(0.1), np.degrees(swing[hz])
     finally:
         cell.close()
+
+
+@pytest.mark.parametrize("diff", [-0.5, 0.5])
+def test_a_sensor_with_a_calibration_gain_reads_zero_after_the_tare(diff: float) -> None:
+    """The sensors' filters settled after the reset on the reading with the gain applied a
+    second time: at calibration_diff -0.5 the still bolt-hand read -1.3 N along z under the
+    ledge, and hole_search.skill's approach took that for its contact (and "succeeded" 20 mm
+    above the peg)."""
+    cell = PyBulletCell()
+    try:
+        cell.reset(Scenario("c", "hole_search", {"calibration_diff": diff}), 0)
+        worst = 0.0
+        for _ in range(40):
+            cell.step()
+            for arm in cell.arms:
+                worst = max(worst, float(np.abs(cell.state(arm).wrench[:3]).max()))
+        assert worst < 0.1, worst
+    finally:
+        cell.close()

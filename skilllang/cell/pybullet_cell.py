@@ -141,7 +141,12 @@ class PyBulletCell:
         for _ in range(SETTLE_CYCLES):
             self.step()
         for name, arm in self._arms.items():
-            arm.sensor.reset(arm.sensor.filtered())  # type: ignore[union-attr]
+            # the filter and the delay line settled on the reading: reset applies the gain,
+            # so it gets the reading without it (given the reading itself, a sensor whose gain
+            # is not 1 drifted from its tare by gain * (1 - gain) times its load)
+            sensor = arm.sensor
+            assert sensor is not None
+            sensor.reset(sensor.filtered() / sensor.gain)
             self.tare(name)
             self._rest_force[name] = self._world_force(arm)
             # The arms settled on their exact targets; from now on they track with their
