@@ -50,7 +50,8 @@ VIRTUAL_RULES = ("    IF FzErr IS <hi> THEN MoveZ Big  # every core term of Dist
 # computed with that code too): vertex files saved from these skills carry them, so a
 # change of the compiler must never change them.
 SHIPPED_DIGESTS = {
-    "grind.skill": "28234ed39706c44a30c3440ba076805e4847c11bd5d2e9da352f4b4932593543",
+    # grind: since its contact guard holds for 0.1 s (the start-up jolt of a closed chain)
+    "grind.skill": "cddb07fdb632a722b4682dad20eba8ffeea1a44752702e3e46993c904f5a6d75",
     # hole_search: since its descent over the bolt learns its own compliance across it
     "hole_search.skill": "3ebabd2a3ad8102c07e22158f7929aada4a76cc816c8689eea6fdf7dc73ae156",
     "screw.skill": "b120ee31aae0bfa17ab4448da725fc5c807eac3568f8674d6eeebac13b43163f",
