@@ -131,8 +131,13 @@ def test_a_slipping_grasp_stops_as_a_lost_part(tmp_path, capsys, monkeypatch) ->
                               capsys)
     assert code == 1
     cause = doc["practice"][0]["cause"]
-    assert cause == (f"phase 'move' (move at {written_at(skill, PUSH, 'move')}): lost part: "
-                     "bolt_hand no longer holds its part")
+    head = (f"phase 'move' (move at {written_at(skill, PUSH, 'move')}): lost part: "
+            "bolt_hand no longer holds its part (its wrist read up to ")
+    assert cause.startswith(head), cause
+    # the load it slipped under: a 2 N grip holds about 2 N, so it is a few N, not 0 or 60
+    peak = float(cause[len(head):].split(" N ")[0])
+    assert 1.0 < peak < 20.0, cause
+    assert cause.endswith(" N in the last 0.5 s)"), cause
     assert len(stops) == 1
     assert_complete_recording(rrd, doc)
 

@@ -133,6 +133,8 @@ class _ArmTrack:
     last_wrist: float = 0.0
     expect_holding: bool = False
     lost_at_reset: bool = False  # the cell closed the gripper on a part that slipped out at once
+    # |F| of the last 0.5 s of cycles: a lost part's message says what load it was under
+    recent_force: deque[float] = field(default_factory=lambda: deque(maxlen=25))
     turn_wrist: float | None = None  # wrist angle at the last screwing cycle (its velocity)
 
 
@@ -258,6 +260,8 @@ class PracticeStep:
         for arm, st in states.items():
             f = float(np.linalg.norm(st.wrench[:3]))
             m = float(np.linalg.norm(st.wrench[3:]))
+            recent = self.track[arm].recent_force
+            recent.append(f)
             if f > lim.max_force:
                 got, limit = over_limit(f, lim.max_force, 1)
                 return f"force limit: {arm} |F| = {got} N > {limit} N"
@@ -268,7 +272,8 @@ class PracticeStep:
                 if self.track[arm].lost_at_reset:
                     return (f"lost part: {arm} dropped its part before the first cycle, while "
                             "the cell settled after reset (its grip cannot hold the part)")
-                return f"lost part: {arm} no longer holds its part"
+                return (f"lost part: {arm} no longer holds its part (its wrist read up to "
+                        f"{max(recent):.1f} N in the last {len(recent) * self.dt:.1f} s)")
         return None
 
     def _over_speed(self, arm: str, nominal: tuple[np.ndarray, np.ndarray, str] | None,
