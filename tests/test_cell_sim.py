@@ -277,6 +277,31 @@ def test_every_uncertainty_parameter_has_a_visible_effect(cell: PyBulletCell, na
         assert b != pytest.approx(a, rel=0.05)
 
 
+def test_a_parameter_a_scene_has_no_use_for_changes_nothing_in_it(cell: PyBulletCell) -> None:
+    """PARAM_TASKS (whence the CLI's "the screw scene does not use ..." note) is true: each
+    parameter set to another value in a scene it does not list leaves every reading of a
+    few cycles bit for bit as it was; and a listed one is a parameter the scene reads."""
+    from skilllang.cell.scenario import PARAM_TASKS, RANGES, TASKS, unused_params
+
+    def trace(task: str, params: dict[str, float]) -> list[float]:
+        cell.reset(Scenario("p", task, params), 3)
+        out: list[float] = []
+        for _ in range(5):
+            cell.command(B, np.array([0.0, 0.0, 2e-4]), np.zeros(3))
+            cell.step()
+            out += [float(v) for a in cell.arms for v in cell.state(a).wrench]
+        return out
+
+    for task in TASKS:
+        unused = [k for k, tasks in PARAM_TASKS.items() if task not in tasks]
+        assert unused_params(Scenario("p", task, dict.fromkeys(unused, 0.0))) == unused
+        base = trace(task, {})
+        for k in unused:
+            lo, hi = RANGES[k]
+            value = lo + 0.5 * (hi - lo) if lo < hi else hi
+            assert trace(task, {k: value}) == base, (task, k)
+
+
 def test_grasp_opens_recloses_and_slips_when_overloaded(cell: PyBulletCell) -> None:
     cell.reset(Scenario("g", "screw", {}), 2)
     cell.open_gripper(B)

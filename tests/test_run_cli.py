@@ -167,6 +167,23 @@ def test_a_scenario_of_another_scene_than_the_skills_own_is_noted(tmp_path, caps
     assert code == 0 and "note:" not in capsys.readouterr().err
 
 
+def test_a_parameter_the_scene_does_not_use_is_noted(tmp_path, capsys) -> None:
+    # `--set ledge_mass_kg=2` on a screw scene was taken without a word and changed nothing
+    skill = tmp_path / "tiny.skill"
+    skill.write_text(TINY)
+    toml = tmp_path / "heavy.toml"
+    toml.write_text('task = "screw"\n[params]\nledge_mass_kg = 2.0\n')
+    code = main(["run", str(skill), "--practice", "1", "--scenario", str(toml),
+                 "--set", "bar_friction=1", "--record", str(tmp_path / "t.rrd")])
+    err = capsys.readouterr().err
+    assert code == 0
+    assert ("note: the screw scene does not use ledge_mass_kg, bar_friction: they have no "
+            "effect") in err
+    code = main(["run", str(skill), "--practice", "1", "--set", "grasp_tilt_deg=1",
+                 "--record", str(tmp_path / "t.rrd")])
+    assert code == 0 and "note:" not in capsys.readouterr().err
+
+
 def test_default_recordings_of_one_second_get_their_own_files(tmp_path) -> None:
     from skilllang.cli.run_commands import default_recording
 

@@ -40,6 +40,12 @@ def test_one_scenario_lists_every_parameter_with_its_value_default_and_range(cap
     assert row.split()[:5] == ["grasp_offset_mm", "2", "*", "0", "[0,"]  # * = not the default
     tilt = next(ln for ln in out.splitlines() if ln.startswith("grasp_tilt_deg "))
     assert "*" not in tilt.split()[:3]
+    # the screw scene has no ledge: its parameters are named once, after the table
+    assert not any(ln.startswith("ledge_mass_kg ") for ln in out.splitlines())
+    assert ("not used by the screw scene: bar_friction, slot_clearance_mm, ledge_mass_kg, "
+            "ledge_start_height_mm") in out
+    assert [n for n, r in doc["params"].items() if not r["used"]] == [
+        "bar_friction", "slot_clearance_mm", "ledge_mass_kg", "ledge_start_height_mm"]
 
 
 def test_set_and_a_file_give_the_scenario_a_run_would_get(tmp_path) -> None:

@@ -15,6 +15,7 @@ from skilllang.cell.scenario import (
     load_scenario,
     named_scenario,
     scenario_names,
+    unused_params,
     with_params,
 )
 
@@ -33,6 +34,7 @@ __all__ = [
     "load_scenario",
     "named_scenario",
     "scenario_names",
+    "unused_params",
     "with_params",
 ]
 

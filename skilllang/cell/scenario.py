@@ -70,6 +70,30 @@ PARAMS: dict[str, tuple[float, str]] = {
     "ledge_start_height_mm": (20.0, "grind/hole_search/slot: ledge above contact at reset, mm"),
 }
 
+# The parameters only some scenes use, with those scenes' tasks; every other parameter acts in
+# every scene (grip, tracking, vibration, sensors, gravity).
+_BOLT_TASKS = ("screw", "screw_both")
+_LEDGE_TASKS = ("transport", "grind", "hole_search", "slot")
+PARAM_TASKS: dict[str, tuple[str, ...]] = {
+    "grasp_offset_mm": _BOLT_TASKS,
+    "grasp_tilt_deg": _BOLT_TASKS,
+    "bolt_start_height_mm": _BOLT_TASKS,
+    "notch_angle_deg": _BOLT_TASKS,
+    "block_position_error_mm": (*_BOLT_TASKS, "grind", "hole_search", "slot"),
+    "bar_friction": ("grind",),
+    "slot_clearance_mm": ("slot",),
+    "ledge_mass_kg": _LEDGE_TASKS,
+    "ledge_start_height_mm": ("grind", "hole_search", "slot"),
+}
+
+
+def unused_params(scenario: Scenario) -> list[str]:
+    """The parameters a scenario sets that its scene has no use for (`ledge_mass_kg` in a
+    screw scene): legal, but a user who sets one expects it to change something."""
+    return [k for k in scenario.params
+            if k in PARAM_TASKS and scenario.task not in PARAM_TASKS[k]]
+
+
 # name -> (lo, hi): the values the cell can represent (a magnitude, a std or a flag is never
 # negative; an offset must leave the bolt between the jaws; vibration below the physics rate's
 # Nyquist frequency). A value outside is a scenario error, not a strange run.

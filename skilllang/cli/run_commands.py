@@ -228,7 +228,7 @@ def add_set_option(parser: argparse.ArgumentParser, text: str) -> None:
 
 def load_scene(name: str | None, program: Any,
                settings: list[tuple[str, float]] | None = None) -> Any:
-    from skilllang.cell import load_scenario, named_scenario, with_params
+    from skilllang.cell import load_scenario, named_scenario, unused_params, with_params
     from skilllang.cli.lang_commands import program_scenario_error
 
     if name is None:  # the skill's own scenario: a name it got wrong is an error of the file
@@ -255,9 +255,15 @@ def load_scene(name: str | None, program: Any,
                       f"own scenario {program.scenario!r} builds the {own.task} scene",
                       file=sys.stderr)
     try:
-        return with_params(scenario, dict(settings or ()))
+        scenario = with_params(scenario, dict(settings or ()))
     except ValueError as exc:  # an unknown name (with a guess) or a value out of range
         raise CommandError(f"--set: {exc}", EXIT_USAGE) from None
+    unused = unused_params(scenario)
+    if unused:  # legal (one file may serve several scenes), but it changes nothing here
+        print(f"note: the {scenario.task} scene does not use "
+              f"{', '.join(unused)}: {'it has' if len(unused) == 1 else 'they have'} no effect",
+              file=sys.stderr)
+    return scenario
 
 
 @contextlib.contextmanager

@@ -69,7 +69,11 @@ def _scenarios(args: argparse.Namespace) -> int:
     print(textwrap.fill(scene, width=96))
     print()
     print("parameters (* = not the default):")
-    print(parameter_table(rows))
+    print(parameter_table([r for r in rows if r["used"]]))
+    unused = [r["name"] + (" *" if r["value"] != r["default"] else "") for r in rows
+              if not r["used"]]
+    if unused:
+        print(f"not used by the {scenario.task} scene: {', '.join(unused)}")
     return EXIT_OK
 
 
@@ -89,12 +93,14 @@ def listing_table(scenarios: list[Any]) -> str:
 
 
 def parameter_rows(scenario: Any) -> list[dict[str, Any]]:
-    """Every parameter of the cell with its value in `scenario`, default, range and meaning."""
-    from skilllang.cell.scenario import PARAMS, RANGES, scenario_params
+    """Every parameter of the cell with its value in `scenario`, default, range, meaning and
+    whether the scenario's scene uses it."""
+    from skilllang.cell.scenario import PARAM_TASKS, PARAMS, RANGES, scenario_params
 
     values = scenario_params(scenario)
     return [{"name": name, "value": values[name], "default": default,
-             "range": list(RANGES[name]), "meaning": meaning}
+             "range": list(RANGES[name]), "meaning": meaning,
+             "used": scenario.task in PARAM_TASKS.get(name, (scenario.task,))}
             for name, (default, meaning) in PARAMS.items()]
 
 
