@@ -448,3 +448,27 @@ def test_a_one_input_controller_is_recorded_as_a_curve(tmp_path: Path) -> None:
     np.testing.assert_array_equal(got.z, curve.z)
     np.testing.assert_array_equal(got.x, x)
     assert "LineStrips3D:strips" in out.components("learning/surface/ZCtl")
+
+
+def test_the_guard_that_ends_a_step_is_before_the_next_step_on_run_time(tmp_path: Path) -> None:
+    # a step's last guard fires after its last cycle (at the next cycle's time): step 1 began
+    # on that very run_time, and the step's learning-curve point came before its guard event
+    rng = np.random.default_rng(3)
+    path = tmp_path / "end.rrd"
+    with Recorder(path, {}) as rec:
+        for p in (0, 1):
+            rec.log_phase(0.0, p, 0, PHASES[0])
+            for k in range(10):
+                rec.log_cycle(make_frame(rng, p, k, 10))
+            rec.log_event(0.2, p, "seated", "the guard that ends the step", phase_index=0)
+            rec.end_practice(p, {}, {"bolt_hand.z": 0.5})
+    out = load_recording(path)
+    fz = out.scalars("arms/bolt_hand/force/z")
+    seated = [e.run_time for e in out.events()]
+    assert fz.in_practice(0).run_time[-1] == pytest.approx(0.18, abs=NS)
+    assert seated[0] == pytest.approx(0.2, abs=NS)
+    # step 1 starts one control period after step 0's guard, not on it
+    assert fz.in_practice(1).run_time[0] == pytest.approx(0.22, abs=NS)
+    mse = out.scalars("learning/mse_force/bolt_hand.z")
+    np.testing.assert_allclose(mse.run_time, seated, atol=NS)
+

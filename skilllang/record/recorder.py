@@ -177,7 +177,8 @@ class Recorder:
         self._closed = False
         self._buffer: StepBuffer | None = None
         self._offsets: dict[int, float] = {}  # practice step -> run_time of its t = 0
-        self._step_end: dict[int, float] = {}  # practice step -> run_time of its last cycle
+        # practice step -> run_time of its last row (a cycle, a phase line or an event)
+        self._step_end: dict[int, float] = {}
         self._run_end = 0.0
         # The gap between practice steps on run_time: the last measured control period.
         self._period = DEFAULT_CONTROL_PERIOD
@@ -224,6 +225,7 @@ class Recorder:
         lvl = level or ("ERROR" if label in ERROR_LABELS else "INFO")
         text = f"{label} [{arm}]: {message}" if arm else f"{label}: {message}"
         run = self._offset(practice) + time
+        self._extend_step(practice, run)
         # AnyValues drops empty strings: no arm (or message) means the value is absent.
         values: dict[str, object] = {"label": label, "message": message, "arm": arm or ""}
         if phase_index is not None:
@@ -240,12 +242,14 @@ class Recorder:
         """A phase begins: its line in the phase log, sent now, so that a phase whose guard
         fires before its first cycle is in the log too (frames alone never show it)."""
         self._check_open()
+        run = self._offset(practice) + time
+        self._extend_step(practice, run)
         self._log_at(
             paths.PHASE,
             [rr.TextLog(f"phase {phase_index}: {phase}", level="INFO"),
              rr.AnyValues(phase=phase, phase_index=phase_index)],
             sim_time=time,
-            run_time=self._offset(practice) + time,
+            run_time=run,
             practice=practice,
         )
         self._phases_logged.add((practice, phase_index))
@@ -257,12 +261,14 @@ class Recorder:
         mse_force: Mapping[str, float],
         surfaces: Sequence[Surface] = (),
     ) -> None:
-        """Flush the step's cycles; log its learning-curve point (Fig. 4a) and surfaces (4b)."""
+        """Flush the step's cycles; log its learning-curve point (Fig. 4a) and surfaces (4b),
+        at the step's end on run_time."""
         self._check_open()
         self._flush_step()
         end = self._step_end.get(practice, self._offset(practice))
         at = {"run_time": end, "practice": practice}
-        for key, value in mse_force.items():
+        curve = dict(mse_force)
+        for key, value in curve.items():
             entity = paths.mse_force(key)
             self._style_once(entity, learning_style, key)
             self._log_at(entity, [rr.Scalars(float(value))], **at)
@@ -271,7 +277,7 @@ class Recorder:
                 entity = paths.practice_value(key)
                 self._style_once(entity, learning_style, key)
                 self._log_at(entity, [rr.Scalars(float(value))], **at)
-        doc = {"practice": practice, **summary, "mse_force": dict(mse_force)}
+        doc = {"practice": practice, **summary, "mse_force": curve}
         self._log_at(
             paths.PRACTICE_SUMMARY,
             [
@@ -375,6 +381,12 @@ class Recorder:
             self._run_end = max(self._run_end, start)
         return self._offsets[practice]
 
+    def _extend_step(self, practice: int, run_time: float) -> None:
+        """The step lasts at least until `run_time` (a cycle, a phase line or an event: the
+        guard that ends a step fires after its last cycle), and the next starts after it."""
+        self._step_end[practice] = max(self._step_end.get(practice, run_time), run_time)
+        self._run_end = max(self._run_end, run_time)
+
     def _flush_step(self) -> None:
         buf, self._buffer = self._buffer, None
         if buf is None or len(buf) == 0:
@@ -383,8 +395,7 @@ class Recorder:
         offset = self._offsets[cols.practice]
         run = offset + cols.time
         self._send_step(cols, run)
-        self._step_end[cols.practice] = max(self._step_end.get(cols.practice, 0.0), run[-1])
-        self._run_end = max(self._run_end, float(run[-1]))
+        self._extend_step(cols.practice, float(run[-1]))
         if len(cols.time) > 1:
             period = float(np.median(np.diff(cols.time)))
             if period > 0:
