@@ -252,3 +252,42 @@ def test_no_table_line_ends_in_spaces(recorded, capsys) -> None:
     _, doc = recorded
     assert all(ln == ln.rstrip() for ln in summary_table(doc).splitlines())
     assert all(ln == ln.rstrip() for ln in sweep_table("touch", "default", []).splitlines())
+
+
+def test_a_step_stopped_at_its_first_cycle_has_no_learning_curve_point(tmp_path,
+                                                                       capsys) -> None:
+    # a Ctrl-C before step 1's first cycle: its mean-squared error over no cycles was logged
+    # as 0 N^2, the curve in the viewer and in inspect fell to 0 as if it had learned it all
+    from skilllang.cell import load_scenario
+    from skilllang.cli.run_commands import new_cell
+    from skilllang.compile import compile_source
+    from skilllang.record import Recorder
+    from skilllang.runtime import RunOptions, fuzzy_laws, run_program
+    from skilllang.runtime.interpreter import RunInterrupted
+
+    class StopAfterFirstStep(Recorder):
+        ended = False
+
+        def end_practice(self, *args, **kwargs) -> None:
+            super().end_practice(*args, **kwargs)
+            self.ended = True
+
+    program = compile_source(TINY, "tiny.skill")
+    rrd = tmp_path / "stopped.rrd"
+    cell = new_cell()
+    try:
+        with StopAfterFirstStep(rrd, {"skill": "tiny.skill"}) as rec:
+            options = RunOptions(practice=3, stop_requested=lambda: rec.ended)
+            with pytest.raises(RunInterrupted) as stopped:
+                run_program(program, cell, load_scenario("default"), options,
+                            fuzzy_laws(program), rec)
+            rec.log_summary(stopped.value.result.to_dict())
+    finally:
+        cell.close()
+    assert [p.cycles for p in stopped.value.result.practice][1] == 0
+    code, out, _ = inspect([str(rrd), "--json"], capsys)
+    curve = json.loads(out)["mse_force_n2"]["bolt_hand.z"]
+    assert code == 0 and len(curve) == 2 and curve[0] > 0 and curve[1] is None
+    code, out, _ = inspect([str(rrd)], capsys)
+    row = next(ln for ln in out.splitlines() if ln.strip().startswith("bolt_hand.z"))
+    assert row.split()[1:] == [f"{curve[0]:.3g}", "-"]

@@ -472,3 +472,20 @@ def test_the_guard_that_ends_a_step_is_before_the_next_step_on_run_time(tmp_path
     mse = out.scalars("learning/mse_force/bolt_hand.z")
     np.testing.assert_allclose(mse.run_time, seated, atol=NS)
 
+
+def test_a_step_that_ran_no_cycle_has_no_learning_curve_point(tmp_path: Path) -> None:
+    # a run stopped at the first cycle of step 1 (Ctrl-C) ends that step with an MSE of 0 N^2
+    # over no cycles: the curve fell to 0, as if the step had learned everything
+    rng = np.random.default_rng(4)
+    path = tmp_path / "stopped.rrd"
+    with Recorder(path, {}) as rec:
+        for k in range(5):
+            rec.log_cycle(make_frame(rng, 0, k, 5))
+        rec.end_practice(0, {"cycles": 5}, {"bolt_hand.z": 0.5})
+        rec.log_phase(0.0, 1, 0, PHASES[0])
+        rec.log_event(0.0, 1, "abort", "interrupted", phase_index=0)
+        rec.end_practice(1, {"cycles": 0}, {"bolt_hand.z": 0.0})
+    out = load_recording(path)
+    assert out.mse_force() == {"bolt_hand.z": {0: 0.5}}
+    assert out.practice_summaries()[1]["mse_force"] == {}
+    np.testing.assert_array_equal(out.scalars("learning/summary/cycles").values, [5, 0])

@@ -174,6 +174,12 @@ def run_document(rec: Any) -> tuple[dict[str, Any], bool]:
     }, False
 
 
+def curve_steps(steps: list[int], *curves: dict[int, float]) -> list[int]:
+    """The practice steps of the learning curve: every step of the table, and any step a
+    curve has a point for (a step under way when its writer was killed has none)."""
+    return sorted(set(steps).union(*curves))
+
+
 def _inspect(args: argparse.Namespace) -> int:
     from skilllang.runtime import summary_table
 
@@ -194,7 +200,8 @@ def _inspect(args: argparse.Namespace) -> int:
             "params": rec.params,
             "summary": doc,
             "events": events,
-            "mse_force_n2": {k: [curve[i] for i in sorted(curve)]
+            # one value per practice step, null for a step with no point (no cycle ran)
+            "mse_force_n2": {k: [curve.get(i) for i in curve_steps(steps, curve)]
                              for k, curve in rec.mse_force().items()},
             "signals": signals,
         }))
@@ -224,10 +231,11 @@ def _inspect(args: argparse.Namespace) -> int:
         shown = {k: c for k, c in curves.items()
                  if not table_arms or k.split(".")[0] in table_arms} or curves
         width = max(len(k) for k in shown)
-        numbers = sorted({i for c in shown.values() for i in c})
+        numbers = curve_steps(steps, *shown.values())
         print(f"  {'step':<{width}}  " + "  ".join(f"{i:>8}" for i in numbers))
-        for key, curve in shown.items():
-            print(f"  {key:<{width}}  " + "  ".join(f"{curve[i]:8.3g}" for i in sorted(curve)))
+        for key, curve in shown.items():  # "-": the step ran no cycle, so it has no point
+            print(f"  {key:<{width}}  " + "  ".join(
+                f"{curve[i]:8.3g}" if i in curve else f"{'-':>8}" for i in numbers))
         others = sorted({k.split(".")[0] for k in curves if k not in shown})
         if others:
             print(f"  ({', '.join(others)} too, outside the table: no controller drives "

@@ -179,6 +179,7 @@ class Recorder:
         self._offsets: dict[int, float] = {}  # practice step -> run_time of its t = 0
         # practice step -> run_time of its last row (a cycle, a phase line or an event)
         self._step_end: dict[int, float] = {}
+        self._cycled: set[int] = set()  # the practice steps that logged a cycle
         self._run_end = 0.0
         # The gap between practice steps on run_time: the last measured control period.
         self._period = DEFAULT_CONTROL_PERIOD
@@ -262,12 +263,13 @@ class Recorder:
         surfaces: Sequence[Surface] = (),
     ) -> None:
         """Flush the step's cycles; log its learning-curve point (Fig. 4a) and surfaces (4b),
-        at the step's end on run_time."""
+        at the step's end on run_time. A step that logged no cycle (stopped at its first) gets
+        no learning-curve point: a mean over no cycles is no error of 0."""
         self._check_open()
         self._flush_step()
         end = self._step_end.get(practice, self._offset(practice))
         at = {"run_time": end, "practice": practice}
-        curve = dict(mse_force)
+        curve = dict(mse_force) if practice in self._cycled else {}
         for key, value in curve.items():
             entity = paths.mse_force(key)
             self._style_once(entity, learning_style, key)
@@ -395,6 +397,7 @@ class Recorder:
         offset = self._offsets[cols.practice]
         run = offset + cols.time
         self._send_step(cols, run)
+        self._cycled.add(cols.practice)
         self._extend_step(cols.practice, float(run[-1]))
         if len(cols.time) > 1:
             period = float(np.median(np.diff(cols.time)))
