@@ -489,3 +489,25 @@ def test_a_step_that_ran_no_cycle_has_no_learning_curve_point(tmp_path: Path) ->
     assert out.mse_force() == {"bolt_hand.z": {0: 0.5}}
     assert out.practice_summaries()[1]["mse_force"] == {}
     np.testing.assert_array_equal(out.scalars("learning/summary/cycles").values, [5, 0])
+
+
+def test_every_signal_inspect_names_is_read_by_signal(recorded: tuple[SyntheticRun, Path]) -> None:
+    # `inspect --signal` took desired_force.<arm>.z, tool_position.<arm>, phase and a
+    # controller's name; `Recording.signal` refused them all as "not recorded"
+    run, path = recorded
+    rec = load_recording(path)
+    desired = rec.signal("desired_force.bolt_hand.z")
+    np.testing.assert_array_equal(desired.values, [f.arms["bolt_hand"].desired[2]
+                                                   for f in run.frames])
+    tool = rec.signal("tool_position.nut_hand")
+    np.testing.assert_array_equal(tool.values, [f.arms["nut_hand"].tool_position
+                                                for f in run.frames])
+    np.testing.assert_array_equal(rec.signal("phase").values, [f.phase_index
+                                                                for f in run.frames])
+    z = rec.signal("nut_hand_z")
+    np.testing.assert_array_equal(z.values, [f.arms["nut_hand"].outputs["nut_hand_z"]
+                                             for f in run.frames])
+    assert set(rec.signal_names()) >= {"desired_torque.nut_hand.x", "wrist_angle.bolt_hand",
+                                       "bolt_hand_rot", "force.bolt_hand.y"}
+    with pytest.raises(ValueError, match=r"did you mean force_error\.bolt_hand\.z\?"):
+        rec.signal("force_eror.bolt_hand.z")

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import rerun as rr
 
 # Timelines: time within the practice step, time over the whole run, and the step index.
@@ -71,24 +73,25 @@ def signal_kinds(quantity: str) -> tuple[str, str, str]:
     return quantity, f"desired_{quantity}", f"{quantity}_error"
 
 
-RECORDED_SIGNALS: tuple[str, ...] = ("force", "torque", "force_error", "torque_error")
 # Every per-axis signal of an arm in a recording: <kind>.<arm>.<axis> (arm_signal's kinds).
 ARM_SIGNAL_KINDS: tuple[str, ...] = ("force", "torque", "desired_force", "desired_torque",
                                      "force_error", "torque_error")
 
 
-def signal_entity(label: str) -> str:
-    """The entity of a language signal label (`SignalRef.label()`), e.g.
-    `force_error.bolt_hand.z` -> `arms/bolt_hand/force_error/z`, `wrist_angle.nut_hand`."""
-    parts = label.split(".")
-    if len(parts) == 3 and parts[0] in RECORDED_SIGNALS and parts[2] in AXES:
-        return arm_signal(parts[1], parts[0], parts[2])
-    if len(parts) == 2 and parts[0] == "wrist_angle":
-        return arm_wrist_angle(parts[1])
-    raise ValueError(
-        f"signal {label!r} is not recorded; recorded are <kind>.<arm>.<x|y|z> with kind one of "
-        f"{', '.join(RECORDED_SIGNALS)}, and wrist_angle.<arm>"
-    )
+def signal_label(parts: Sequence[str]) -> str | None:
+    """The signal name of an entity given as its unescaped path parts, the reverse of the
+    functions above: `force_error.bolt_hand.z` (the language's label), `desired_force.<arm>.z`,
+    `wrist_angle.<arm>`, `tool_position.<arm>`, `phase` (the phase index), a controller's
+    name (its output); None for an entity that is no signal."""
+    if len(parts) == 4 and parts[0] == "arms" and parts[2] in ARM_SIGNAL_KINDS:
+        return f"{parts[2]}.{parts[1]}.{parts[3]}"
+    if len(parts) == 3 and parts[0] == "arms" and parts[2] in ("wrist_angle", "tool_position"):
+        return f"{parts[2]}.{parts[1]}"
+    if len(parts) == 3 and parts[0] == "controllers" and parts[2] == "output":
+        return parts[1]
+    if "/".join(parts) == PHASE_INDEX:
+        return "phase"
+    return None
 
 
 def normalize(path: str) -> str:

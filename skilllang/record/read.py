@@ -5,6 +5,7 @@
 
 from __future__ import annotations
 
+import difflib
 import json
 import struct
 import tempfile
@@ -232,25 +233,26 @@ class Recording:
 
     def signal_names(self) -> dict[str, str]:
         """Every recorded signal by name -> its entity: the language's labels
-        (`force_error.bolt_hand.z`, `wrist_angle.nut_hand`), `tool_position.<arm>`, `phase`
-        (the phase index) and each controller's name (its output)."""
+        (`force_error.bolt_hand.z`, `wrist_angle.nut_hand`), `desired_force.<arm>.<axis>`,
+        `tool_position.<arm>`, `phase` (the phase index) and each controller's name (its
+        output)."""
         out: dict[str, str] = {}
         for entity in sorted(self.entity_paths()):
-            parts = [_unescape(p) for p in _split_path(entity)]
-            if parts[0] == "arms" and len(parts) == 4 and parts[2] in paths.ARM_SIGNAL_KINDS:
-                out[f"{parts[2]}.{parts[1]}.{parts[3]}"] = entity
-            elif parts[0] == "arms" and len(parts) == 3 and parts[2] in ("wrist_angle",
-                                                                         "tool_position"):
-                out[f"{parts[2]}.{parts[1]}"] = entity
-            elif parts[0] == "controllers" and len(parts) == 3 and parts[2] == "output":
-                out[parts[1]] = entity
-            elif entity == paths.PHASE_INDEX:
-                out["phase"] = entity
+            name = paths.signal_label([_unescape(p) for p in _split_path(entity)])
+            if name is not None:
+                out[name] = entity
         return out
 
-    def signal(self, label: str) -> ScalarSeries:
-        """A recorded signal by the language's label, e.g. `force_error.bolt_hand.z`."""
-        return self.scalars(paths.signal_entity(label))
+    def signal(self, name: str) -> ScalarSeries:
+        """A recorded signal by name (any of `signal_names`), e.g. `force_error.bolt_hand.z`,
+        `tool_position.bolt_hand`, `phase`, `ZCtl`; a ValueError names what the file has."""
+        known = self.signal_names()
+        if name not in known:
+            guess = difflib.get_close_matches(name, list(known), n=1)
+            hint = f" (did you mean {guess[0]}?)" if guess else ""
+            raise ValueError(f"signal {name!r} is not recorded in {self.path}{hint}; it has "
+                             f"{', '.join(known) or 'no signals'}")
+        return self.scalars(known[name])
 
     def transforms(self, body_name: str) -> tuple[ScalarSeries, np.ndarray]:
         """(translations as a series of (n, 3), quaternions x y z w (n, 4)) of a drawn body."""
