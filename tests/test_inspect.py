@@ -70,6 +70,10 @@ def test_inspect_json_holds_the_runs_summary_and_its_events(recorded, capsys) ->
     # each step: the approach, the contact that ends it, then the hold
     step0 = [(e["kind"], e["label"]) for e in got["events"] if e["practice"] == 0]
     assert step0 == [("phase", "approach"), ("event", "contact"), ("phase", "hold")]
+    # every item names its phase: the contact is the approach's (phase items alone had it)
+    assert [e["phase_index"] for e in got["events"] if e["practice"] == 0] == [0, 0, 1]
+    assert {k for e in got["events"] for k in e} == {
+        "practice", "time", "kind", "label", "phase_index", "message", "arm", "level"}
 
 
 def test_inspect_events_lists_phases_and_guards_of_one_step(recorded, capsys) -> None:

@@ -147,7 +147,7 @@ def timeline(rec: Any, step: int | None) -> list[dict[str, Any]]:
     ] + [
         ((e.practice, round(e.time, 6), -1 if e.phase_index is None else e.phase_index, 1),
          {"practice": e.practice, "time": round(e.time, 6), "kind": "event", "label": e.label,
-          "message": e.message, "arm": e.arm, "level": e.level})
+          "phase_index": e.phase_index, "message": e.message, "arm": e.arm, "level": e.level})
         for e in rec.events()
     ]
     if step is not None:
