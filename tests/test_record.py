@@ -448,6 +448,8 @@ def test_a_one_input_controller_is_recorded_as_a_curve(tmp_path: Path) -> None:
     np.testing.assert_array_equal(got.z, curve.z)
     np.testing.assert_array_equal(got.x, x)
     assert "LineStrips3D:strips" in out.components("learning/surface/ZCtl")
+    # read back as it was logged: the curve's y has no name, "" (it came back None)
+    assert (got.x_name, got.y_name, got.unit) == ("ForceErr", "", "m")
 
 
 def test_the_guard_that_ends_a_step_is_before_the_next_step_on_run_time(tmp_path: Path) -> None:

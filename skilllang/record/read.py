@@ -355,7 +355,7 @@ class Recording:
             out[int(p)] = Surface(
                 controller=controller,
                 x_name=x_name[i],
-                y_name=y_name[i],
+                y_name=y_name[i] or "",  # a curve's y has no name, and Rerun drops ""
                 x=np.array(xs[i], dtype=np.float64),
                 y=np.array(ys[i], dtype=np.float64),
                 z=z,
