@@ -122,6 +122,24 @@ def test_documents_and_json() -> None:
     }
 
 
+def test_a_run_summary_shows_its_practice_steps_as_a_table() -> None:
+    # the viewer's Summary tab showed the steps as one cell of JSON, hundreds of characters
+    steps = [{"index": i, "stage": "s", "success": i == 0, "arms": ["bolt_hand", "nut_hand"],
+              "rms_force_error_n": {"x": 0.5 / (i + 1), "y": 0.25, "z": 0.125},
+              "diagnostics": {f"d{k}": 0.0 for k in range(9)},
+              "events": [{"time": 3.6, "label": "contact"}]} for i in range(3)]
+    text = markdown_table("Run summary", {"skill": "press", "practice": steps})
+    lines = text.splitlines()
+    assert "| practice | 3, in the table `practice` below |" in lines
+    header = lines[lines.index("## practice") + 2]
+    assert header == ("| index | stage | success | arms | rms_force_error_n.x | "
+                      "rms_force_error_n.y | rms_force_error_n.z |")
+    rows = lines[lines.index(header) + 2:]
+    assert rows == [f"| {i} | s | {'true' if i == 0 else 'false'} | bolt_hand, nut_hand | "
+                    f"{0.5 / (i + 1):.4g} | 0.25 | 0.125 |" for i in range(3)]
+    assert "diagnostics" not in text and "{" not in text  # the rest is in summary_json
+
+
 def test_a_file_without_footer_is_still_read(tmp_path: Path) -> None:
     """A writer killed before close leaves no manifest; the reader falls back to a scan, and
     keeps rerun's warning about it to itself (`inspect` prints no noise for it)."""

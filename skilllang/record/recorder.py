@@ -73,13 +73,65 @@ def to_jsonable(value: object) -> object:
     return str(value)
 
 
+def _md_cell(value: object) -> str:
+    text = value if isinstance(value, str) else json.dumps(to_jsonable(value))
+    return text.replace("|", r"\|")  # a bare | would split the markdown cell
+
+
+def _records(value: object) -> list[Mapping[str, object]] | None:
+    """A list of records (a run's practice steps), drawn as a table of its own; else None."""
+    if isinstance(value, list | tuple) and value and all(isinstance(v, Mapping) for v in value):
+        return list(value)
+    return None
+
+
+def _row_fields(rows: Sequence[Mapping[str, object]]) -> list[tuple[str, str | None]]:
+    """The columns of a table of records: each scalar field, and each field of a small dict
+    of scalars (an axis triple: `rms_force_error_n.x`); the rest (diagnostics, per-arm and
+    per-phase figures) stays in the JSON component."""
+    fields: list[tuple[str, str | None]] = []
+    for row in rows:
+        for key, value in row.items():
+            if isinstance(value, Mapping):
+                subs = [(key, k) for k, v in value.items() if not isinstance(v, Mapping | list)]
+                if len(subs) == len(value) <= 3:
+                    fields += [f for f in subs if f not in fields]
+            elif (key, None) not in fields and not (
+                    isinstance(value, list) and any(isinstance(v, Mapping | list) for v in value)):
+                fields.append((key, None))
+    return fields
+
+
+def _row_value(row: Mapping[str, object], key: str, sub: str | None) -> str:
+    value = row.get(key)
+    if sub is not None:
+        value = value.get(sub) if isinstance(value, Mapping) else None
+    if isinstance(value, float):
+        return f"{value:.4g}"
+    if isinstance(value, list):
+        return ", ".join(str(v) for v in value)
+    return "" if value is None else _md_cell(value)
+
+
 def markdown_table(title: str, values: Mapping[str, object]) -> str:
-    """A two-column markdown table of a parameter or summary dict, for TextDocument views."""
+    """A two-column markdown table of a parameter or summary dict, for TextDocument views; a
+    list of records (the run's practice steps) gets a table of its own below, one row each."""
     lines = [f"# {title}", "", "| key | value |", "| --- | --- |"]
+    below: list[tuple[str, list[Mapping[str, object]]]] = []
     for key, value in values.items():
-        text = json.dumps(to_jsonable(value)) if not isinstance(value, str) else value
-        cell = text.replace("|", r"\|")  # a bare | would split the markdown cell
-        lines.append(f"| {key} | {cell} |")
+        rows = _records(value)
+        if rows is not None:
+            below.append((key, rows))
+            lines.append(f"| {key} | {len(rows)}, in the table `{key}` below |")
+        else:
+            lines.append(f"| {key} | {_md_cell(value)} |")
+    for key, rows in below:
+        fields = _row_fields(rows)
+        names = [f"{k}.{sub}" if sub is not None else k for k, sub in fields]
+        lines += ["", f"## {key}", "", "| " + " | ".join(names) + " |",
+                  "|" + " --- |" * len(names)]
+        lines += ["| " + " | ".join(_row_value(r, k, sub) for k, sub in fields) + " |"
+                  for r in rows]
     return "\n".join(lines) + "\n"
 
 
