@@ -149,6 +149,8 @@ def test_inspect_usage_errors_exit_2(recorded, argv, message, capsys) -> None:
     code, out, err = inspect([str(rrd), *argv], capsys)
     assert code == 2 and out == ""
     assert message in err and "Traceback" not in err
+    if "--signal" in argv:  # the list names the form of all three axes too
+        assert "<kind>.<arm>.<x|y|z> (or <kind>.<arm> for all three)" in err
 
 
 def test_a_file_that_is_no_recording_is_an_error(tmp_path, capsys) -> None:

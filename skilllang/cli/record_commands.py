@@ -71,8 +71,8 @@ def describe_signals(known: dict[str, str]) -> str:
     kinds = [k for k in ARM_KINDS if any(n.startswith(k + ".") for n in known)]
     parts = []
     if kinds:
-        parts.append(f"<kind>.<arm>.<x|y|z> for kind {', '.join(kinds)} and arm "
-                     f"{', '.join(arms)}")
+        parts.append(f"<kind>.<arm>.<x|y|z> (or <kind>.<arm> for all three) for kind "
+                     f"{', '.join(kinds)} and arm {', '.join(arms)}")
     parts += [f"{k}.<arm>" for k in ("wrist_angle", "tool_position")
               if any(n.startswith(k + ".") for n in known)]
     if "phase" in known:
