@@ -492,6 +492,10 @@ def test_save_of_a_skill_without_controllers_writes_an_empty_vertex_file(tmp_pat
     out = capsys.readouterr().out
     assert f"vertices saved: {saved}" in out and "not saved" not in out
     assert json.loads(saved.read_text())["controllers"] == {}
+    # the recording's run summary says where they went: it was written before the save
+    from skilllang.record import load_recording
+
+    assert load_recording(rrd).summary["vertices_saved"] == str(saved)
     assert main(["run", str(skill), "--load", str(saved), "--record", rrd]) == 0
 
 

@@ -13,6 +13,7 @@ import shutil
 import signal
 import stat
 import sys
+from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -392,8 +393,10 @@ class ProgressLine:
 def execute(program: Any, scenario: Any, *, practice: int | None, seed: int, gui: bool,
             record: Path | None, laws: Any, kind: str, show_progress: bool,
             run_params: dict[str, object], stop_requested: Any = None,
-            progress_prefix: str = "") -> Any:
-    """Run the practice plan on a fresh PyBullet cell; the recording is closed in any case."""
+            progress_prefix: str = "", after: Callable[[Any], None] | None = None) -> Any:
+    """Run the practice plan on a fresh PyBullet cell; the recording is closed in any case.
+    `after(result)` runs before the recording gets the run's summary (`--save`: the summary
+    then says where the vertices went)."""
     from skilllang.runtime import RunOptions, practice_plan, run_program
 
     options = RunOptions(practice=practice, seed=seed, stop_requested=stop_requested)
@@ -419,6 +422,8 @@ def execute(program: Any, scenario: Any, *, practice: int | None, seed: int, gui
         except RunInterrupted as stop:
             result = stop.result  # closed out: summary, recording and completed vertices kept
         result.recording = str(record) if record is not None else None
+        if after is not None:
+            after(result)
         if recorder is not None:
             recorder.log_summary(result.to_dict())
         return result
@@ -518,31 +523,36 @@ def _run(args: argparse.Namespace) -> int:
         "scenario": scenario.name, "seed": args.seed, "practice": args.practice,
         "controller": "fuzzy", "load": str(args.load) if args.load else None,
     }
+    save_errors: list[str] = []
+
+    def save(result: Any) -> None:
+        if args.save is None:
+            return
+        if result.completed_vertices is None:  # {}: a skill without controllers
+            result.notes.append("no practice step completed: vertices not saved")
+            return
+        try:  # save_vertices follows a symlink and refuses a device or a pipe
+            save_vertices(args.save, program.source_hash, result.completed_vertices,
+                          meta={"skill": str(args.skill), "practice_steps":
+                                sum(p.success for p in result.practice)})
+            result.vertices_saved = str(args.save)
+        except (OSError, ValueError) as exc:  # e.g. a full disk: the summary still shows
+            save_errors.append(f"cannot save the vertices to {args.save}: {exc}")
+            result.notes.append(save_errors[-1])
+
     try:
         # the default name was not the user's: do not blame a --record they never gave
         writable_file(record, "--record" if args.record else "the default recording", "run.rrd")
         result = execute(program, scenario, practice=args.practice, seed=args.seed,
                          gui=args.gui, record=record, laws=fuzzy_laws(program, vertices),
                          kind="fuzzy", show_progress=sys.stderr.isatty() and not args.json,
-                         run_params=params, stop_requested=args.stop_requested)
+                         run_params=params, stop_requested=args.stop_requested, after=save)
     finally:
         if args.record is None:  # the default name was reserved: drop it if nothing came
             with contextlib.suppress(OSError):
                 if record.stat().st_size == 0:
                     record.unlink()
-    save_error = None
-    if args.save is not None:
-        if result.completed_vertices is not None:  # {}: a skill without controllers
-            try:  # save_vertices follows a symlink and refuses a device or a pipe
-                save_vertices(args.save, program.source_hash, result.completed_vertices,
-                              meta={"skill": str(args.skill), "practice_steps":
-                                    sum(p.success for p in result.practice)})
-                result.vertices_saved = str(args.save)
-            except (OSError, ValueError) as exc:  # e.g. a full disk: the summary still shows
-                save_error = f"cannot save the vertices to {args.save}: {exc}"
-                result.notes.append(save_error)
-        else:
-            result.notes.append("no practice step completed: vertices not saved")
+    save_error = save_errors[0] if save_errors else None
     if args.json:
         print(json.dumps({**result.to_dict(), "warnings": program.warnings.headlines()}))
     else:
