@@ -140,6 +140,9 @@ def test_a_slipping_grasp_stops_as_a_lost_part(tmp_path, capsys, monkeypatch) ->
     assert cause.endswith(" N in the last 0.5 s)"), cause
     assert len(stops) == 1
     assert_complete_recording(rrd, doc)
+    # the abort names the arm that lost its part, the contact guard the arm it reads
+    events = {e.label: e.arm for e in load_recording(rrd).events()}
+    assert events["abort"] == "bolt_hand" and events["contact"] == "bolt_hand"
 
 
 def test_a_non_finite_reading_stops_the_step_and_keeps_the_completed_ones(

@@ -82,7 +82,8 @@ def test_inspect_events_lists_phases_and_guards_of_one_step(recorded, capsys) ->
     assert code == 0
     rows = out.split("what\n", 1)[1].splitlines()
     assert [r.split()[0] for r in rows] == ["1", "1", "1"]
-    assert "phase 0: approach" in rows[0] and "contact: " in rows[1]
+    # the guard reads the bolt-hand's force: its event names the arm
+    assert "phase 0: approach" in rows[0] and "contact [bolt_hand]: " in rows[1]
     assert "phase 1: hold" in rows[2]
     t_contact = next(e["time"] for e in doc["practice"][1]["events"] if e["label"] == "contact")
     assert float(rows[1].split()[1]) == pytest.approx(t_contact, abs=0.005)

@@ -252,10 +252,11 @@ class PracticeStep:
         return out
 
     def _safety(self, phase: Phase, states: dict[str, ArmState],
-                readings: dict[str, ArmReading]) -> str | None:
+                readings: dict[str, ArmReading]) -> tuple[str, str | None] | None:
+        """Why the arms must stop now, and which arm it is about (None: no one arm)."""
         bad = non_finite(readings)
         if bad is not None:
-            return f"non-finite value in the {bad}"
+            return f"non-finite value in the {bad}", None
         lim = self.cell.safety
         for arm, st in states.items():
             f = float(np.linalg.norm(st.wrench[:3]))
@@ -264,16 +265,16 @@ class PracticeStep:
             recent.append(f)
             if f > lim.max_force:
                 got, limit = over_limit(f, lim.max_force, 1)
-                return f"force limit: {arm} |F| = {got} N > {limit} N"
+                return f"force limit: {arm} |F| = {got} N > {limit} N", arm
             if m > lim.max_torque:
                 got, limit = over_limit(m, lim.max_torque, 3)
-                return f"torque limit: {arm} |M| = {got} N*m > {limit} N*m"
+                return f"torque limit: {arm} |M| = {got} N*m > {limit} N*m", arm
             if self.track[arm].expect_holding and not st.holding:
                 if self.track[arm].lost_at_reset:
                     return (f"lost part: {arm} dropped its part before the first cycle, while "
-                            "the cell settled after reset (its grip cannot hold the part)")
+                            "the cell settled after reset (its grip cannot hold the part)"), arm
                 return (f"lost part: {arm} no longer holds its part (its wrist read up to "
-                        f"{max(recent):.1f} N in the last {len(recent) * self.dt:.1f} s)")
+                        f"{max(recent):.1f} N in the last {len(recent) * self.dt:.1f} s)"), arm
         return None
 
     def _over_speed(self, arm: str, nominal: tuple[np.ndarray, np.ndarray, str] | None,
@@ -409,9 +410,9 @@ class PracticeStep:
             if kind in ("notch_find", "rotate"):
                 self._wrist_limit(phase, states, wrist)
             readings = self._readings(phase, states)
-            cause = self._safety(phase, states, readings)
-            if cause is not None:
-                raise self._abort(phase, cause, cause)
+            unsafe = self._safety(phase, states, readings)
+            if unsafe is not None:
+                raise self._abort(phase, unsafe[0], unsafe[0], unsafe[1])
 
             def read(ref, readings=readings, t=t):
                 return read_signal(ref, readings, t)
@@ -767,11 +768,14 @@ class PracticeStep:
     def _guard_fired(self, phase: Phase, guard: Guard, terminal: bool) -> bool:
         label = guard.label or ("terminate" if terminal else f"{phase.name}_done")
         where = describe_phase(phase)
+        # the arm whose signals it reads, if they are one arm's (a time-out reads none)
+        arms = {p.signal.arm for p in guard.parts() if p.signal is not None and p.signal.arm}
+        arm = arms.pop() if len(arms) == 1 else None
         if guard.outcome == "fail":
-            self._event(label, f"{where}: fail guard {describe_guard(guard)}")
+            self._event(label, f"{where}: fail guard {describe_guard(guard)}", arm)
             raise self._abort(phase, label,
-                              f"fail guard {label!r} fired ({describe_guard(guard)})")
-        self._event(label, f"{where}: {describe_guard(guard)}")
+                              f"fail guard {label!r} fired ({describe_guard(guard)})", arm)
+        self._event(label, f"{where}: {describe_guard(guard)}", arm)
         return terminal
 
     def surface_inputs(self, name: str, law: FuzzyLaw) -> np.ndarray:
