@@ -299,6 +299,10 @@ def test_blueprint_is_in_the_file(recorded: tuple[SyntheticRun, Path]) -> None:
     assert ("TextLog", "events") in views
     assert ("TimeSeries", "learning/mse_force") in views
     assert ("TimeSeries", "controllers") in views
+    # a tab per practice-step figure: success (0/1) and cycles (~1000) share no axis
+    assert {("TimeSeries", f"learning/summary/{k}")
+            for k in ("success", "sim_time_s", "regrasps", "cycles")} <= views
+    assert ("TimeSeries", "learning/summary") not in views
     for arm in ARMS:
         assert ("TimeSeries", f"arms/{arm}") in views
         assert ("TimeSeries", f"arms/{arm}/force_error") in views

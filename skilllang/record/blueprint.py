@@ -28,6 +28,13 @@ def _arm_error(arm: str, quantity: str) -> rrb.TimeSeriesView:
     )
 
 
+# The practice-step figures the learning column plots, each in a tab of its own.
+PRACTICE_TABS: tuple[tuple[str, str], ...] = (
+    ("success", "Success per step"), ("sim_time_s", "Duration per step (s)"),
+    ("regrasps", "Re-grasps per step"), ("cycles", "Control cycles per step"),
+)
+
+
 def default_blueprint(arms: Sequence[str]) -> rrb.Blueprint:
     """Three columns: the 3D cell over the text logs; per-arm time series; learning."""
     cell_column = rrb.Vertical(
@@ -55,7 +62,9 @@ def default_blueprint(arms: Sequence[str]) -> rrb.Blueprint:
     learning_column = rrb.Vertical(
         rrb.TimeSeriesView(name="Learning curve: MSE of force", origin="learning/mse_force"),
         rrb.Spatial3DView(name="Control surface", origin="learning/surface"),
-        rrb.TimeSeriesView(name="Practice steps", origin="learning/summary"),
+        # one tab per figure: success (0/1), seconds and cycle counts share no scale
+        rrb.Tabs(*[rrb.TimeSeriesView(name=name, origin=paths.practice_value(key))
+                   for key, name in PRACTICE_TABS]),
         row_shares=[2, 3, 1],
     )
     return rrb.Blueprint(
