@@ -14,15 +14,14 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from itertools import product
 
 import numpy as np
 
 from skilllang.fuzzy.kernel import Active, NaNInput, interval_rows, make_kernel
 from skilllang.fuzzy.partition import Partition
 
-__all__ = ["Active", "Controller", "Firing", "active_block_offsets", "all_rules",
-           "expand_marginal", "rule_index", "vertices_from_rules"]
+__all__ = ["Active", "Controller", "Firing", "active_block_offsets", "expand_marginal",
+           "vertices_from_rules"]
 
 MAX_INPUTS = 6
 MAX_SEGMENTS = 1 << 16  # cached per-block vertex views (~100 bytes each)
@@ -365,12 +364,3 @@ class Controller:
         pts[:, i], pts[:, j] = mx.ravel(), my.ravel()
         return gx, gy, self.evaluate_batch(pts).reshape(n, n)
 
-
-def rule_index(controller: Controller, terms: Sequence[int]) -> int:
-    """Flat vertex index of the rule with basis indices `terms` (one per input)."""
-    return int(np.ravel_multi_index(tuple(terms), controller.shape))
-
-
-def all_rules(controller: Controller) -> list[tuple[int, ...]]:
-    """Every basis-index tuple of the controller, in flat (C) order."""
-    return list(product(*[range(n) for n in controller.shape]))
