@@ -96,17 +96,3 @@ def horner_rows(rows: tuple[tuple[float, ...], ...], u: float) -> list[float]:
         out.append(acc)
     return out
 
-
-def horner_rows_1(rows: tuple[tuple[float, ...], ...], u: float) -> list[float]:
-    return [c0 + u * c1 for c0, c1 in rows]
-
-
-def horner_rows_2(rows: tuple[tuple[float, ...], ...], u: float) -> list[float]:
-    return [c0 + u * (c1 + u * c2) for c0, c1, c2 in rows]
-
-
-def horner_rows_3(rows: tuple[tuple[float, ...], ...], u: float) -> list[float]:
-    return [c0 + u * (c1 + u * (c2 + u * c3)) for c0, c1, c2, c3 in rows]
-
-
-HORNER = {1: horner_rows_1, 2: horner_rows_2, 3: horner_rows_3}  # unrolled for speed

@@ -8,12 +8,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from skilllang.fuzzy.bspline import (
-    HORNER,
-    basis_in_span_batch,
-    horner_rows,
-    span_polynomials,
-)
+from skilllang.fuzzy.bspline import basis_in_span_batch, horner_rows, span_polynomials
 
 MIN_RELATIVE_WIDTH = 1e-12  # narrowest knot interval, relative to the universe
 MAX_MAGNITUDE = 1e30  # |knot| bound (SI values): the widest width^5 stays a finite float
@@ -152,10 +147,10 @@ class Partition:
         return xc, min(j, len(self.inner) - 2)
 
     def basis_list(self, x: float) -> tuple[int, list[float]]:
-        """`basis` with a plain list of floats (the controller's fast path)."""
+        """`basis` with a plain list of floats: k Horner steps on the span's polynomials."""
         xc, j = self.span_of(x)
         u = (xc - self.inner[j]) * self._inv_h[j]
-        return j, HORNER.get(self.order - 1, horner_rows)(self._rows[j], u)
+        return j, horner_rows(self._rows[j], u)
 
     def basis(self, x: float) -> tuple[int, np.ndarray]:
         """(first_index, values[k]): the k non-zero basis functions at x are first..first+k-1."""
