@@ -122,7 +122,6 @@ def _option_key(opt: ast.PhaseOption) -> str:
 class _Input:
     var: P.InputVar
     partition: Partition
-    decl: ast.InputDecl
 
 
 @dataclass
@@ -381,7 +380,7 @@ class Compiler:
             return None
         unit = decl.lo.unit or ""
         var = P.InputVar(decl.name.text, got[0], tuple(t.text for t in term_names), unit)
-        return _Input(var, partition, decl)
+        return _Input(var, partition)
 
     def knot_partition(self, knots: ast.Knots, lo: float | None, hi: float | None, order: int,
                        dim: Dim, what: str) -> Partition | None:
@@ -472,16 +471,17 @@ class Compiler:
 
     # ---- controllers ---------------------------------------------------------------------
     def controller(self, decl: ast.ControllerDecl, inputs: dict[str, _Input | None],
-                   outputs: dict[str, P.OutputVar | None], input_names: set[str],
-                   declared: Declared | None = None) -> P.ControllerSpec | None:
-        """`declared`: the term and singleton names as written, so that the rules are still
+                   outputs: dict[str, P.OutputVar | None],
+                   declared: Declared) -> P.ControllerSpec | None:
+        """`inputs`, `outputs`: every declared variable (None where it has errors);
+        `declared`: the term and singleton names as written, so that the rules are still
         checked when a variable they use has errors of its own."""
         what = f"controller {decl.name.text}"
         ok = True
         out_name = decl.output.text
         swapped = [n.text for n in decl.inputs if n.text in outputs]
         if out_name not in outputs:
-            hint = " (it is an input)" if out_name in input_names else ""
+            hint = " (it is an input)" if out_name in inputs else ""
             hint = hint or did_you_mean(out_name, outputs)
             note = (f"the output comes first: 'controller {decl.name.text}: {swapped[0]} from "
                     f"{out_name}'" if hint == " (it is an input)" and len(swapped) == 1
@@ -499,7 +499,7 @@ class Compiler:
             self.error(decl.inputs[6].span, f"{what}: at most 6 inputs")
             ok = False
         out_var = outputs.get(out_name)
-        names = declared or Declared()
+        names = declared
         motion = out_var.motion if out_var is not None else names.motions.get(out_name)
         learning = self.learning(decl.learn, motion) if decl.learn else None
         # The rules are checked by name even when a variable they use has errors (its own
@@ -553,7 +553,7 @@ class Compiler:
     def rule_combos(self, rule: ast.Rule, decl: ast.ControllerDecl,
                     terms_of: Sequence[TermNames | None], out_name: str | None,
                     singletons: Sequence[str] | None, position: dict[str, int],
-                    expand: bool = True) -> list[tuple[int, ...]] | None:
+                    expand: bool) -> list[tuple[int, ...]] | None:
         """Basis-index tuples a rule covers; an input it does not mention means any core term,
         and a virtual term (`<lo>`) reaches marginal vertices. `terms_of[j]`: the term names of
         input j; None (names unknown) skips their check, as out_name None (an undefined output)
@@ -755,15 +755,15 @@ class Compiler:
                        label.text if label else ref.kind, where)
 
     # ---- phases and tasks ----------------------------------------------------------------
-    def phase(self, decl: ast.PhaseDecl, name: str, controllers: set[str]) -> P.Phase | None:
+    def phase(self, decl: ast.PhaseDecl, controllers: set[str]) -> P.Phase | None:
+        """The phase as written, named by its kind (the task renames it)."""
         kind = decl.kind.text
-        what = f"{kind}"
         allowed, needed = PHASE_SETTINGS[kind]
         ok = True
         arms: tuple[str, ...] = ()
         if decl.arm is None:
             if kind != "wait":
-                self.error(decl.kind.span, f"{what}: which arm?",
+                self.error(decl.kind.span, f"{kind}: which arm?",
                            f"write {kind} bolt_hand, {kind} nut_hand or {kind} both")
                 ok = False
         elif kind == "wait":  # a wait moves no arm; an arm named there would mean nothing
@@ -885,7 +885,7 @@ class Compiler:
                 guards.append(compiled)
         if not ok:
             return None
-        return P.Phase(kind, name, arms, using, desired_force, desired_torque,  # type: ignore[arg-type]
+        return P.Phase(kind, kind, arms, using, desired_force, desired_torque,  # type: ignore[arg-type]
                        params, tuple(guards), frame, self.source_span(decl.span))  # type: ignore[arg-type]
 
     def distinct_axes(self, decl: ast.PhaseDecl, using: tuple[str, ...]) -> bool:
@@ -945,7 +945,7 @@ class Compiler:
     def compiled_phase(self, decl: ast.PhaseDecl, controllers: set[str]) -> P.Phase | None:
         """The phase as written (named by its kind; the task renames it), compiled once."""
         if decl not in self.compiled:
-            self.compiled[decl] = self.phase(decl, decl.kind.text, controllers)
+            self.compiled[decl] = self.phase(decl, controllers)
         return self.compiled[decl]
 
     def do_step(self, do: ast.DoStep, table: SequenceTable, tasks: set[str]) -> bool:
@@ -981,12 +981,10 @@ class Compiler:
                 case ast.PhaseDecl():
                     self.compiled_phase(step, controllers)
 
-    def task(self, decl: ast.TaskDecl, controllers: set[str], table: SequenceTable | None = None,
-             skip: frozenset[ast.DoStep] = frozenset(),
-             tasks: set[str] | None = None) -> P.Task | None:
+    def task(self, decl: ast.TaskDecl, controllers: set[str], table: SequenceTable,
+             skip: frozenset[ast.DoStep], tasks: set[str]) -> P.Task | None:
         """`table`: the sequences a `do` may name; `skip`: the `do`s that close a cycle
-        (reported where they are written)."""
-        table = table or {}
+        (reported where they are written); `tasks`: every task's name."""
         terminate: list[P.Guard] = []
         ok = True
         for step in decl.steps:
@@ -996,7 +994,7 @@ class Compiler:
                 if g is not None:
                     terminate.append(g)
             elif isinstance(step, ast.DoStep):
-                ok &= self.do_step(step, table, tasks or set())
+                ok &= self.do_step(step, table, tasks)
         if not any(isinstance(s, ast.PhaseDecl | ast.DoStep) for s in decl.steps):
             self.error(decl.name.span, f"task {decl.name.text} has no subtasks")
             ok = False
@@ -1047,11 +1045,10 @@ class Compiler:
 
     # ---- curriculum ----------------------------------------------------------------------
     def stage(self, decl: ast.StageDecl, tasks: set[str],
-              specs: dict[str, ast.ControllerDecl],
-              table: SequenceTable | None = None) -> P.Stage | None:
+              specs: dict[str, ast.ControllerDecl], table: SequenceTable) -> P.Stage | None:
         ok = True
         if decl.task.text not in tasks:
-            if not self.not_a_sequence(decl.task, table or {}, f"stage {decl.name.text}",
+            if not self.not_a_sequence(decl.task, table, f"stage {decl.name.text}",
                                        "a stage practises"):
                 self.undefined(decl.task, "task", tasks, f"stage {decl.name.text}: ")
             ok = False
@@ -1137,7 +1134,7 @@ class Compiler:
         ctl_by_name = {d.name.text: d for d in reversed(ctl_decls)}
         specs: dict[str, P.ControllerSpec | None] = {}
         for d in ctl_decls:
-            spec = self.controller(d, inputs, outputs, set(inputs), declared)
+            spec = self.controller(d, inputs, outputs, declared)
             specs.setdefault(d.name.text, spec)
         self.output_of = {n: s.output for n, s in specs.items() if s is not None}
         # sequences first: each is checked once, where it is written, before tasks do it
