@@ -19,9 +19,6 @@ from skilllang.syntax.diagnostics import Diagnostics
 ARMS: tuple[str, ...] = ("bolt_hand", "nut_hand")
 AXES: tuple[str, ...] = ("x", "y", "z")  # sensor axes X, Y, Z = tool N, O, A
 
-Arm = Literal["bolt_hand", "nut_hand"]
-Axis = Literal["x", "y", "z"]
-
 
 @dataclass(frozen=True)
 class SourceSpan:
