@@ -25,6 +25,7 @@ from skilllang.compile.inline import SequenceTable, dos, sequence_table
 from skilllang.compile.program import NON_LEARNING_PHASES
 from skilllang.syntax import ast
 from skilllang.syntax.diagnostics import Diagnostic
+from skilllang.syntax.fmt import quantity, signal
 
 
 @dataclass(frozen=True)
@@ -176,7 +177,7 @@ class Linter:
 
     def stages(self, stages: Sequence[ast.StageDecl], tasks: dict[str, ast.TaskDecl],
                table: SequenceTable, active: set[str],
-               learns: dict[str, ast.LearnClause], declared: Sequence[str] = ()) -> None:
+               learns: dict[str, ast.LearnClause], declared: Sequence[str]) -> None:
         """A stage learning a controller its task never activates where controllers learn:
         the stage teaches it nothing (and may still halve its rate). A stage that repeats
         until settled and learns nothing: nothing lowers its error."""
@@ -208,7 +209,6 @@ class Linter:
                           f"{task.name.text} {where}", "so this stage teaches it nothing"
                           + (", yet counts toward halving its rate" if halves else ""))
 
-
     def endless(self, tasks: Sequence[ast.TaskDecl], table: SequenceTable) -> None:
         """A subtask that only an `until` guard (or the task's `terminate on`) can end well:
         without one it runs on until a fail guard, its time-out or the cell's safety limit
@@ -229,7 +229,6 @@ class Linter:
                 "bolt_hand")
             self.warn(phase.kind, f"{kind} has no 'until' guard, so it can only end by failing",
                       UNTIL_ENDS[kind].format(arm=arm))
-
 
     def learning(self, ctls: Sequence[ast.ControllerDecl]) -> None:
         """A rule b without its anti-drift gain: gamma 0 (the default) is rule a."""
@@ -282,11 +281,9 @@ def constant_truth(cond: ast.Threshold) -> bool | None:
 
 
 def written(cond: ast.Threshold) -> str:
-    """The condition as written: `|force(bolt_hand, x)| < -2 N`."""
-    sig = cond.signal
-    text = sig.name.text + (f"({', '.join(a.text for a in sig.args)})" if sig.args else "")
-    value = cond.value.text + (f" {cond.value.unit}" if cond.value.unit else "")
-    return f"{'|' + text + '|' if cond.absolute else text} {cond.op} {value}"
+    """The condition as written, without its `for`: `|force(bolt_hand, x)| < -2 N`."""
+    text = signal(cond.signal)
+    return f"{'|' + text + '|' if cond.absolute else text} {cond.op} {quantity(cond.value)}"
 
 
 def conditions(steps: Iterable[ast.Step]) -> Iterator[ast.Cond]:
