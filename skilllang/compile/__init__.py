@@ -9,6 +9,7 @@ from skilllang.compile.compiler import compile_ast, content_hash
 from skilllang.compile.program import Program
 from skilllang.syntax import parse
 from skilllang.syntax.diagnostics import Diagnostic, SkillErrors
+from skilllang.syntax.parser import decode
 
 __all__ = ["Program", "SkillErrors", "compile_file", "compile_source", "content_hash",
            "read_source"]
@@ -16,8 +17,6 @@ __all__ = ["Program", "SkillErrors", "compile_file", "compile_source", "content_
 
 def read_source(path: str | os.PathLike[str]) -> str:
     """The text of a skill file; an unreadable or non-UTF-8 file raises SkillErrors."""
-    from skilllang.syntax.parser import decode
-
     shown = str(path)
     try:
         data = Path(path).read_bytes()
