@@ -271,9 +271,7 @@ def _keyword_taken(text: str, before: tuple[str, int, int] | None,
         return None  # not the first word of its line, or a plain name
     start = _offset(text, line, column)
     accepts = _accepts_before(text, start, parser)
-    keyword = word.upper() if word.upper() in ast.RULE_KEYWORDS else word
-    terminal = next((t.name for t in parser.terminals if isinstance(t.pattern, PatternStr)
-                     and t.pattern.value == keyword), keyword)
+    terminal = _terminal_of(word.upper() if word.upper() in ast.RULE_KEYWORDS else word, parser)
     wanted = [w for w in ("NAME", "UNIT") if accepts and w in accepts]
     if not wanted or terminal in (accepts or ()):
         return None  # the keyword was read as itself
@@ -396,73 +394,85 @@ def _token_text(tok: Token) -> str:
 
 
 def _syntax_diagnostic(err: UnexpectedInput, path: str, parser: Lark) -> Diagnostic:
-    line, column = max(err.line, 1), max(err.column, 1)
+    text = err.__dict__.get("_source_text", "")
     if isinstance(err, UnexpectedCharacters):
-        char = err.char
-        shown = repr(char) if char.isprintable() else f"U+{ord(char):04X}"
-        accepts = _accepts_before(err.__dict__.get("_source_text", ""), err.pos_in_stream,
-                                  parser)
-        if accepts is None:  # fall back on the lexer's view (it always includes NAME)
-            accepts = set(err.allowed or ()) - ({"NAME"} if len(err.allowed or ()) > 1 else set())
-        note = expected_words(accepts, parser)
-        if not char.isascii() and ("a" + char).isidentifier():  # `Förce`, `µm`
-            note = f"names and units are ASCII (letters, digits, '_'): {shown} cannot be in one"
-        if char in LOOKALIKES:  # pasted from typeset text: `−10 N`, `N·m`
-            note = f"{shown} (U+{ord(char):04X}) is not ASCII: write {LOOKALIKES[char]!r}"
-        return Diagnostic(path, line, column, f"unexpected character {shown}", note)
+        return _unexpected_character(err, text, path, parser)
     if isinstance(err, UnexpectedToken):
-        tok = err.token
-        if tok.type == "$END":
-            lines = err.__dict__.get("_source_lines") or []
-            line, column = max(len(lines), 1), (len(lines[-1]) + 1 if lines else 1)
-            message = "unexpected end of file"
-        # `accepts` simulates the pending reductions, so it is exact where `expected` is not
-        accepts = getattr(err, "accepts", None) or err.expected
-        note = expected_words(accepts, parser)
-        before = _word_before(err.__dict__.get("_source_text", ""), tok)
-        if before is not None and before[0].lower() in ABSENT:
-            # `IS very Neg` reads `very` as the term; the mistake is the hedge before `Neg`
-            word, line, column = before
-            return Diagnostic(path, line, column, f"unexpected '{word}'", ABSENT[word.lower()])
-        text = err.__dict__.get("_source_text", "")
-        dangling = _dangling_and(text, before)
-        if dangling is not None:
-            return Diagnostic(path, *dangling, "the condition after 'and' is missing",
-                              "write the condition after 'and', or remove the 'and'")
-        if tok.type != "$END":
-            message = f"unexpected {_token_text(tok)}{_near_keyword(str(tok), accepts, parser)}"
-            note = ABSENT.get(str(tok).lower(), note)
-            if str(tok).lower() == "or" and _first_word(text, tok.line or 0) in GUARD_WORDS:
-                message = "unexpected 'or'"
-                note = ("a guard has no 'or': write each alternative as a guard of its own "
-                        "(two 'until' lines end the phase on either)")
-            swallowed = _keyword_name_before(text, before)
-            # the line before is unfinished and took a keyword of this one for a name; unless
-            # it ends with a name declared like a rule keyword (`Is = 0 mm`), which is that
-            unfinished = (None if swallowed is not None and _declared(text, swallowed)
-                          else _comma_before(text, tok, parser) or _short_rule(text, tok, parser))
-            if unfinished is None and swallowed is None:
-                unfinished = (_keyword_taken(text, before, parser)
-                              or _line_ends_early(text, tok, accepts, parser))
-            if unfinished is not None:
-                return dataclasses.replace(unfinished, path=path)
-            if swallowed is not None:
-                note = (f"'{before[0]}' was read as a name of the line before, which ends with "
-                        f"'{swallowed}': a term or singleton named like a rule keyword (If, "
-                        "And, Then, Is) must be renamed")
-            axis = _axis_read_as_unit(err.__dict__.get("_source_text", ""), tok)
-            if axis is not None:
-                number, name = axis
-                note = (f"'{name}' was read as the unit of {number}: a unit is missing after "
-                        f"{number}, or a comma before {name} (e.g. 'by x {number} mm, {name} "
-                        f"{tok} mm')")
-            else:
-                note = _misplaced_value(text, tok, accepts, parser) or note
-        return Diagnostic(path, line, column, message, note)
+        return _unexpected_token(err, text, path, parser)
+    line, column = max(err.line, 1), max(err.column, 1)
     if isinstance(err, UnexpectedEOF):
         return Diagnostic(path, line, column, "unexpected end of file",
                           expected_words(set(err.expected), parser))
     return Diagnostic(path, line, column, "syntax error")
+
+
+def _unexpected_character(err: UnexpectedCharacters, text: str, path: str,
+                          parser: Lark) -> Diagnostic:
+    """A character no token starts with; non-ASCII letters and typeset look-alikes say so."""
+    char = err.char
+    shown = repr(char) if char.isprintable() else f"U+{ord(char):04X}"
+    accepts = _accepts_before(text, err.pos_in_stream, parser)
+    if accepts is None:  # fall back on the lexer's view (it always includes NAME)
+        accepts = set(err.allowed or ()) - ({"NAME"} if len(err.allowed or ()) > 1 else set())
+    note = expected_words(accepts, parser)
+    if not char.isascii() and ("a" + char).isidentifier():  # `Förce`, `µm`
+        note = f"names and units are ASCII (letters, digits, '_'): {shown} cannot be in one"
+    if char in LOOKALIKES:  # pasted from typeset text: `−10 N`, `N·m`
+        note = f"{shown} (U+{ord(char):04X}) is not ASCII: write {LOOKALIKES[char]!r}"
+    return Diagnostic(path, max(err.line, 1), max(err.column, 1),
+                      f"unexpected character {shown}", note)
+
+
+def _unexpected_token(err: UnexpectedToken, text: str, path: str, parser: Lark) -> Diagnostic:
+    """A token the grammar does not take there. The parser trips where the mistake shows, which
+    is often a line after it: the checks below put the caret at the mistake itself."""
+    tok = err.token
+    line, column = max(err.line, 1), max(err.column, 1)
+    # `accepts` simulates the pending reductions, so it is exact where `expected` is not
+    accepts = getattr(err, "accepts", None) or err.expected
+    note = expected_words(accepts, parser)
+    before = _word_before(text, tok)
+    if before is not None and before[0].lower() in ABSENT:
+        # `IS very Neg` reads `very` as the term; the mistake is the hedge before `Neg`
+        word, line, column = before
+        return Diagnostic(path, line, column, f"unexpected '{word}'", ABSENT[word.lower()])
+    dangling = _dangling_and(text, before)
+    if dangling is not None:
+        return Diagnostic(path, *dangling, "the condition after 'and' is missing",
+                          "write the condition after 'and', or remove the 'and'")
+    if tok.type == "$END":
+        lines = err.__dict__.get("_source_lines") or []
+        line, column = max(len(lines), 1), (len(lines[-1]) + 1 if lines else 1)
+        return Diagnostic(path, line, column, "unexpected end of file", note)
+    message = f"unexpected {_token_text(tok)}{_near_keyword(str(tok), accepts, parser)}"
+    note = ABSENT.get(str(tok).lower(), note)
+    if str(tok).lower() == "or" and _first_word(text, tok.line or 0) in GUARD_WORDS:
+        message = "unexpected 'or'"
+        note = ("a guard has no 'or': write each alternative as a guard of its own "
+                "(two 'until' lines end the phase on either)")
+    swallowed = _keyword_name_before(text, before)
+    # the line before is unfinished and took a keyword of this one for a name; unless it ends
+    # with a name declared like a rule keyword (`Is = 0 mm`), which is that
+    unfinished = (None if swallowed is not None and _declared(text, swallowed)
+                  else _comma_before(text, tok, parser) or _short_rule(text, tok, parser))
+    if unfinished is None and swallowed is None:
+        unfinished = (_keyword_taken(text, before, parser)
+                      or _line_ends_early(text, tok, accepts, parser))
+    if unfinished is not None:
+        return dataclasses.replace(unfinished, path=path)
+    if swallowed is not None:
+        note = (f"'{before[0]}' was read as a name of the line before, which ends with "
+                f"'{swallowed}': a term or singleton named like a rule keyword (If, "
+                "And, Then, Is) must be renamed")
+    axis = _axis_read_as_unit(text, tok)
+    if axis is not None:
+        number, name = axis
+        note = (f"'{name}' was read as the unit of {number}: a unit is missing after "
+                f"{number}, or a comma before {name} (e.g. 'by x {number} mm, {name} "
+                f"{tok} mm')")
+    else:
+        note = _misplaced_value(text, tok, accepts, parser) or note
+    return Diagnostic(path, line, column, message, note)
 
 
 def decode(data: bytes, path: str) -> str:
