@@ -15,6 +15,7 @@ import json
 import statistics
 import sys
 import time
+from collections.abc import Callable
 
 import numpy as np
 import pybullet as pb
@@ -78,7 +79,7 @@ def record_commands(cell: PyBulletCell, cycles: int,
     stream: list[tuple[str, tuple, dict]] = []
     real = {n: getattr(pb, n) for n in names}
 
-    def recorder(name: str):
+    def recorder(name: str) -> Callable[..., object]:
         def call(*args: object, **kwargs: object) -> object:
             stream.append((name, args, kwargs))
             return real[name](*args, **kwargs)

@@ -20,21 +20,23 @@ import statistics
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import pybullet as pb
 
-from skilllang.cell import PyBulletCell, load_scenario
-from skilllang.compile import compile_file
+from skilllang.cell import PyBulletCell, Scenario, load_scenario
+from skilllang.compile import Program, compile_file
 from skilllang.record import Recorder
-from skilllang.runtime import RunOptions, fuzzy_laws, run_program
+from skilllang.runtime import RunOptions, RunResult, fuzzy_laws, run_program
 
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def timed(spent: dict[str, float], key: str, fn):
+def timed(spent: dict[str, float], key: str, fn: Callable[..., Any]) -> Callable[..., Any]:
     """`fn` wrapped so that its wall time adds to spent[key] (a perf_counter pair per call)."""
-    def wrapper(*args, **kwargs):
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
         t = time.perf_counter()
         try:
             return fn(*args, **kwargs)
@@ -43,8 +45,8 @@ def timed(spent: dict[str, float], key: str, fn):
     return wrapper
 
 
-def timed_run(program, scenario, seed: int, record: Path | None,
-              spent: dict[str, float] | None = None) -> tuple[float, object]:
+def timed_run(program: Program, scenario: Scenario, seed: int, record: Path | None,
+              spent: dict[str, float] | None = None) -> tuple[float, RunResult]:
     """Wall time of run_program (the interpreter loop, resets included) and its result. With
     `spent`, the time inside Cell.step and in the recording (poses and logging) is added up."""
     cell = PyBulletCell()
@@ -69,7 +71,7 @@ def timed_run(program, scenario, seed: int, record: Path | None,
     return wall, result
 
 
-def bare_loop(scenario, seed: int, physics_steps: int) -> float:
+def bare_loop(scenario: Scenario, seed: int, physics_steps: int) -> float:
     """Wall time of `physics_steps` bare stepSimulation calls on the same, freshly reset scene."""
     cell = PyBulletCell()
     try:
@@ -83,7 +85,7 @@ def bare_loop(scenario, seed: int, physics_steps: int) -> float:
         cell.close()
 
 
-def cell_loop(scenario, seed: int, cycles: int) -> float:
+def cell_loop(scenario: Scenario, seed: int, cycles: int) -> float:
     """Wall time of the cell alone: `cycles` Cell.step calls with no commands."""
     cell = PyBulletCell()
     try:
