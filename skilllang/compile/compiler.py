@@ -239,6 +239,15 @@ class Compiler:
             return None
         return value
 
+    def positive(self, q: ast.Quantity, dim: Dim, what: str, message: str,
+                 note: str = "") -> float | None:
+        """`si` of a quantity that must be above zero; None (and `message` at it) if not."""
+        value = self.si(q, [dim], what)
+        if value is not None and not value > 0.0:
+            self.error(q.span, message, note)
+            return None
+        return value
+
     def count(self, c: ast.Count, what: str, lo: int, hi: int = MAX_COUNT) -> int | None:
         """A whole number in [lo, hi]; one too large for a float (1e400) is out of range, not
         a fraction."""
@@ -805,22 +814,14 @@ class Compiler:
         for opt in given.values():
             match opt:
                 case ast.Setting(key="speed"):
-                    if kind in ANGULAR_PHASES:
-                        v = self.si(opt.value, [ANGULAR_SPEED], f"{kind} speed")
-                        key = "angular_speed"
-                    else:
-                        v = self.si(opt.value, [SPEED], f"{kind} speed")
-                        key = "speed"
-                    if v is not None and v <= 0:
-                        self.error(opt.value.span, f"{kind}: the speed must be positive")
-                        v = None
-                    ok &= self._put(params, key, v)
+                    angular = kind in ANGULAR_PHASES
+                    v = self.positive(opt.value, ANGULAR_SPEED if angular else SPEED,
+                                      f"{kind} speed", f"{kind}: the speed must be positive")
+                    ok &= self._put(params, "angular_speed" if angular else "speed", v)
                 case ast.Setting(key="radius" | "pitch"):
                     what = "thread" if kind == "screw_in" else "spiral"
-                    v = self.si(opt.value, [LENGTH], f"{what} {opt.key}")
-                    if v is not None and v <= 0:
-                        self.error(opt.value.span, f"{what} {opt.key} must be positive")
-                        v = None
+                    v = self.positive(opt.value, LENGTH, f"{what} {opt.key}",
+                                      f"{what} {opt.key} must be positive")
                     ok &= self._put(params, opt.key, v)
                 case ast.Setting(key="for"):
                     v = self.si(opt.value, [TIME], f"{kind} duration")
@@ -857,18 +858,14 @@ class Compiler:
                 case ast.By():
                     ok &= self.offsets(opt, kind, params)
                 case ast.Regrasp():
-                    m = self.si(opt.margin, [ANGLE], "regrasp margin")
-                    if m is not None and not m > 0.0:
-                        self.error(opt.margin.span, "the regrasp margin must be positive",
-                                   "the wrist opens this far before its limit")
-                        m = None
+                    m = self.positive(opt.margin, ANGLE, "regrasp margin",
+                                      "the regrasp margin must be positive",
+                                      "the wrist opens this far before its limit")
                     ok &= self._put(params, "regrasp_margin", m)
                     if opt.back is not None:
-                        b = self.si(opt.back, [ANGLE], "regrasp back")
-                        if b is not None and not b > 0.0:
-                            self.error(opt.back.span, "the regrasp back turn must be positive",
-                                       "the open hand turns back by this angle")
-                            b = None
+                        b = self.positive(opt.back, ANGLE, "regrasp back",
+                                          "the regrasp back turn must be positive",
+                                          "the open hand turns back by this angle")
                         ok &= self._put(params, "regrasp_back", b)
                 case ast.Frame():
                     if opt.name.text not in ("tool", "world"):
