@@ -134,6 +134,21 @@ class Declared:
     # input -> virtual terms per end, from its order as written (None: the order is invalid)
     n_virtual: dict[str, int | None] = field(default_factory=dict)
 
+    @classmethod
+    def of(cls, inputs: Sequence[ast.InputDecl], outputs: Sequence[ast.OutputDecl]) -> Declared:
+        """The names as written; of two declarations of one name the first counts."""
+        declared = cls()
+        for d in inputs:
+            named = [o for o in d.options if isinstance(o, ast.Terms)]
+            if named:  # a second 'terms' is an error of its own; the first one counts
+                declared.terms.setdefault(d.name.text, tuple(t.text for t in named[0].names))
+            declared.n_virtual.setdefault(d.name.text, declared_n_virtual(d))
+        for d in outputs:
+            declared.singletons.setdefault(d.name.text, tuple(s.name.text for s in d.singletons))
+            if d.motion.kind.text in ("translate", "rotate"):
+                declared.motions.setdefault(d.name.text, d.motion.kind.text)
+        return declared
+
 
 @dataclass(frozen=True)
 class TermNames:
@@ -1076,6 +1091,24 @@ class Compiler:
                        settle=decl.settle is not None)
 
     # ---- the file ------------------------------------------------------------------------
+    def index_names(self, ins: Sequence[ast.InputDecl], outs: Sequence[ast.OutputDecl],
+                    ctls: Sequence[ast.ControllerDecl], tasks: Sequence[ast.TaskDecl],
+                    seqs: Sequence[ast.SequenceDecl]) -> None:
+        """Fill `kinds`, `owners` and `users`, for the hint when a name is used as another
+        kind of thing. A name declared as two kinds counts as the later kind of this order:
+        sequence, task, controller, output, input (wherever each is written)."""
+        for kind, decls in (("sequence", seqs), ("task", tasks), ("controller", ctls),
+                            ("output", outs), ("input", ins)):
+            self.kinds.update((d.name.text, kind) for d in decls)
+        for d in outs:
+            for sing in d.singletons:
+                self.owners.setdefault(sing.name.text, []).append(d.name.text)
+        for d in ctls:
+            for used in (d.output, *d.inputs):
+                users = self.users.setdefault(used.text, [])
+                if d.name.text not in users:
+                    users.append(d.name.text)
+
     def program(self) -> P.Program | None:
         heads: dict[str, list[ast.NameDecl]] = {"skill": [], "scenario": [], "main": []}
         for it in self.file.of(ast.NameDecl):
@@ -1098,18 +1131,7 @@ class Compiler:
         self.name_clashes(task_decls, sequence_decls)
         self.unique([s.name for s in stages], "stage")
 
-        for kind, decls in (("sequence", sequence_decls), ("task", task_decls),
-                            ("controller", ctl_decls), ("output", out_decls),
-                            ("input", in_decls)):  # the first declared wins a clash
-            self.kinds.update((d.name.text, kind) for d in decls)
-        for d in out_decls:
-            for sing in d.singletons:
-                self.owners.setdefault(sing.name.text, []).append(d.name.text)
-        for d in ctl_decls:
-            for used in (d.output, *d.inputs):
-                users = self.users.setdefault(used.text, [])
-                if d.name.text not in users:
-                    users.append(d.name.text)
+        self.index_names(in_decls, out_decls, ctl_decls, task_decls, sequence_decls)
 
         inputs: dict[str, _Input | None] = {}
         for d in in_decls:
@@ -1118,16 +1140,7 @@ class Compiler:
         outputs: dict[str, P.OutputVar | None] = {}
         for d in out_decls:
             outputs.setdefault(d.name.text, self.output(d))
-        declared = Declared()  # names as written, the first declaration wins
-        for d in in_decls:
-            named = [o for o in d.options if isinstance(o, ast.Terms)]
-            if named:  # a second 'terms' is an error of its own; the first one counts
-                declared.terms.setdefault(d.name.text, tuple(t.text for t in named[0].names))
-            declared.n_virtual.setdefault(d.name.text, declared_n_virtual(d))
-        for d in out_decls:
-            declared.singletons.setdefault(d.name.text, tuple(s.name.text for s in d.singletons))
-            if d.motion.kind.text in ("translate", "rotate"):
-                declared.motions.setdefault(d.name.text, d.motion.kind.text)
+        declared = Declared.of(in_decls, out_decls)
         ctl_by_name = {d.name.text: d for d in reversed(ctl_decls)}
         specs: dict[str, P.ControllerSpec | None] = {}
         for d in ctl_decls:
