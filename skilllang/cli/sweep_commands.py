@@ -105,7 +105,7 @@ def recording_for(args: argparse.Namespace, seed: int) -> Path | None:
 
 
 def _sweep(args: argparse.Namespace) -> int:
-    from skilllang.runtime import fuzzy_laws
+    from skilllang.runtime import fuzzy_laws, step_summaries
 
     program = load_program(args.skill)
     scenario = load_scene(args.scenario, program, args.settings)
@@ -271,24 +271,11 @@ def _fmt3(values: dict[str, float]) -> str:
     return " ".join(f"{values[a]:6.2f}" for a in "xyz")
 
 
-def step_summaries(results: list[Any]) -> list[dict[str, Any]]:
-    """Each practice step over the seeds that ran it (the learning curve of a sweep): how many
-    succeeded, and the mean and worst of their RMS force errors per axis."""
-    out: list[dict[str, Any]] = []
-    for k in range(max((len(r.practice) for r in results), default=0)):
-        docs = [r.practice[k].to_dict() for r in results if len(r.practice) > k]
-        rms = [d["rms_force_error_n"] for d in docs]
-        out.append({
-            "index": k, "stage": docs[0]["stage"], "seeds": len(docs),
-            "succeeded": sum(bool(d["success"]) for d in docs),
-            "mean_rms_force_error_n": {a: sum(x[a] for x in rms) / len(rms) for a in "xyz"},
-            "worst_rms_force_error_n": {a: max(x[a] for x in rms) for a in "xyz"},
-        })
-    return out
-
-
 def sweep_table(skill: str, scenario: str, results: list[Any]) -> str:
-    """One row per seed (its last practice step), the causes of failures, the success rate."""
+    """One row per seed (its last practice step), the causes of failures, every practice step
+    over the seeds (with more than one), the success rate."""
+    from skilllang.runtime import step_summaries
+
     head = (f"{'seed':>6} {'ok':<3} {'steps':>5} {'sim s':>7} {'regr':>4}  "
             f"{'RMS err x/y/z N':^20}  {'peak err x/y/z N':^20}")
     lines = [f"{skill} on {scenario}, {len(results)} seed{'' if len(results) == 1 else 's'}: "

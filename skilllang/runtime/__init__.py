@@ -19,7 +19,13 @@ from skilllang.runtime.laws import (
     pid_laws,
 )
 from skilllang.runtime.plan import PlannedStep, practice_plan
-from skilllang.runtime.summary import ForceStats, PracticeResult, RunResult, summary_table
+from skilllang.runtime.summary import (
+    ForceStats,
+    PracticeResult,
+    RunResult,
+    step_summaries,
+    summary_table,
+)
 
 __all__ = [
     "ControlLaw",
@@ -41,5 +47,6 @@ __all__ = [
     "pid_laws",
     "practice_plan",
     "run_program",
+    "step_summaries",
     "summary_table",
 ]

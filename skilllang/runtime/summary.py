@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -205,3 +205,19 @@ def side_by_side(left: str, right: str, gap: int = 4, columns: int | None = None
     a += [""] * (n - len(a))
     b += [""] * (n - len(b))
     return "\n".join(f"{x:<{width}}{' ' * gap}{y}".rstrip() for x, y in zip(a, b, strict=True))
+
+
+def step_summaries(results: Sequence[RunResult]) -> list[dict[str, Any]]:
+    """Each practice step over the seeds that ran it (the learning curve of a sweep): how many
+    succeeded, and the mean and worst of their RMS force errors per axis."""
+    out: list[dict[str, Any]] = []
+    for k in range(max((len(r.practice) for r in results), default=0)):
+        docs = [r.practice[k].to_dict() for r in results if len(r.practice) > k]
+        rms = [d["rms_force_error_n"] for d in docs]
+        out.append({
+            "index": k, "stage": docs[0]["stage"], "seeds": len(docs),
+            "succeeded": sum(bool(d["success"]) for d in docs),
+            "mean_rms_force_error_n": {a: sum(x[a] for x in rms) / len(rms) for a in "xyz"},
+            "worst_rms_force_error_n": {a: max(x[a] for x in rms) for a in "xyz"},
+        })
+    return out
