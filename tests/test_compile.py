@@ -586,7 +586,8 @@ def test_an_and_guard_compiles_to_one_guard_carrying_its_parts() -> None:
         ("threshold", "abs<", pytest.approx(0.1), pytest.approx(0.1))
     assert (late.kind, late.value) == ("timeout", 2.0)
     assert {(p.outcome, p.label) for p in contact.parts()} == {("done", "contact")}
-    assert describe_guard(contact) == ("force.bolt_hand.z < -2 N and torque.bolt_hand.z abs< "
+    # as the skill writes it
+    assert describe_guard(contact) == ("force(bolt_hand, z) < -2 N and |torque(bolt_hand, z)| < "
                                        "0.1 N*m for 0.1 s and time-out 2 s")
     # a guard without parts digests as before (saved vertex files keep their hash)
     plain = compile_source(BASE, "t.skill").tasks["screw"].phases[0].guards[0]

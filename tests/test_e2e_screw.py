@@ -282,7 +282,7 @@ def test_a_bolt_that_jams_early_is_a_failure_not_a_seating() -> None:
     assert not step.success
     thread_in = f"phase 'screw_in' (screw_in at {SCREW}:{line_of(SCREW_TEXT, '    screw_in ')}:5)"
     assert step.cause is not None and f"{thread_in}: fail guard 'jammed'" in step.cause \
-        and "impulse torque.bolt_hand.z" in step.cause, step.cause
+        and "impulse torque(bolt_hand, z) < -0.25 N*m" in step.cause, step.cause
     assert truth["thread.state_code"] == STATE_CODE["jammed"]
     assert truth["thread.engaged_turns"] < 2.0  # far from the 5.5 turns of a seated bolt
 

@@ -169,8 +169,8 @@ task t
 main t
 """)
     events = [e.message for e in result.practice[0].events]
-    assert any(m.endswith("travel.bolt_hand > 2 mm") for m in events), events
-    assert result.cause.endswith("fail guard 'no_notch' fired (rotation.bolt_hand abs> 40 deg)"
+    assert any(m.endswith("travel(bolt_hand) > 2 mm") for m in events), events
+    assert result.cause.endswith("fail guard 'no_notch' fired (|rotation(bolt_hand)| > 40 deg)"
                                  ), result.cause
 
 

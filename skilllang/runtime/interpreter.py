@@ -813,14 +813,14 @@ def counterpart_hand(arm: str, states: dict[str, ArmState]) -> ArmState | None:
 
 
 def describe_guard(g: Guard) -> str:
-    """A short human text of a guard, e.g. `impulse torque.bolt_hand.z abs> 0.3 in 0.1 s`;
-    `and` parts joined by ` and `."""
+    """A guard as the skill writes it, e.g. `impulse |torque(bolt_hand, z)| > 0.3 N*m within
+    0.1 s`, `and` parts joined by ` and `; a time-out as `time-out 10 s`."""
     return " and ".join(_describe_condition(part) for part in g.parts())
 
 
 # Each signal's unit as the language writes it (docs/language.md): lengths and angles are SI
 # (m, rad) in the Program, so a guard's text shows them as written,
-# `rotation.bolt_hand abs> 400 deg`, not 6.98132; forces and torques keep their unit too.
+# `|rotation(bolt_hand)| > 400 deg`, not 6.98132; forces and torques keep their unit too.
 _SHOWN_IN = {"travel": (1e3, "mm"), "drift": (1e3, "mm"), "distance": (1e3, "mm"),
              "rotation": (180.0 / math.pi, "deg"), "wrist_angle": (180.0 / math.pi, "deg"),
              "force": (1.0, "N"), "force_error": (1.0, "N"),
@@ -830,13 +830,16 @@ _SHOWN_IN = {"travel": (1e3, "mm"), "drift": (1e3, "mm"), "distance": (1e3, "mm"
 def _describe_condition(g: Guard) -> str:
     if g.kind == "timeout":
         return f"time-out {g.value:g} s"
-    sig = g.signal.label() if g.signal is not None else "?"
+    sig = g.signal.written() if g.signal is not None else "?"
     scale, unit = _SHOWN_IN.get(g.signal.kind, (1.0, "")) if g.signal is not None else (1.0, "")
     value = f"{g.value * scale:.6g}{' ' + unit if unit else ''}"
+    op = g.op
+    if op.startswith("abs"):  # `|force(bolt_hand, x)| > 2 N`, as it is written
+        sig, op = f"|{sig}|", op[3:]
     if g.kind == "impulse":
-        return f"impulse {sig} {g.op} {value} within {g.window:g} s"
+        return f"impulse {sig} {op} {value} within {g.window:g} s"
     held = f" for {g.window:g} s" if g.window > 0.0 else ""
-    return f"{sig} {g.op} {value}{held}"
+    return f"{sig} {op} {value}{held}"
 
 
 def run_program(
