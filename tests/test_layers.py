@@ -73,3 +73,12 @@ def test_the_language_layers_know_no_simulator_and_no_recording(package: str,
 def test_the_runtime_and_the_recording_import_without_pybullet() -> None:
     got = loaded(["skilllang.runtime", "skilllang.record"], ["pybullet", "pybullet_data"])
     assert "skilllang.cell.pybullet_cell" not in got["skilllang"]
+
+
+def test_the_interpreter_runs_without_rerun() -> None:
+    # it builds the recorder's frames, whose module needs numpy only: a run that records
+    # nothing does not need Rerun or pyarrow installed
+    got = loaded(["skilllang.runtime"], SIMULATOR_AND_RECORDING)
+    assert not {"rerun", "rerun_bindings", "pyarrow", "pybullet"} & set(got["third_party"])
+    assert "skilllang.record.frames" in got["skilllang"]
+    assert "skilllang.record.recorder" not in got["skilllang"]
