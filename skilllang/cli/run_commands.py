@@ -293,9 +293,10 @@ def c_output_to(fd: int, streams: tuple[int, ...] = (1,)) -> Any:
 def new_cell(gui: bool = False) -> Any:
     """A PyBulletCell. PyBullet's import banner ('pybullet build time: ...') goes nowhere; what
     it prints while connecting (the GUI's messages) goes to stderr."""
-    if "pybullet" not in sys.modules:
+    if "skilllang.cell.pybullet_cell" not in sys.modules:
         with open(os.devnull, "w") as devnull, c_output_to(devnull.fileno(), (1, 2)):
-            import pybullet  # noqa: F401  (prints the banner once, on import)
+            # its PyBullet prints the banner once, on import
+            import skilllang.cell.pybullet_cell  # noqa: F401
     with c_output_to(2):
         from skilllang.cell import PyBulletCell
 
