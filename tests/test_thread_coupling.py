@@ -307,6 +307,17 @@ def test_counterclockwise_unscrews(rig):
     assert rig.coupling.state == "on_start"  # out of the thread, back on its start
 
 
+def test_a_bolt_pulled_out_without_turning_leaves_the_thread(rig):
+    # The thread is a spring of k_axial along the helix: pulled back far enough the tip left the
+    # hole while the state stayed engaged, and the 'thread' pulled it back from outside.
+    notch_and_engage(rig)
+    rig.push = -30.0  # N, pulling out, not turning (k_axial x the tip's 6 mm under the top: 18 N)
+    rig.step(int(0.5 / rig.dt))
+    assert rig.coupling.state in ("on_start", "free")
+    assert rig.log[-1]["depth"] < -rig.coupling.geometry.top  # above the thread's top
+    assert abs(rig.log[-1]["axial_force"]) < 1.0  # nothing holds it any more
+
+
 @pytest.mark.parametrize("gravity", [(0.0, 0.0, -G), (-G, 0.0, 0.0)], ids=["along", "across"])
 def test_released_bolt_stays_put(gravity):
     rig = Rig(gravity=gravity)  # gravity along the hole axis, or across it (a horizontal bolt)

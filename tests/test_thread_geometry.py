@@ -206,6 +206,10 @@ def test_state_machine_entry_engage_seat_and_back():
     # unscrewed back to the start flank
     assert next_state(g, p, "engaged", 0.0, pz=g.top - g.pitch, theta_prev=math.tau,
                       theta=math.tau - 0.01, **kw)[0] == "on_start"
+    # pulled straight out above the thread's top: out of the thread, whatever the angle
+    for state in ("engaged", "jammed", "seated"):
+        assert next_state(g, p, state, 0.0, pz=g.top + 1e-4, theta_prev=3 * math.tau,
+                          theta=3 * math.tau, **kw)[0] == "on_start"
     with pytest.raises(ValueError, match="unknown thread state"):
         next_state(g, p, "stuck", 0.0, pz=0.0, theta_prev=0.0, theta=0.0, **kw)
 

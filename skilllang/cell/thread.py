@@ -367,6 +367,9 @@ def next_state(
             jam = tilt > params.tilt_jam
             return ("jammed" if jam else "engaged"), theta_e
         return "on_start", theta_e
+    if state in _IN_THREAD and pz > g.top:
+        # pulled out above the thread's top (over a pitch off its helix): no flank holds it
+        return "on_start", theta_e
     if state == "engaged":
         if theta < theta_e + TWO_PI:
             return "on_start", theta_e  # unscrewed back onto the start flank
