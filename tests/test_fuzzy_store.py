@@ -214,3 +214,14 @@ def test_a_vertex_file_with_a_byte_order_mark_is_read(tmp_path):
     save_vertices(path, HASH, sample())
     path.write_bytes(b"\xef\xbb\xbf" + path.read_bytes())
     assert load_vertices(path, HASH).keys() == sample().keys()
+
+
+
+def test_deeply_nested_json_is_corrupt_not_an_internal_error(tmp_path):
+    """`[[[[...` 100 000 deep made json.loads raise RecursionError, which `run --load` reported
+    as an internal error and `export` as a traceback."""
+    path = tmp_path / "deep.json"
+    path.write_text("[" * 100_000)
+    with pytest.raises(VertexFileError,
+                       match=r"deep.json: corrupt vertex file \(nested too deeply\)"):
+        load_vertices(path, HASH)

@@ -110,6 +110,8 @@ def read_vertex_file(path: str | os.PathLike[str]) -> dict:
     except json.JSONDecodeError as err:
         raise VertexFileError(f"{target}: corrupt vertex file (invalid JSON at line "
                               f"{err.lineno}, column {err.colno})") from None
+    except RecursionError:  # `[[[[...` nested deeper than the parser's stack allows
+        raise VertexFileError(f"{target}: corrupt vertex file (nested too deeply)") from None
     if not isinstance(doc, dict) or doc.get("format") != FORMAT:
         raise VertexFileError(f"{target}: not a skilllang vertex file")
     if doc.get("version") != VERSION:
