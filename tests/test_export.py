@@ -184,3 +184,34 @@ def test_loading_vertices_into_an_exported_skill_says_it_holds_them_already(
     src.write_text(src.read_text().replace("rate 0.01 mm/N", "rate 0.02 mm/N", 1))
     assert main(["run", str(src), "--load", str(vfile), "--record", str(rrd)]) == 1
     assert "skilllang export" not in capsys.readouterr().err
+
+
+def test_export_refuses_a_vertex_file_that_lacks_a_controller_as_run_does(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """A vertex file of the right hash without NutZ's vertices: `run --load` refuses it, but
+    export wrote the skill with NutZ's initial rules and exit 0, as if it had learned them."""
+    src, program, vfile = grind_with_learned_vertices(tmp_path)
+    learned = learned_like(program, 1)
+    del learned["NutZ"]
+    save_vertices(vfile, program.source_hash, learned)
+    out = tmp_path / "learned.skill"
+    assert main(["export", str(src), "--vertices", str(vfile), "-o", str(out)]) == 1
+    err = capsys.readouterr().err
+    assert f"skilllang export: {vfile}: no vertices for controller 'NutZ'" in err
+    assert not out.exists()
+    rrd = tmp_path / "r.rrd"
+    assert main(["run", str(src), "--load", str(vfile), "--record", str(rrd)]) == 1
+    assert f"skilllang run: {vfile}: no vertices for controller 'NutZ'" in capsys.readouterr().err
+    # a controller the skill does not have, and one of another shape, are refused too
+    learned = learned_like(program, 1)
+    learned["Extra"] = np.zeros(3)
+    save_vertices(vfile, program.source_hash, learned)
+    assert main(["export", str(src), "--vertices", str(vfile)]) == 1
+    assert "vertices for controller 'Extra', which the skill does not have" in \
+        capsys.readouterr().err
+    learned = learned_like(program, 1)
+    learned["NutZ"] = np.zeros(3)
+    save_vertices(vfile, program.source_hash, learned)
+    assert main(["export", str(src), "--vertices", str(vfile)]) == 1
+    assert "controller 'NutZ' has vertices of shape (3,), the skill needs" in \
+        capsys.readouterr().err

@@ -294,20 +294,10 @@ def cmd_export(args: argparse.Namespace) -> int:
         return EXIT_FAILED
     _warnings(program, sys.stderr)
     shapes = {n: c.controller.vertices.shape for n, c in program.controllers.items()}
-    try:
-        vertices = load_vertices(args.vertices, program.source_hash)
+    try:  # as `run --load` reads them: every controller's vertices, of its shape, no others
+        vertices = load_vertices(args.vertices, program.source_hash, shapes)
     except VertexFileError as exc:
         print(f"skilllang export: {exc}", file=sys.stderr)
-        return EXIT_FAILED
-    for name, v in vertices.items():
-        if name in shapes and v.shape != shapes[name]:
-            print(f"skilllang export: {args.vertices}: controller {name!r} has vertices of shape "
-                  f"{v.shape}, the skill needs {shapes[name]}", file=sys.stderr)
-            return EXIT_FAILED
-    unknown = sorted(set(vertices) - set(shapes))
-    if unknown:
-        print(f"skilllang export: {args.vertices}: unknown controller(s) {', '.join(unknown)}",
-              file=sys.stderr)
         return EXIT_FAILED
     report = export_skill(file, program, vertices, args.tolerance)
     header = (f"# Exported by skilllang from {args.file} with the vertices learned in "
