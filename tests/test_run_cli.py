@@ -562,3 +562,73 @@ def test_bad_settings_are_usage_errors(setting, message, tmp_path, capsys) -> No
     err = capsys.readouterr().err
     assert message in err and "Traceback" not in err
     assert not rrd.exists()  # refused before the run
+
+
+@pytest.fixture
+def read_only_dir(tmp_path):
+    """A directory no file can be created in, even by root (chattr +i), with `old.json` in it."""
+    import os
+    import subprocess
+
+    folder = tmp_path / "ro"
+    folder.mkdir()
+    (folder / "old.json").write_text("old vertices")
+    folder.chmod(0o555)
+    if os.access(folder, os.W_OK):  # root: the mode does not stop it
+        done = subprocess.run(["chattr", "+i", str(folder)], capture_output=True)
+        if done.returncode != 0:
+            folder.chmod(0o755)
+            pytest.skip("cannot make a directory read-only here")
+    try:
+        yield folder
+    finally:
+        subprocess.run(["chattr", "-i", str(folder)], capture_output=True)
+        folder.chmod(0o755)
+
+
+def test_a_save_into_a_read_only_directory_is_refused_before_the_run(read_only_dir, tmp_path,
+                                                                      capsys) -> None:
+    """The file exists and is writable, so the check (open it for appending) passed; the run
+    went on, and only the save at its end found that no temp file could be made beside it."""
+    skill = tmp_path / "tiny.skill"
+    skill.write_text(TINY)
+    old = read_only_dir / "old.json"
+    rrd = tmp_path / "t.rrd"
+    code = main(["run", str(skill), "--practice", "1", "--save", str(old), "--record", str(rrd)])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert f"skilllang run: --save {old}: cannot write there: " in err
+    assert f"(the file is written anew in {read_only_dir} and renamed into place)" in err
+    assert not rrd.exists()  # refused before the run
+    assert old.read_text() == "old vertices"
+    link = tmp_path / "link.json"  # through a link: the directory of the file it names
+    link.symlink_to(old)
+    assert main(["run", str(skill), "--save", str(link), "--record", str(rrd)]) == 2
+    assert f"written anew in {read_only_dir} and" in capsys.readouterr().err
+
+
+def test_a_save_that_fails_after_the_run_says_the_old_file_is_kept(tmp_path, capsys,
+                                                                  monkeypatch) -> None:
+    from skilllang import fuzzy
+    from skilllang.fuzzy import store
+
+    def read_only_now(path, *args, **kwargs):  # the directory turned read-only during the run
+        def refuse(*a, **k):
+            raise PermissionError(13, "Permission denied", str(path) + ".tmp123")
+        monkeypatch.setattr(store.tempfile, "mkstemp", refuse)
+        return store.save_vertices(path, *args, **kwargs)
+
+    monkeypatch.setattr(fuzzy, "save_vertices", read_only_now)
+    skill = tmp_path / "tiny.skill"
+    skill.write_text(TINY)
+    old = tmp_path / "v.json"
+    old.write_text("old vertices")
+    code = main(["run", str(skill), "--practice", "1", "--save", str(old),
+                 "--record", str(tmp_path / "t.rrd")])
+    out, err = capsys.readouterr()
+    assert code == 1
+    message = (f"cannot save the vertices to {old}: Permission denied; the vertex file there is "
+               "left as it was")
+    assert f"note: {message}" in out and f"skilllang run: {message}" in err
+    assert ".tmp123" not in err  # not the temp file's name
+    assert old.read_text() == "old vertices"

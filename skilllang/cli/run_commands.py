@@ -188,8 +188,15 @@ def writable_file(path: Path, flag: str, example: str, replaced: bool = False) -
         # deferred signals would not stop that wait: not even `timeout` could); and a check
         # that opened and closed it would end its reader's input before the run began
         raise CommandError(f"{flag} {path} is a pipe; give a file", EXIT_USAGE)
+    # a replaced file is made anew beside the one a link names, then renamed over it: that
+    # needs its directory writable, however writable an existing file there is
+    directory = (path.resolve() if path.is_symlink() else path).parent
     try:
-        if path.exists():
+        if replaced:
+            directory.mkdir(parents=True, exist_ok=True)
+            with tempfile.TemporaryFile(dir=directory):
+                pass
+        elif path.exists():
             with path.open("ab"):
                 pass  # an existing file (or /dev/null) is written in place: appending opens it
         else:
@@ -197,7 +204,9 @@ def writable_file(path: Path, flag: str, example: str, replaced: bool = False) -
             with tempfile.TemporaryFile(dir=path.parent or Path(".")):
                 pass  # creating a file is the only check that holds for root and odd systems
     except OSError as exc:
-        raise CommandError(f"{flag} {path}: cannot write there: {exc.strerror or exc}",
+        where = (f" (the file is written anew in {directory} and renamed into place)"
+                 if replaced else "")
+        raise CommandError(f"{flag} {path}: cannot write there: {exc.strerror or exc}{where}",
                            EXIT_USAGE) from None
 
 
@@ -532,13 +541,17 @@ def _run(args: argparse.Namespace) -> int:
         if result.completed_vertices is None:  # {}: a skill without controllers
             result.notes.append("no practice step completed: vertices not saved")
             return
+        existed = args.save.exists()
         try:  # save_vertices follows a symlink and refuses a device or a pipe
             save_vertices(args.save, program.source_hash, result.completed_vertices,
                           meta={"skill": str(args.skill), "practice_steps":
                                 sum(p.success for p in result.practice)})
             result.vertices_saved = str(args.save)
         except (OSError, ValueError) as exc:  # e.g. a full disk: the summary still shows
-            save_errors.append(f"cannot save the vertices to {args.save}: {exc}")
+            # the OSError's own text names the temp file, which is gone again
+            reason = (exc.strerror or str(exc)) if isinstance(exc, OSError) else str(exc)
+            kept = "; the vertex file there is left as it was" if existed else ""
+            save_errors.append(f"cannot save the vertices to {args.save}: {reason}{kept}")
             result.notes.append(save_errors[-1])
 
     try:
