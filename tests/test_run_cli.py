@@ -632,3 +632,34 @@ def test_a_save_that_fails_after_the_run_says_the_old_file_is_kept(tmp_path, cap
     assert f"note: {message}" in out and f"skilllang run: {message}" in err
     assert ".tmp123" not in err  # not the temp file's name
     assert old.read_text() == "old vertices"
+
+
+def test_compare_json_has_the_pid_search_as_docs_running_describes_it(tmp_path, capsys) -> None:
+    """The tuning's trials in --json: the start (multipliers 1, 1, 0) first, then kp doubled;
+    the budget holds, the cost is the best trial's and the baseline's run reproduces it."""
+    skill = tmp_path / "tiny.skill"
+    skill.write_text(TINY)
+    code = main(["compare", str(skill), "--baseline", "pid", "--trials", "3", "--json"])
+    doc = json.loads(capsys.readouterr().out)
+    assert code == 0
+    tuning = doc["pid_tuning"]
+    history = tuning["history"]
+    assert len(history) == tuning["trials"] <= 3
+    assert history[0]["multipliers"] == [1.0, 1.0, 0.0]
+    assert history[1]["multipliers"] == [2.0, 1.0, 0.0]
+    assert tuning["cost"] == min(t["cost"] for t in history)
+    assert tuning["all_failed"] is False
+    base = doc["baseline"]["practice"][0]
+    assert sum(base["mse_force_n2"].values()) == pytest.approx(tuning["cost"], rel=1e-12)
+
+
+def test_compare_says_when_every_pid_trial_failed(tmp_path, capsys) -> None:
+    """The cost of a failed trial is 1000-2000 N^2 of penalty; it was printed as 'the best
+    trial's mean-squared force error ... 1195.590 N^2'."""
+    skill = tmp_path / "tiny.skill"
+    skill.write_text(TINY.replace("using ZCtl\n", "using ZCtl\n        fail after 0.1 s as slow\n"))
+    code = main(["compare", str(skill), "--baseline", "pid", "--trials", "2"])
+    out = capsys.readouterr().out
+    assert code == 1  # the skill's own run failed too
+    assert "PID gains tuned in 2 trials (every trial failed; the best one's cost, 1" in out
+    assert "mean-squared force error" not in out

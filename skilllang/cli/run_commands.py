@@ -641,8 +641,9 @@ def _compare(args: argparse.Namespace) -> int:
                                   "warnings": program.warnings.headlines()}
         if tuning is not None:
             out["pid_tuning"] = {
-                "trials": tuning.trials, "cost": tuning.cost,
+                "trials": tuning.trials, "cost": tuning.cost, "all_failed": tuning.all_failed,
                 "gains": {n: vars(g) for n, g in tuning.gains.items()},
+                "history": [{"multipliers": list(m), "cost": c} for m, c in tuning.history],
             }
         print(json.dumps(out))
     else:
@@ -652,9 +653,12 @@ def _compare(args: argparse.Namespace) -> int:
             print("PID: the skill has no controllers, so there were no gains to tune")
         elif tuning is not None:
             trials = f"{tuning.trials} trial" + ("s" if tuning.trials != 1 else "")
+            cost = (f"every trial failed; the best one's cost, {tuning.cost:.3f} N^2, is mostly "
+                    "the failure penalty" if tuning.all_failed else
+                    f"cost: the best trial's mean-squared force error over x, y, z, "
+                    f"{tuning.cost:.3f} N^2")
             # SI, as the controllers' vertices: m (or rad) per cycle per N (or N*m) of error
-            print(f"PID gains tuned in {trials} (cost: the best trial's mean-squared force "
-                  f"error over x, y, z, {tuning.cost:.3f} N^2; gains in m or rad per cycle "
+            print(f"PID gains tuned in {trials} ({cost}; gains in m or rad per cycle "
                   "per N or N*m): "
                   + ", ".join(f"{n} kp={g.kp:.3g} ki={g.ki:.3g} kd={g.kd:.3g}"
                               for n, g in tuning.gains.items()))

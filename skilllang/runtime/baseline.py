@@ -28,8 +28,13 @@ FAIL_PENALTY = 1.0e3  # N^2: any failed trial costs more than any successful one
 class Tuning:
     gains: dict[str, PidGains]
     trials: int
-    cost: float
-    history: list[tuple[tuple[float, float, float], float]]
+    cost: float  # the best trial's
+    history: list[tuple[tuple[float, float, float], float]]  # (kp, ki, kd multipliers), cost
+
+    @property
+    def all_failed(self) -> bool:
+        """Whether every trial failed: then the best cost is mostly the failure penalty."""
+        return bool(self.history) and self.cost >= FAIL_PENALTY
 
 
 def initial_gains(program: Program) -> dict[str, PidGains]:
