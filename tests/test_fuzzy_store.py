@@ -225,3 +225,14 @@ def test_deeply_nested_json_is_corrupt_not_an_internal_error(tmp_path):
     with pytest.raises(VertexFileError,
                        match=r"deep.json: corrupt vertex file \(nested too deeply\)"):
         load_vertices(path, HASH)
+
+
+def test_a_replaced_file_keeps_its_permissions(tmp_path):
+    """The rename put a file of the umask's mode in place: a private (0600) vertex file became
+    world-readable at the next save (fmt and export -o keep a file's mode)."""
+    path = tmp_path / "v.json"
+    save_vertices(path, HASH, sample())
+    path.chmod(0o600)
+    save_vertices(path, HASH, {"only": np.arange(3.0)})
+    assert (path.stat().st_mode & 0o777) == 0o600
+    assert list(load_vertices(path, HASH)) == ["only"]

@@ -10,6 +10,7 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import stat
 import tempfile
 from collections.abc import Mapping
 from pathlib import Path
@@ -45,9 +46,10 @@ def save_vertices(path: str | os.PathLike[str], source_hash: str,
                   vertices: Mapping[str, np.ndarray], meta: dict | None = None) -> None:
     """Write the vertices atomically: a temp file in the same directory, fsync, os.replace.
 
-    A failure at any point leaves an existing file at `path` as it was. A symlink is followed
-    (the file it names is replaced, the link stays); a path that is not a regular file (a
-    device, a pipe) is refused with ValueError, since the rename would put a file in its place.
+    A failure at any point leaves an existing file at `path` as it was, and the file that
+    replaces it keeps its permissions. A symlink is followed (the file it names is replaced, the
+    link stays); a path that is not a regular file (a device, a pipe) is refused with
+    ValueError, since the rename would put a file in its place.
     """
     target = Path(path)
     if target.is_symlink():
@@ -56,6 +58,9 @@ def save_vertices(path: str | os.PathLike[str], source_hash: str,
         raise ValueError(f"{path} is not a regular file (a vertex file is written anew and "
                          "renamed into place)")
     text = _encode(source_hash, vertices, meta)  # fails before touching the disk
+    # an existing file keeps its permissions (a private one stays private); a new one gets the
+    # umask's, not mkstemp's 0600
+    mode = stat.S_IMODE(target.stat().st_mode) if target.exists() else 0o666 & ~_umask()
     directory = target.parent if str(target.parent) else Path(".")
     fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=directory)
     try:
@@ -63,8 +68,7 @@ def save_vertices(path: str | os.PathLike[str], source_hash: str,
             fh.write(text)
             fh.flush()
             os.fsync(fh.fileno())
-        # mkstemp makes the file private (0600); a vertex file is as shareable as any other
-        os.chmod(tmp, 0o666 & ~_umask())
+        os.chmod(tmp, mode)
         os.replace(tmp, target)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
