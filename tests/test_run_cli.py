@@ -663,3 +663,18 @@ def test_compare_says_when_every_pid_trial_failed(tmp_path, capsys) -> None:
     assert code == 1  # the skill's own run failed too
     assert "PID gains tuned in 2 trials (every trial failed; the best one's cost, 1" in out
     assert "mean-squared force error" not in out
+
+
+def test_a_save_over_a_read_only_file_is_refused_before_the_run(tmp_path, capsys) -> None:
+    """The file is replaced by a rename, which a read-only file does not stop (nor, as root,
+    did the check that opened it for appending)."""
+    skill = tmp_path / "tiny.skill"
+    skill.write_text(TINY)
+    old = tmp_path / "v.json"
+    old.write_text("old vertices")
+    old.chmod(0o444)
+    rrd = tmp_path / "t.rrd"
+    code = main(["run", str(skill), "--save", str(old), "--record", str(rrd)])
+    assert code == 2
+    assert f"skilllang run: --save {old}: the file is read-only" in capsys.readouterr().err
+    assert old.read_text() == "old vertices" and not rrd.exists()
