@@ -2,10 +2,11 @@
 
 Tuning procedure (documented in docs/running.md): the PID of every controller slot starts from
 kp = the slot's learning rate (its natural m/N per cycle scale; 2e-5 m/N or 2e-3 rad/(N*m)
-without one), ki = kp / 20 and kd = kp / 2 times a multiplier that starts at 0 (off). A
-coordinate search then tries doubling and halving each of the three multipliers (kp, ki, kd),
-moving to the first neighbour that lowers the trial cost, until none does or the budget of
-trials is spent. One trial is one run of the main task on the same scenario and seed; its cost
+without one), ki = kp / 20 and kd = kp / 2, times three multipliers shared by every slot that
+start at 1, 1 and 0 (kd off). A coordinate search then tries doubling and halving each of the
+three multipliers (kp, ki, kd; kd, while off, at 0.5 and 0.125), moving to the first neighbour
+that lowers the trial cost, until none does or the budget of trials (the first one included)
+is spent. One trial is one run of the main task on the same scenario and seed; its cost
 is the mean-squared force error of the headline arms, plus a large penalty when the run fails
 (smaller the longer it survived). Nothing is cached between invocations.
 """
