@@ -32,6 +32,13 @@ def test_malformed_skill_prints_diagnostics_and_exits_1(command, bad_skill, caps
     assert "Traceback" not in err
 
 
+def test_trials_without_the_pid_baseline_is_a_usage_error(capsys) -> None:
+    # `--baseline none --trials 3` was taken without a word: nothing is tuned for none
+    code = main(["compare", "skills/screw.skill", "--baseline", "none", "--trials", "3"])
+    assert code == 2
+    assert "--trials is the PID search's budget: it needs --baseline pid" in capsys.readouterr().err
+
+
 def test_missing_skill_file_exits_1(tmp_path, capsys) -> None:
     code = main(["run", str(tmp_path / "nope.skill")])
     assert code == 1

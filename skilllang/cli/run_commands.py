@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
+DEFAULT_TRIALS = 8  # compare's PID search budget
 EXIT_INTERRUPTED = 130  # 128 + SIGINT, what shells report for a Ctrl-C
 EXIT_TERMINATED = 143  # 128 + SIGTERM
 
@@ -99,8 +100,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     cmp.add_argument("--seed", type=seed_int, default=0,
                      help="seed of the scenario's draws, 0 or more (default 0)")
     add_scenario_options(cmp)
-    cmp.add_argument("--trials", type=positive_int, default=8,
-                     help="trial budget of the PID gain search (default 8)")
+    cmp.add_argument("--trials", type=positive_int, default=None,
+                     help="trial budget of the PID gain search (default 8; --baseline pid "
+                     "only)")
     cmp.add_argument("--record", type=Path, metavar="PATH.rrd",
                      help="record the skill's run here")
     cmp.add_argument("--json", action="store_true",
@@ -601,6 +603,12 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
 
 def _compare(args: argparse.Namespace) -> int:
+    if args.trials is not None and args.baseline != "pid":
+        # it used to be taken without a word: nothing is tuned for `none`
+        raise CommandError("--trials is the PID search's budget: it needs --baseline pid",
+                           EXIT_USAGE)
+    if args.trials is None:
+        args.trials = DEFAULT_TRIALS
     program = load_program(args.skill)
     scenario = load_scene(args.scenario, program, args.settings)
     check_outputs(args.skill, args.record, scenario=scenario_file(args.scenario))
