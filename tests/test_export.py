@@ -215,3 +215,19 @@ def test_export_refuses_a_vertex_file_that_lacks_a_controller_as_run_does(
     assert main(["export", str(src), "--vertices", str(vfile)]) == 1
     assert "controller 'NutZ' has vertices of shape (3,), the skill needs" in \
         capsys.readouterr().err
+
+
+def test_a_skill_exported_again_has_one_header_line(tmp_path: Path) -> None:
+    # exporting an exported skill (after more practice) stacked a second "# Exported by" line
+    src, _, vfile = grind_with_learned_vertices(tmp_path)
+    once, twice = tmp_path / "once.skill", tmp_path / "twice.skill"
+    assert main(["export", str(src), "--vertices", str(vfile), "-o", str(once)]) == 0
+    again = tmp_path / "again.json"
+    program = compile_file(once)
+    save_vertices(again, program.source_hash, learned_like(program, 2))
+    assert main(["export", str(once), "--vertices", str(again), "-o", str(twice)]) == 0
+    lines = twice.read_text().splitlines()
+    assert [ln for ln in lines if ln.startswith("# Exported by skilllang")] == [
+        f"# Exported by skilllang from {once} with the vertices learned in {again}."]
+    assert lines[0].startswith("# Exported by skilllang")
+    compile_file(twice)

@@ -273,6 +273,9 @@ def same_file(a: Path, b: Path) -> bool:
     return a.resolve() == b.resolve()
 
 
+EXPORT_HEADER = "# Exported by skilllang from"  # the first line export writes
+
+
 def cmd_export(args: argparse.Namespace) -> int:
     if not args.tolerance >= 0:
         print("skilllang export: --tolerance must be a number >= 0", file=sys.stderr)
@@ -300,17 +303,19 @@ def cmd_export(args: argparse.Namespace) -> int:
         print(f"skilllang export: {exc}", file=sys.stderr)
         return EXIT_FAILED
     report = export_skill(file, program, vertices, args.tolerance)
-    header = (f"# Exported by skilllang from {args.file} with the vertices learned in "
-              f"{args.vertices}.\n")
+    header = f"{EXPORT_HEADER} {args.file} with the vertices learned in {args.vertices}.\n"
+    body = report.text
+    while body.startswith(EXPORT_HEADER):  # a skill exported before: one header, the new one
+        body = body.split("\n", 1)[1] if "\n" in body else ""
     if args.output:
         try:
-            write_atomic(Path(args.output), header + report.text)
+            write_atomic(Path(args.output), header + body)
         except OSError as exc:
             print(f"skilllang export: cannot write {args.output}: {exc.strerror or exc}",
                   file=sys.stderr)
             return EXIT_FAILED
     else:
-        sys.stdout.write(header + report.text)
+        sys.stdout.write(header + body)
     print(f"skilllang export: {count(report.new_singletons, 'new singleton')}", file=sys.stderr)
     for name, n in report.marginal_rules.items():
         unit = program.controllers[name].output.unit
