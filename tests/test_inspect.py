@@ -298,3 +298,25 @@ def test_a_step_stopped_at_its_first_cycle_has_no_learning_curve_point(tmp_path,
     code, out, _ = inspect([str(rrd)], capsys)
     row = next(ln for ln in out.splitlines() if ln.strip().startswith("bolt_hand.z"))
     assert row.split()[1:] == [f"{curve[0]:.3g}", "-"]
+
+
+def test_the_step_under_way_when_the_writer_died_can_be_picked(tmp_path, capsys) -> None:
+    # what `kill -9` leaves: the step under way has its phase lines and events (sent as they
+    # happen) but no cycles or summary; --step refused it though --events listed its lines
+    from skilllang.record import CycleFrame, Recorder
+    from skilllang.runtime import PracticeResult
+
+    rrd = tmp_path / "killed.rrd"
+    done = PracticeResult(index=0, stage="main", task="t", success=True).to_dict()
+    with Recorder(rrd, {"skill": "k.skill", "skill_name": "k"}) as rec:
+        rec.log_phase(0.0, 0, 0, "hold")
+        rec.log_cycle(CycleFrame(0.0, 0, 0, "hold", {}, {}))
+        rec.end_practice(0, done, {})
+        rec.log_phase(0.0, 1, 0, "hold")
+        rec.log_event(0.5, 1, "contact", "under way", arm="bolt_hand", phase_index=0)
+    code, out, err = inspect([str(rrd), "--events", "--step", "1"], capsys)
+    assert code == 0, err
+    rows = out.split("what\n", 1)[1].splitlines()
+    assert [r.split()[:3] for r in rows] == [["1", "0.00", "phase"], ["1", "0.50", "contact"]]
+    code, _, err = inspect([str(rrd), "--step", "2"], capsys)
+    assert code == 2 and "the recording has steps 0 to 1" in err

@@ -186,8 +186,11 @@ def _inspect(args: argparse.Namespace) -> int:
     rec = open_recording(args.recording)
     doc, complete = run_document(rec)
     steps = [p["index"] for p in doc["practice"]]
-    if args.step is not None and args.step not in steps:
-        have = f"steps {steps[0]} to {steps[-1]}" if steps else "no practice step"
+    # a step under way when its writer was killed has no summary, but its phases and events
+    known = sorted(set(steps) | {c.practice for c in rec.phases()}
+                   | {e.practice for e in rec.events()})
+    if args.step is not None and args.step not in known:
+        have = f"steps {known[0]} to {known[-1]}" if known else "no practice step"
         raise CommandError(f"--step {args.step}: the recording has {have}", code=EXIT_USAGE)
     signals = read_signals(rec, args.signal, args.step)
     events = timeline(rec, args.step)
