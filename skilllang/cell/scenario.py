@@ -87,11 +87,15 @@ PARAM_TASKS: dict[str, tuple[str, ...]] = {
 }
 
 
+def param_used(name: str, task: str) -> bool:
+    """Whether the scene of `task` uses the parameter `name` (PARAM_TASKS)."""
+    return task in PARAM_TASKS.get(name, (task,))
+
+
 def unused_params(scenario: Scenario) -> list[str]:
     """The parameters a scenario sets that its scene has no use for (`ledge_mass_kg` in a
     screw scene): legal, but a user who sets one expects it to change something."""
-    return [k for k in scenario.params
-            if k in PARAM_TASKS and scenario.task not in PARAM_TASKS[k]]
+    return [k for k in scenario.params if not param_used(k, scenario.task)]
 
 
 # name -> (lo, hi): the values the cell can represent (a magnitude, a std or a flag is never

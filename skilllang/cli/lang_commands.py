@@ -196,6 +196,12 @@ def cmd_show(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def read_only(path: Path) -> bool:
+    """An existing file with no write bit, or not writable by this user: a rename over it would
+    replace what writing to it could not (root's os.access says yes to any file)."""
+    return not stat.S_IMODE(path.stat().st_mode) & 0o222 or not os.access(path, os.W_OK)
+
+
 def write_atomic(path: Path, text: str) -> None:
     """Replace `path` with `text` in one rename, so an interrupted write leaves the old file.
 
@@ -210,7 +216,7 @@ def write_atomic(path: Path, text: str) -> None:
         return
     target = path.resolve() if path.is_symlink() else path
     mode = stat.S_IMODE(target.stat().st_mode) if target.exists() else None
-    if mode is not None and (not mode & 0o222 or not os.access(target, os.W_OK)):
+    if mode is not None and read_only(target):
         raise PermissionError(errno.EACCES, "the file is read-only", str(path))
     fd, tmp = _new_temp(target)
     try:

@@ -194,8 +194,9 @@ def writable_file(path: Path, flag: str, example: str, replaced: bool = False) -
     # needs its directory writable, however writable an existing file there is
     directory = (path.resolve() if path.is_symlink() else path).parent
     if replaced and path.exists():
-        mode = stat.S_IMODE(path.stat().st_mode)
-        if not mode & 0o222 or not os.access(path, os.W_OK):  # as fmt and export -o refuse it
+        from skilllang.cli.lang_commands import read_only
+
+        if read_only(path):  # as fmt and export -o refuse it
             raise CommandError(f"{flag} {path}: the file is read-only", EXIT_USAGE)
     try:
         if replaced:

@@ -95,12 +95,12 @@ def listing_table(scenarios: list[Any]) -> str:
 def parameter_rows(scenario: Any) -> list[dict[str, Any]]:
     """Every parameter of the cell with its value in `scenario`, default, range, meaning and
     whether the scenario's scene uses it."""
-    from skilllang.cell.scenario import PARAM_TASKS, PARAMS, RANGES, scenario_params
+    from skilllang.cell.scenario import PARAMS, RANGES, param_used, scenario_params
 
     values = scenario_params(scenario)
     return [{"name": name, "value": values[name], "default": default,
              "range": list(RANGES[name]), "meaning": meaning,
-             "used": scenario.task in PARAM_TASKS.get(name, (scenario.task,))}
+             "used": param_used(name, scenario.task)}
             for name, (default, meaning) in PARAMS.items()]
 
 
