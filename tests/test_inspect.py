@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import io
 import json
+import math
 from pathlib import Path
 
 import pytest
@@ -74,6 +75,22 @@ def test_inspect_json_holds_the_runs_summary_and_its_events(recorded, capsys) ->
     assert [e["phase_index"] for e in got["events"] if e["practice"] == 0] == [0, 0, 1]
     assert {k for e in got["events"] for k in e} == {
         "practice", "time", "kind", "label", "phase_index", "message", "arm", "level"}
+
+
+def test_the_recordings_cell_view_opens_where_the_gui_camera_looks(recorded) -> None:
+    """A run's blueprint puts the 3D cell view's eye at the GUI camera's: the viewer's own
+    choice opened close up on the block."""
+    from skilllang.cell import PyBulletCell
+
+    rrd, _ = recorded
+    views = {v.origin: v for v in load_recording(rrd).blueprint_views}
+    eye, target = PyBulletCell.view_point()
+    assert views["cell"].eye is not None
+    assert views["cell"].eye[0] == pytest.approx(eye, abs=1e-6)
+    assert views["cell"].eye[1] == pytest.approx(target, abs=1e-6)
+    # 0.9 m from the rendezvous point, above it, looking down
+    assert math.dist(eye, target) == pytest.approx(0.9, abs=1e-3) and eye[2] > target[2]
+    assert views["learning/surface"].eye is not None  # framed on the skill's one controller
 
 
 def test_inspect_events_lists_phases_and_guards_of_one_step(recorded, capsys) -> None:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -306,6 +306,63 @@ def test_blueprint_is_in_the_file(recorded: tuple[SyntheticRun, Path]) -> None:
     for arm in ARMS:
         assert ("TimeSeries", f"arms/{arm}") in views
         assert ("TimeSeries", f"arms/{arm}/force_error") in views
+
+
+def test_series_are_told_apart_by_colour(recorded: tuple[SyntheticRun, Path]) -> None:
+    """The viewer colours a series with no colour of its own by a hash of its path: the
+    controllers' outputs all came out the same grey, two learning curves the same tan."""
+    _, path = recorded
+    rec = load_recording(path)
+
+    def colour(entity: str) -> int:
+        return rec.static_components(entity)["SeriesLines:colors"][0]
+
+    outputs = [paths.controller_output(n) for n in ("bolt_hand_z", "nut_hand_z", "bolt_hand_rot")]
+    assert len({colour(e) for e in outputs}) == 3
+    curves = [paths.mse_force(k) for k in ("bolt_hand.z", "nut_hand.z")]
+    assert colour(curves[0]) != colour(curves[1])
+    # the first arm's curve in the z colour of the force plots, the second paler
+    assert colour(curves[0]) == colour(paths.arm_signal("bolt_hand", "force", "z"))
+
+
+def test_blueprint_camera(tmp_path: Path) -> None:
+    """The cell view opens on the given eye; without one the viewer picks its own."""
+    eye = ((0.9, -0.4, 0.6), (0.22, 0.0, 0.25))
+    with Recorder(tmp_path / "eye.rrd", {}, eye=eye):
+        pass
+    with Recorder(tmp_path / "free.rrd", {}):
+        pass
+    cell = {v.origin: v for v in load_recording(tmp_path / "eye.rrd").blueprint_views}["cell"]
+    assert cell.kind == "3D"
+    np.testing.assert_allclose(cell.eye[0], eye[0], rtol=1e-6)
+    np.testing.assert_allclose(cell.eye[1], eye[1], rtol=1e-6)
+    assert all(v.eye is None for v in load_recording(tmp_path / "free.rrd").blueprint_views)
+
+
+@pytest.mark.parametrize("count", [1, 2, 4, 7])
+def test_the_surface_view_frames_every_surface(tmp_path: Path, count: int) -> None:
+    """Every corner of every surface's unit cube, where the recording puts it, is within 20
+    degrees of the camera's axis (the viewer's own camera left the third and fourth surfaces
+    of a run out of view)."""
+    rng = np.random.default_rng(3)
+    with Recorder(tmp_path / "s.rrd", {}, surfaces=count) as rec:
+        rec.log_cycle(make_frame(rng, 0, 0, 1))
+        rec.end_practice(0, {}, {}, [replace(make_surface(rng), controller=f"C{k}")
+                                      for k in range(count)])
+    recording = load_recording(tmp_path / "s.rrd")
+    view = {v.origin: v for v in recording.blueprint_views}
+    eye, target = (np.array(p) for p in view["learning/surface"].eye)
+    axis = (target - eye) / np.linalg.norm(target - eye)
+    corners = []
+    for k in range(count):
+        table = recording._table(paths.surface(f"C{k}"))
+        positions = np.asarray(table.last("Mesh3D:vertex_positions"), dtype=float)
+        corners += [positions.min(axis=0), positions.max(axis=0)]
+    assert len({tuple(np.round(c, 6)) for c in corners[::2]}) == count  # no two in one place
+    for corner in corners:
+        ray = corner - eye
+        angle = np.degrees(np.arccos(ray @ axis / np.linalg.norm(ray)))
+        assert angle < 20.0, (corner, angle)
 
 
 def test_dataframe_view_matches(recorded: tuple[SyntheticRun, Path]) -> None:

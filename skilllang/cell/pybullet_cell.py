@@ -22,6 +22,9 @@ from skilllang.cell.scenes import BUILDERS, Scene
 
 SETTLE_CYCLES = 15  # control cycles run inside reset before the sensors are tared
 CAPTURE_MARGIN = 0.005  # m: the tool centre point may be this far outside a part to grasp it
+# The view of the work area: the rendezvous point seen from the side of the two hanging arms
+# (distance m, yaw and pitch deg, target m), for the GUI window and the recording's 3D view.
+CAMERA = (0.9, 60.0, -25.0, (0.22, 0.0, 0.25))
 THREAD_STATES = {"free": 0.0, "on_start": 1.0, "engaged": 2.0, "jammed": 3.0, "seated": 4.0}
 _RGB = 255.0
 
@@ -133,8 +136,8 @@ class PyBulletCell:
         self._index_link_poses()
         self._nonfinite = False
         if self.gui:
-            # Look at the rendezvous point from the side of the two hanging arms.
-            pb.resetDebugVisualizerCamera(0.9, 60.0, -25.0, [0.22, 0.0, 0.25], physicsClientId=c)
+            distance, yaw, pitch, target = CAMERA
+            pb.resetDebugVisualizerCamera(distance, yaw, pitch, target, physicsClientId=c)
         for arm in self._arms.values():
             arm.refresh()
             arm.sensor.reset(arm.raw_wrench())  # type: ignore[union-attr]
@@ -155,6 +158,16 @@ class PyBulletCell:
             arm.vibration_amplitude = unc.vibration_amplitude
         self.scenario, self.seed = scenario, seed
         self._t, self._steps = 0.0, 0
+
+    @staticmethod
+    def view_point() -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+        """The eye position and the point it looks at (world, m) of the GUI's camera, so
+        that a recording's 3D view opens on what the GUI window shows."""
+        distance, yaw, pitch, target = CAMERA
+        view = np.array(pb.computeViewMatrixFromYawPitchRoll(
+            target, distance, yaw, pitch, 0.0, 2)).reshape(4, 4).T  # column-major floats
+        eye = -view[:3, :3].T @ view[:3, 3]  # the camera's origin in the world
+        return (tuple(float(v) for v in eye), tuple(float(v) for v in target))
 
     def _arm(self, arm: str) -> SimArm:
         try:

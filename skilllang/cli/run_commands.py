@@ -426,7 +426,9 @@ def execute(program: Any, scenario: Any, *, practice: int | None, seed: int, gui
             from skilllang.record import Recorder
 
             try:
-                recorder = Recorder(record, run_params, arms=tuple(cell.arms))
+                recorder = Recorder(record, run_params, arms=tuple(cell.arms),
+                                    eye=cell.view_point(),
+                                    surfaces=len(program.controllers))
             except (OSError, ValueError) as exc:
                 msg = str(exc)
                 if not msg.startswith("cannot write the recording"):

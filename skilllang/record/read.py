@@ -12,7 +12,7 @@ import tempfile
 import warnings
 from collections import defaultdict
 from collections.abc import Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -80,6 +80,8 @@ class BlueprintView:
     kind: str  # e.g. "3D", "TimeSeries", "TextLog", "TextDocument"
     origin: str
     name: str | None
+    # a 3D view's camera, if the blueprint sets one: (position, look target)
+    eye: tuple[tuple[float, ...], tuple[float, ...]] | None = None
 
 
 class _Table:
@@ -411,25 +413,33 @@ class Recording:
         return json.loads(table.last(name)[0])
 
     def _read_blueprint(self) -> list[BlueprintView]:
-        views: list[BlueprintView] = []
+        views: dict[str, BlueprintView] = {}
+        eyes: dict[str, tuple[tuple[float, ...], tuple[float, ...]]] = {}
         for store in self._reader.blueprints():
             for chunk in self._reader.stream(store=store):
-                if not chunk.entity_path.startswith("/view/") or chunk.entity_path.count("/") != 2:
+                parts = chunk.entity_path.split("/")  # "", "view", id[, archetype]
+                if len(parts) < 3 or parts[1] != "view":
                     continue
                 d = chunk.to_record_batch().to_pydict()
+                if parts[3:] == ["EyeControls3D"]:
+                    position = d.get("EyeControls3D:position", [None])[-1]
+                    target = d.get("EyeControls3D:look_target", [None])[-1]
+                    if position and target:
+                        eyes[parts[2]] = (tuple(position[0]), tuple(target[0]))
+                    continue
+                if len(parts) != 3:
+                    continue
                 for i in range(chunk.num_rows):
                     kind = d.get("ViewBlueprint:class_identifier", [None] * chunk.num_rows)[i]
                     origin = d.get("ViewBlueprint:space_origin", [None] * chunk.num_rows)[i]
                     name = d.get("ViewBlueprint:display_name", [None] * chunk.num_rows)[i]
                     if kind:
-                        views.append(
-                            BlueprintView(
-                                kind=kind[0],
-                                origin=origin[0] if origin else "/",
-                                name=name[0] if name else None,
-                            )
+                        views[parts[2]] = BlueprintView(
+                            kind=kind[0],
+                            origin=origin[0] if origin else "/",
+                            name=name[0] if name else None,
                         )
-        return views
+        return [replace(v, eye=eyes.get(key)) for key, v in views.items()]
 
 
 # The .rrd framing (rerun-sdk 0.41): a 12-byte file header (b"RRF2", version, options), then

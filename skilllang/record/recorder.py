@@ -13,7 +13,7 @@ import rerun as rr
 
 from skilllang.cell.api import VisualShape
 from skilllang.record import columns, paths
-from skilllang.record.blueprint import default_blueprint
+from skilllang.record.blueprint import Point, default_blueprint, surface_origin
 from skilllang.record.buffer import StepBuffer, StepColumns
 from skilllang.record.frames import CycleFrame, Surface
 
@@ -30,12 +30,27 @@ AXIS_COLORS: dict[str, tuple[int, int, int]] = {
 }
 
 
+# Colours for series that are no axis (controllers, practice-step figures), in the order they
+# first appear: the viewer's own colours for them come from hashing the entity path and can
+# repeat or all be alike.
+PALETTE: tuple[tuple[int, int, int], ...] = (
+    (31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189),
+    (140, 86, 75), (227, 119, 194), (127, 127, 127), (188, 189, 34), (23, 190, 207),
+)
+
+
+def pale(color: tuple[int, int, int], amount: float = 0.5) -> tuple[int, int, int]:
+    """`color` mixed with white by `amount` (0: itself, 1: white)."""
+    r, g, b = (int(c + (255 - c) * amount) for c in color)
+    return (r, g, b)
+
+
 def series_style(kind: str, axis: str) -> rr.SeriesLines:
     """Legend name and colour of one arm signal; desired values drawn thin and pale."""
     color = AXIS_COLORS.get(axis, (160, 160, 160))
     if kind.startswith("desired_"):
-        pale = tuple(int(c + (255 - c) * 0.5) for c in color)
-        return rr.SeriesLines(names=[f"{kind.replace('_', ' ')} {axis}"], colors=[pale], widths=[1])
+        return rr.SeriesLines(names=[f"{kind.replace('_', ' ')} {axis}"], colors=[pale(color)],
+                              widths=[1])
     return rr.SeriesLines(names=[f"{kind.replace('_', ' ')} {axis}"], colors=[color], widths=[2])
 
 
@@ -50,12 +65,28 @@ def phase_style() -> rr.SeriesLines:
     return rr.SeriesLines(names=["phase index"], interpolation_mode="StepAfter")
 
 
-def learning_style(name: str) -> list[rr.AsComponents]:
+def controller_style(name: str, slot: int) -> rr.SeriesLines:
+    """A controller's output: its name, and the `slot`-th colour of the palette."""
+    return rr.SeriesLines(names=[name], colors=[PALETTE[slot % len(PALETTE)]])
+
+
+def learning_style(name: str, color: tuple[int, int, int]) -> list[rr.AsComponents]:
     """One point per practice step, joined by a line (seed 000 Fig. 4a)."""
     return [
-        rr.SeriesLines(names=[name], widths=[1]),
-        rr.SeriesPoints(names=[name], markers=["circle"], marker_sizes=[4]),
+        rr.SeriesLines(names=[name], colors=[color], widths=[1]),
+        rr.SeriesPoints(names=[name], colors=[color], markers=["circle"], marker_sizes=[4]),
     ]
+
+
+def curve_color(key: str, arms: Sequence[str]) -> tuple[int, int, int]:
+    """A learning-curve key `arm.axis` in its axis colour, paler for each arm after the first
+    (so bolt_hand.z and nut_hand.z are told apart); any other key grey."""
+    arm, _, axis = key.rpartition(".")
+    color = AXIS_COLORS.get(axis)
+    if color is None:
+        return (160, 160, 160)
+    shade = list(arms).index(arm) if arm in arms else len(arms)
+    return pale(color, min(0.3 * shade, 0.8))
 
 
 def to_jsonable(value: object) -> object:
@@ -197,7 +228,9 @@ class Recorder:
     `end_practice` (or when a frame of another practice step arrives) and at `close`, so a run
     that aborts and then closes still leaves a complete file. Also a context manager.
     `pose_every=N` keeps the bodies' poses every N-th cycle only (the 3D view; all the
-    signals are kept every cycle); `arms` names the per-arm tabs of the default blueprint.
+    signals are kept every cycle); `arms` names the per-arm tabs of the default blueprint and
+    `eye` (position, look target) its 3D cell view's camera; `surfaces` (how many control
+    surfaces the run will log) frames the surface view on them all.
     """
 
     def __init__(
@@ -209,10 +242,14 @@ class Recorder:
         arms: Sequence[str] = DEFAULT_ARMS,
         recording_id: str | None = None,
         pose_every: int = 1,
+        eye: tuple[Point, Point] | None = None,
+        surfaces: int = 0,
     ) -> None:
         if pose_every < 1:
             raise ValueError(f"pose_every must be a positive number of cycles, got {pose_every}")
         self._pose_every = pose_every
+        self._arms = tuple(arms)
+        self._surfaces = surfaces
         self.path = Path(path)
         if self.path.is_dir():
             raise ValueError(f"recording path {self.path} is a directory, expected a .rrd file")
@@ -223,7 +260,7 @@ class Recorder:
         self._stream.set_log_tick_enabled(False)
         self._stream.set_log_time_enabled(False)
         try:
-            self._stream.save(self.path, default_blueprint=default_blueprint(arms))
+            self._stream.save(self.path, default_blueprint=default_blueprint(arms, eye, surfaces))
         except RuntimeError as exc:  # rerun reports file errors as RuntimeError
             raise OSError(f"cannot write the recording {self.path}: {exc}") from None
         self._closed = False
@@ -324,12 +361,12 @@ class Recorder:
         curve = dict(mse_force) if practice in self._cycled else {}
         for key, value in curve.items():
             entity = paths.mse_force(key)
-            self._style_once(entity, learning_style, key)
+            self._style_once(entity, learning_style, key, curve_color(key, self._arms))
             self._log_at(entity, [rr.Scalars(float(value))], **at)
         for key, value in summary.items():
             if isinstance(value, bool | int | float | np.number):
                 entity = paths.practice_value(key)
-                self._style_once(entity, learning_style, key)
+                self._style_once(entity, learning_style, key, PALETTE[0])
                 self._log_at(entity, [rr.Scalars(float(value))], **at)
         doc = {"practice": practice, **summary, "mse_force": curve}
         self._log_at(
@@ -492,7 +529,7 @@ class Recorder:
                 clashes.append(f"controller {name!r} reported by both {owner!r} and {arm!r}")
                 continue
             entity = paths.controller_output(name)
-            self._style_once(entity, series_named, name)
+            self._style_once(entity, controller_style, name, len(self._controller_arm) - 1)
             if len(rows) == n:
                 batch.append(columns.scalar_column(entity, values))
             else:  # active in some phases only: its own rows
@@ -532,10 +569,11 @@ class Recorder:
         )
 
     def _log_surface(self, s: Surface, *, run_time: float, practice: int) -> None:
-        """Mesh for the eye (one unit cube per controller, side by side) + exact grid values."""
+        """Mesh for the eye (one unit cube per controller, in a grid) + exact grid values."""
         slot = self._surface_slot.setdefault(s.controller, len(self._surface_slot))
         positions, triangles, colors = surface_mesh(s)
-        positions = positions + np.array([1.5 * slot, 0.0, 0.0])
+        corner = np.array(surface_origin(slot, self._surfaces))
+        positions = positions + corner
         entity = paths.surface(s.controller)
         at = {"run_time": run_time, "practice": practice}
         if len(s.y) > 1:
@@ -561,7 +599,7 @@ class Recorder:
             **at,
         )
         self._log_at(f"{entity}/values", [rr.Tensor(s.z, dim_names=[s.y_name, s.x_name])], **at)
-        origin = np.tile([1.5 * slot, 0.0, 0.0], (3, 1))
+        origin = np.tile(corner, (3, 1))
         self._log_at(
             f"{entity}/axes",
             [
