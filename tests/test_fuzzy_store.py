@@ -236,3 +236,33 @@ def test_a_replaced_file_keeps_its_permissions(tmp_path):
     save_vertices(path, HASH, {"only": np.arange(3.0)})
     assert (path.stat().st_mode & 0o777) == 0o600
     assert list(load_vertices(path, HASH)) == ["only"]
+
+
+def test_the_progress_is_kept_and_a_version_1_file_without_it_still_reads(tmp_path):
+    path = tmp_path / "v.json"
+    progress = {"steps": 1, "plan": [{"stage": "main", "mse_force_n2": {"a.z": 0.1 + 0.2}}]}
+    save_vertices(path, HASH, sample(), progress=progress)
+    doc = json.loads(path.read_text())
+    assert doc["version"] == 2
+    assert store_module.load_vertex_file(path, HASH).progress == progress  # floats exact
+    old = {k: v for k, v in doc.items() if k != "progress"} | {"version": 1}
+    path.write_text(json.dumps(old))  # as vertex files were written before the progress
+    saved = store_module.load_vertex_file(path, HASH)
+    assert saved.progress is None
+    assert all(saved.vertices[n].tobytes() == v.tobytes() for n, v in sample().items())
+    save_vertices(path, HASH, sample())  # without a progress: null, read as none
+    assert json.loads(path.read_text())["progress"] is None
+    assert store_module.load_vertex_file(path, HASH).progress is None
+
+
+@pytest.mark.parametrize("change, says", [
+    ({"version": 3}, "unsupported vertex file version 3"),
+    ({"progress": [1, 2]}, "corrupt vertex file (its practice progress is not an object)"),
+])
+def test_an_unknown_version_or_a_progress_that_is_no_object_is_refused(tmp_path, change, says):
+    path = tmp_path / "v.json"
+    save_vertices(path, HASH, sample())
+    path.write_text(json.dumps(json.loads(path.read_text()) | change))
+    with pytest.raises(VertexFileError) as info:
+        load_vertices(path, HASH)
+    assert str(info.value) == f"{path}: {says}"

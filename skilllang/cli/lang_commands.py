@@ -15,7 +15,7 @@ from skilllang.compile import Program, SkillErrors, compile_file, compile_source
 from skilllang.compile.compiler import did_you_mean
 from skilllang.compile.export import DECIMALS, export_skill
 from skilllang.compile.show import show_program
-from skilllang.fuzzy import VertexFileError, load_vertices
+from skilllang.fuzzy import VertexFileError, load_vertex_file
 from skilllang.syntax import ast, parse
 from skilllang.syntax.diagnostics import Diagnostic
 from skilllang.syntax.fmt import format_skill
@@ -304,10 +304,18 @@ def cmd_export(args: argparse.Namespace) -> int:
     _warnings(program, sys.stderr)
     shapes = {n: c.controller.vertices.shape for n, c in program.controllers.items()}
     try:  # as `run --load` reads them: every controller's vertices, of its shape, no others
-        vertices = load_vertices(args.vertices, program.source_hash, shapes)
+        saved = load_vertex_file(args.vertices, program.source_hash, shapes)
     except VertexFileError as exc:
         print(f"skilllang export: {exc}", file=sys.stderr)
         return EXIT_FAILED
+    vertices = saved.vertices
+    # the progress is not exported (a skill's text has no place for it), so say what is lost
+    steps = (saved.progress or {}).get("steps")
+    if isinstance(steps, int) and not isinstance(steps, bool) and steps > 0:
+        print(f"skilllang export: note: {args.vertices} also records how far its practice went "
+              f"({count(steps, 'practice step')}); the exported skill keeps the vertices only, "
+              f"and its practice plan and learning rates start afresh (`run --load "
+              f"{args.vertices}` continues them)", file=sys.stderr)
     report = export_skill(file, program, vertices, args.tolerance)
     header = f"{EXPORT_HEADER} {args.file} with the vertices learned in {args.vertices}.\n"
     body = report.text

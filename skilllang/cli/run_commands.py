@@ -69,13 +69,15 @@ def register(sub: argparse._SubParsersAction) -> None:
                      help="run the first N practice steps: the curriculum's steps in order, "
                      "then the main task again and again (default: the whole curriculum, then "
                      "the main task once; with a curriculum, --practice 1 runs its first "
-                     "step only)")
+                     "step only); after --load, the N steps that follow the saved ones "
+                     "(default: the rest of the plan, or the main task once more)")
     run.add_argument("--seed", type=seed_int, default=0,
                      help="seed of the scenario's draws, 0 or more (default 0)")
     add_scenario_options(run)
     run.add_argument("--record", type=Path, metavar="PATH.rrd",
                      help="recording path (default runs/<skill>-<time>.rrd)")
-    run.add_argument("--load", type=Path, metavar="VERTICES", help="start from saved vertices")
+    add_load_options(run, "continue a saved run: its vertices, and its practice plan and "
+                     "learning rates where it stopped")
     run.add_argument("--save", type=Path, metavar="VERTICES",
                      help="save the vertices learned by the completed practice steps")
     run.add_argument("--gui", action="store_true", help="open the PyBullet window")
@@ -138,16 +140,20 @@ def load_program(path: Path) -> Any:
     return program
 
 
-def start_vertices(path: Path | None, program: Any) -> dict[str, Any] | None:
-    """The vertices of `--load`, checked against the skill (None without it)."""
-    from skilllang.fuzzy import VertexFileError, load_vertices
+def start_vertices(path: Path | None, program: Any, vertices_only: bool = False
+                   ) -> tuple[dict[str, Any] | None, tuple[Any, ...]]:
+    """The vertices of `--load`, checked against the skill (None without it), and the practice
+    steps its run completed (the plan and the rate schedules go on after them), checked
+    against the skill's plan: none with `vertices_only`, or when the file records none."""
+    from skilllang.fuzzy import VertexFileError, load_vertex_file
     from skilllang.fuzzy.store import OtherSkillError
+    from skilllang.runtime.plan import ProgressError, restore_history
 
     if path is None:
-        return None
+        return None, ()
     shapes = {n: s.controller.vertices.shape for n, s in program.controllers.items()}
     try:
-        return load_vertices(path, program.source_hash, shapes)
+        saved = load_vertex_file(path, program.source_hash, shapes)
     except OtherSkillError as exc:
         hint = ""
         if exported(Path(program.source_path)):
@@ -156,6 +162,34 @@ def start_vertices(path: Path | None, program: Any) -> dict[str, Any] | None:
         raise CommandError(f"{exc}{hint}") from None
     except VertexFileError as exc:
         raise CommandError(str(exc)) from None
+    if vertices_only:
+        return saved.vertices, ()
+    if saved.progress is None:  # saved before vertex files kept it: as --vertices-only
+        print(f"note: {path} does not record how far its practice went (saved by an older "
+              "skilllang): the practice plan and the learning rates start afresh",
+              file=sys.stderr)
+        return saved.vertices, ()
+    try:
+        history = restore_history(program, saved.progress)
+    except ProgressError as exc:
+        raise CommandError(f"{path}: corrupt vertex file (its practice progress: {exc})"
+                           ) from None
+    return saved.vertices, tuple(history)
+
+
+def add_load_options(parser: argparse.ArgumentParser, load_help: str) -> None:
+    """`--load VERTICES` and `--vertices-only` (run, sweep)."""
+    parser.add_argument("--load", type=Path, metavar="VERTICES", help=load_help)
+    parser.add_argument("--vertices-only", action="store_true",
+                        help="with --load: take the file's vertices only, and start the "
+                        "practice plan (the curriculum's first step) and every learning "
+                        "rate afresh, as a skill exported with them would")
+
+
+def check_load_options(args: argparse.Namespace) -> None:
+    if args.vertices_only and args.load is None:
+        raise CommandError("--vertices-only says how to use --load's file: it needs --load",
+                           EXIT_USAGE)
 
 
 def exported(skill: Path) -> bool:
@@ -410,14 +444,17 @@ class ProgressLine:
 def execute(program: Any, scenario: Any, *, practice: int | None, seed: int, gui: bool,
             record: Path | None, laws: Any, kind: str, show_progress: bool,
             run_params: dict[str, object], stop_requested: Any = None,
-            progress_prefix: str = "", after: Callable[[Any], None] | None = None) -> Any:
+            progress_prefix: str = "", after: Callable[[Any], None] | None = None,
+            history: tuple[Any, ...] = ()) -> Any:
     """Run the practice plan on a fresh PyBullet cell; the recording is closed in any case.
+    `history`: the steps a loaded run completed, which the plan continues after.
     `after(result)` runs before the recording gets the run's summary (`--save`: the summary
     then says where the vertices went)."""
     from skilllang.runtime import RunOptions, practice_plan, run_program
 
-    options = RunOptions(practice=practice, seed=seed, stop_requested=stop_requested)
-    total = len(practice_plan(program, practice))
+    options = RunOptions(practice=practice, seed=seed, stop_requested=stop_requested,
+                         history=history)
+    total = len(practice_plan(program, practice, history))
     progress = ProgressLine(total, show_progress, progress_prefix)
     recorder = None
     cell = new_cell(gui)
@@ -528,10 +565,12 @@ def cmd_run(args: argparse.Namespace) -> int:
 def _run(args: argparse.Namespace) -> int:
     from skilllang.fuzzy import save_vertices
     from skilllang.runtime import fuzzy_laws, summary_table
+    from skilllang.runtime.plan import progress_record
 
+    check_load_options(args)
     program = load_program(args.skill)
     scenario = load_scene(args.scenario, program, args.settings)
-    vertices = start_vertices(args.load, program)
+    vertices, history = start_vertices(args.load, program, args.vertices_only)
     check_outputs(args.skill, args.record, args.save, scenario_file(args.scenario))
     if args.save is not None:
         # checked before the run, so that a long practice run does not end in a lost save
@@ -553,8 +592,10 @@ def _run(args: argparse.Namespace) -> int:
         existed = args.save.exists()
         try:  # save_vertices follows a symlink and refuses a device or a pipe
             save_vertices(args.save, program.source_hash, result.completed_vertices,
-                          meta={"skill": str(args.skill), "practice_steps":
-                                sum(p.success for p in result.practice)})
+                          meta={"skill": str(args.skill),
+                                "practice_steps": len(result.completed_steps),
+                                "scenario": scenario.name, "seed": args.seed},
+                          progress=progress_record(program, result.completed_steps))
             result.vertices_saved = str(args.save)
         except (OSError, ValueError) as exc:  # e.g. a full disk: the summary still shows
             # the OSError's own text names the temp file, which is gone again
@@ -569,7 +610,8 @@ def _run(args: argparse.Namespace) -> int:
         result = execute(program, scenario, practice=args.practice, seed=args.seed,
                          gui=args.gui, record=record, laws=fuzzy_laws(program, vertices),
                          kind="fuzzy", show_progress=sys.stderr.isatty() and not args.json,
-                         run_params=params, stop_requested=args.stop_requested, after=save)
+                         run_params=params, stop_requested=args.stop_requested, after=save,
+                         history=history)
     finally:
         if args.record is None:  # the default name was reserved: drop it if nothing came
             with contextlib.suppress(OSError):

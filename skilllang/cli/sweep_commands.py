@@ -17,7 +17,9 @@ from skilllang.cli.run_commands import (
     EXIT_USAGE,
     MAX_SEED,
     CommandError,
+    add_load_options,
     add_scenario_options,
+    check_load_options,
     check_outputs,
     execute,
     guarded,
@@ -70,7 +72,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         "sweep",
         help="run a skill once per seed and report its success rate",
         description="Run SKILL as `skilllang run` does, once for each seed (each run learns "
-        "from the skill's own vertices, or --load's, on a fresh cell), and print one row per "
+        "from the skill's own vertices on a fresh cell, or goes on from --load's saved run as "
+        "`run --load` does), and print one row per "
         "seed with its last practice step's figures, then the success rate. Exit 0 if every "
         "seed succeeded, 1 if any failed.",
     )
@@ -80,9 +83,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_scenario_options(sw)
     sw.add_argument("--practice", type=positive_int, metavar="N",
                     help="the first N practice steps per seed, as run takes them (default: "
-                    "the curriculum, then the main task once)")
-    sw.add_argument("--load", type=Path, metavar="VERTICES",
-                    help="every seed starts from these saved vertices")
+                    "the curriculum, then the main task once; after --load, the N steps "
+                    "that follow the saved ones)")
+    add_load_options(sw, "every seed continues this saved run: from its vertices, with its "
+                     "practice plan and learning rates where it stopped")
     sw.add_argument("--jobs", type=job_count, default=1, metavar="N",
                     help="run N seeds at a time, each in a process of its own (default 1; "
                     "the results are the same)")
@@ -107,9 +111,10 @@ def recording_for(args: argparse.Namespace, seed: int) -> Path | None:
 def _sweep(args: argparse.Namespace) -> int:
     from skilllang.runtime import fuzzy_laws, step_summaries
 
+    check_load_options(args)
     program = load_program(args.skill)
     scenario = load_scene(args.scenario, program, args.settings)
-    vertices = start_vertices(args.load, program)
+    vertices, history = start_vertices(args.load, program, args.vertices_only)
     if args.record_dir is not None:
         if args.record_dir.exists() and not args.record_dir.is_dir():
             raise CommandError(f"--record-dir {args.record_dir} is not a directory",
@@ -125,7 +130,7 @@ def _sweep(args: argparse.Namespace) -> int:
                      "source_hash": program.source_hash,
                      "scenario": scenario.name, "seed": seed, "practice": args.practice,
                      "controller": "fuzzy", "load": str(args.load) if args.load else None,
-                     "sweep": args.seeds})
+                     "sweep": args.seeds}, history)
             for seed in args.seeds]
     if args.jobs > 1 and len(jobs) > 1:
         results = run_parallel(jobs, min(args.jobs, len(jobs)), args.stop_requested, tty)
@@ -137,7 +142,8 @@ def _sweep(args: argparse.Namespace) -> int:
                              laws=fuzzy_laws(program, job.vertices), kind="fuzzy",
                              show_progress=tty, run_params=job.params,
                              stop_requested=args.stop_requested,
-                             progress_prefix=f"seed {job.seed} ({i + 1}/{len(jobs)}): ")
+                             progress_prefix=f"seed {job.seed} ({i + 1}/{len(jobs)}): ",
+                             history=job.history)
             results.append(result)
             if result.interrupted:
                 break
@@ -170,7 +176,8 @@ def _sweep(args: argparse.Namespace) -> int:
 class SeedJob:
     """One seed's run, as plain data a worker process can take (a Program cannot be pickled:
     the worker compiles the skill again, which gives the same program). The `--load`
-    vertices go as they were read before the first seed: the file may change meanwhile."""
+    vertices and progress go as they were read before the first seed: the file may change
+    meanwhile."""
 
     skill: str
     scenario: Any  # a skilllang.cell.Scenario
@@ -179,6 +186,7 @@ class SeedJob:
     seed: int
     record: str | None
     params: dict[str, object]
+    history: tuple[Any, ...] = ()  # the loaded run's completed steps (plan.restore_history)
 
     @property
     def record_path(self) -> Path | None:
@@ -214,7 +222,7 @@ def _run_seed(job: SeedJob) -> Any:
     return execute(program, job.scenario, practice=job.practice, seed=job.seed, gui=False,
                    record=job.record_path,
                    laws=fuzzy_laws(program, job.vertices), kind="fuzzy", show_progress=False,
-                   run_params=job.params, stop_requested=_STOP.is_set)
+                   run_params=job.params, stop_requested=_STOP.is_set, history=job.history)
 
 
 def run_parallel(jobs: list[SeedJob], workers: int, stop_requested: Any,

@@ -3,7 +3,13 @@
 from skilllang.fuzzy.controller import Controller, Firing, expand_marginal, vertices_from_rules
 from skilllang.fuzzy.learning import Learner, LearningRule
 from skilllang.fuzzy.partition import Partition
-from skilllang.fuzzy.store import VertexFileError, load_vertices, save_vertices
+from skilllang.fuzzy.store import (
+    VertexFile,
+    VertexFileError,
+    load_vertex_file,
+    load_vertices,
+    save_vertices,
+)
 
 __all__ = [
     "Controller",
@@ -11,8 +17,10 @@ __all__ = [
     "Learner",
     "LearningRule",
     "Partition",
+    "VertexFile",
     "VertexFileError",
     "expand_marginal",
+    "load_vertex_file",
     "load_vertices",
     "save_vertices",
     "vertices_from_rules",

@@ -1,8 +1,11 @@
 """Vertex files: learned controller vertices saved as JSON, atomically, tied to the skill's hash.
 
-Format (version 1): {"format": "skilllang-vertices", "version": 1, "source_hash": "...",
-"meta": {...}, "controllers": {name: {"shape": [...], "vertices": nested lists}}}. Floats are
-written with Python's shortest round-tripping repr, so a load returns bit-identical arrays.
+Format (version 2): {"format": "skilllang-vertices", "version": 2, "source_hash": "...",
+"meta": {...}, "controllers": {name: {"shape": [...], "vertices": nested lists}},
+"progress": {...} or null}. `progress` is how far the saved run's practice went (the runtime's
+`plan.progress_record`; this module only keeps it, as an object); version 1, written before
+it existed, is the same without it and still reads (its progress is None). Floats are written
+with Python's shortest round-tripping repr, so a load returns bit-identical arrays.
 """
 
 from __future__ import annotations
@@ -13,12 +16,14 @@ import os
 import stat
 import tempfile
 from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 FORMAT = "skilllang-vertices"
-VERSION = 1
+VERSION = 2
+READABLE = (1, 2)  # version 1: no `progress` (a run loaded from it starts its plan afresh)
 
 
 class VertexFileError(ValueError):
@@ -29,7 +34,17 @@ class OtherSkillError(VertexFileError):
     """A vertex file saved for another skill, or another version of this one (its hash)."""
 
 
-def _encode(source_hash: str, vertices: Mapping[str, np.ndarray], meta: dict | None) -> str:
+@dataclass(frozen=True)
+class VertexFile:
+    """What a vertex file holds: the vertices, and the saved run's progress (None if the file
+    does not record one: version 1, or saved without it)."""
+
+    vertices: dict[str, np.ndarray]
+    progress: dict | None
+
+
+def _encode(source_hash: str, vertices: Mapping[str, np.ndarray], meta: dict | None,
+            progress: dict | None) -> str:
     controllers: dict[str, dict[str, object]] = {}
     for name, value in vertices.items():
         v = np.asarray(value, dtype=np.float64)
@@ -37,14 +52,17 @@ def _encode(source_hash: str, vertices: Mapping[str, np.ndarray], meta: dict | N
             raise ValueError(f"vertices of controller {name!r} are not all finite")
         controllers[str(name)] = {"shape": list(v.shape), "vertices": v.tolist()}
     doc = {"format": FORMAT, "version": VERSION, "source_hash": source_hash,
-           "meta": dict(meta or {}), "controllers": controllers}
+           "meta": dict(meta or {}), "controllers": controllers,
+           "progress": None if progress is None else dict(progress)}
     # allow_nan=False: a NaN in meta would make the file unreadable by strict JSON readers
     return json.dumps(doc, indent=1, allow_nan=False) + "\n"
 
 
 def save_vertices(path: str | os.PathLike[str], source_hash: str,
-                  vertices: Mapping[str, np.ndarray], meta: dict | None = None) -> None:
-    """Write the vertices atomically: a temp file in the same directory, fsync, os.replace.
+                  vertices: Mapping[str, np.ndarray], meta: dict | None = None,
+                  progress: dict | None = None) -> None:
+    """Write the vertices (and the run's `progress`, a JSON object) atomically: a temp file in
+    the same directory, fsync, os.replace.
 
     A failure at any point leaves an existing file at `path` as it was, and the file that
     replaces it keeps its permissions. A symlink is followed (the file it names is replaced, the
@@ -57,7 +75,7 @@ def save_vertices(path: str | os.PathLike[str], source_hash: str,
     if target.exists() and not target.is_file():
         raise ValueError(f"{path} is not a regular file (a vertex file is written anew and "
                          "renamed into place)")
-    text = _encode(source_hash, vertices, meta)  # fails before touching the disk
+    text = _encode(source_hash, vertices, meta, progress)  # fails before touching the disk
     # an existing file keeps its permissions (a private one stays private); a new one gets the
     # umask's, not mkstemp's 0600
     mode = stat.S_IMODE(target.stat().st_mode) if target.exists() else 0o666 & ~_umask()
@@ -118,10 +136,13 @@ def read_vertex_file(path: str | os.PathLike[str]) -> dict:
         raise VertexFileError(f"{target}: corrupt vertex file (nested too deeply)") from None
     if not isinstance(doc, dict) or doc.get("format") != FORMAT:
         raise VertexFileError(f"{target}: not a skilllang vertex file")
-    if doc.get("version") != VERSION:
+    if doc.get("version") not in READABLE:
         raise VertexFileError(f"{target}: unsupported vertex file version {doc.get('version')!r}")
     if not isinstance(doc.get("controllers"), dict) or not isinstance(doc.get("source_hash"), str):
         raise VertexFileError(f"{target}: corrupt vertex file (missing controllers or hash)")
+    if not isinstance(doc.get("progress"), dict | None):
+        raise VertexFileError(f"{target}: corrupt vertex file (its practice progress is not "
+                              "an object)")
     return doc
 
 
@@ -143,7 +164,15 @@ def _shape(header: object) -> tuple[int, ...]:
 def load_vertices(path: str | os.PathLike[str], expected_hash: str,
                   expected_shapes: Mapping[str, tuple[int, ...]] | None = None
                   ) -> dict[str, np.ndarray]:
-    """Read vertices saved for the skill with content hash `expected_hash`.
+    """Read vertices saved for the skill with content hash `expected_hash` (`load_vertex_file`
+    without the progress)."""
+    return load_vertex_file(path, expected_hash, expected_shapes).vertices
+
+
+def load_vertex_file(path: str | os.PathLike[str], expected_hash: str,
+                     expected_shapes: Mapping[str, tuple[int, ...]] | None = None
+                     ) -> VertexFile:
+    """Read vertices saved for the skill with content hash `expected_hash`, and the progress.
 
     Raises VertexFileError (one line) on a missing or corrupt file, a hash mismatch, or, when
     `expected_shapes` is given, a missing or an extra controller or one of another shape.
@@ -185,4 +214,4 @@ def load_vertices(path: str | os.PathLike[str], expected_hash: str,
         if out[name].shape != tuple(shape):
             raise VertexFileError(f"{target}: controller {name!r} has vertices of shape "
                                   f"{out[name].shape}, the skill needs {tuple(shape)}")
-    return out
+    return VertexFile(out, doc.get("progress"))

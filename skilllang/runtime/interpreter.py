@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 import time as wallclock
 from collections import deque
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Protocol
 
@@ -44,6 +44,7 @@ from skilllang.runtime.plan import (
     experience,
     learning_error,
     next_step,
+    practice_goal,
     settled,
 )
 from skilllang.runtime.signals import ArmReading, desired_wrench, non_finite, read_signal
@@ -70,6 +71,10 @@ class RunOptions:
     """How to run; every default is documented in docs/running.md."""
 
     practice: int | None = None  # practice steps; None = the curriculum, then the main task once
+    # the steps an earlier run completed (a loaded vertex file's progress, plan.restore_history):
+    # this run continues the plan and the rate schedules after them; `practice` counts the
+    # steps it adds (None: what is left of the default plan, or one more main step)
+    history: tuple[tuple[PlannedStep, Mapping[str, float]], ...] = ()
     seed: int = 0  # every practice step resets the cell with this same seed (same task instance)
     max_phase_time: float = 60.0  # s: time-out of a phase that has no time-out guard of its own
     jam_window: float = 1.0  # s: window of the screwing stall detector
@@ -855,13 +860,19 @@ def run_program(
     """Run the practice plan; stop at the first step that fails (its cause names the phase).
 
     `laws` are updated in place (learning); `RunResult.completed_vertices` holds the vertices
-    after the last step that completed, which is what `--save` writes. Ctrl-C inside a step
-    ends it like an abort and then raises RunInterrupted carrying the run so far."""
+    after the last step that completed, and `completed_steps` the plan up to it (the history's
+    steps first), which is what `--save` writes. Ctrl-C inside a step ends it like an abort and
+    then raises RunInterrupted carrying the run so far."""
     result = RunResult(program.name, scenario.name, options.seed, controller_kind)
+    result.resumed_after = len(options.history)
     started = wallclock.perf_counter()
     scene_logged = False
-    done: list[tuple[PlannedStep, dict[str, float]]] = []  # each with its MSE per arm.axis
-    while (planned := next_step(program, options.practice, done)) is not None:
+    # each with its MSE per arm.axis; a loaded run's history first, so that the plan (and an
+    # `until settled` stage) and the rate schedules go on from it
+    done: list[tuple[PlannedStep, Mapping[str, float]]] = list(options.history)
+    result.completed_steps = list(done)
+    goal = practice_goal(program, options.practice, done)
+    while (planned := next_step(program, goal, done)) is not None:
         task = program.tasks.get(planned.task)
         if task is None:
             raise ValueError(f"practice step {planned.index} names no task {planned.task!r}")
@@ -883,6 +894,7 @@ def run_program(
             break
         result.completed_vertices = learned_vertices(laws)
         done.append((planned, mse))
+        result.completed_steps = list(done)
         note = settle_note(program, done)
         if note is not None:
             result.notes.append(note)
@@ -892,7 +904,7 @@ def run_program(
     return result
 
 
-def settle_note(program: Program, done: list[tuple[PlannedStep, dict[str, float]]]
+def settle_note(program: Program, done: list[tuple[PlannedStep, Mapping[str, float]]]
                 ) -> str | None:
     """What to tell the user when the last step settled its stage before its repeat count."""
     last = done[-1][0]

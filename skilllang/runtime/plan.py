@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
@@ -46,11 +47,11 @@ def settled(errors: Sequence[float]) -> bool:
 
 
 def next_step(program: Program, practice: int | None,
-              done: Sequence[tuple[PlannedStep, Mapping[str, float]]],
-              settling: bool = True) -> PlannedStep | None:
+              done: Sequence[tuple[PlannedStep, Mapping[str, float] | None]]
+              ) -> PlannedStep | None:
     """The practice step after the steps `done` (each with its mean-squared force error per
-    "arm.axis"), or None when the run is complete; with `settling` False, as if no stage
-    ever settled.
+    "arm.axis", or None where it is not known yet: such a step settles no stage), or None
+    when the run is complete.
 
     The curriculum runs first, each stage `repeat` times (one that repeats `until settled`
     fewer once it has), then the main task once with every learnable controller learning: that
@@ -64,28 +65,120 @@ def next_step(program: Program, practice: int | None,
         return None
     i = 0
     for k, stage in enumerate(program.curriculum):
-        errors = []
+        errors: list[float | None] = []
         while i < n and done[i][0].stage_index == k:
-            errors.append(learning_error(program, stage.learn, done[i][1]))
+            mse = done[i][1]
+            errors.append(None if mse is None else learning_error(program, stage.learn, mse))
             i += 1
+        known = [e for e in errors[-2:] if e is not None]
         if len(errors) < max(1, stage.repeat) and not (
-                settling and stage.settle and settled(errors)):
+                stage.settle and len(known) == 2 and settled(known)):
             return PlannedStep(n, stage.name, stage.task, tuple(stage.learn), k, stage.settle)
     if practice is None and n > i:  # the main task has run once
         return None
     return PlannedStep(n, "main", program.main_task, learnable(program))
 
 
-def practice_plan(program: Program, practice: int | None) -> list[PlannedStep]:
-    """The longest plan for `practice` steps (None: the default), as `next_step` gives it
-    when no stage settles early: the progress display's total."""
-    steps: list[PlannedStep] = []
-    while (step := next_step(program, practice, [(p, {}) for p in steps],
-                             settling=False)) is not None:
-        steps.append(step)
-    return steps
+def practice_goal(program: Program, practice: int | None,
+                  history: Sequence[tuple[PlannedStep, Mapping[str, float] | None]]
+                  ) -> int | None:
+    """The `practice` argument of `next_step` for a run that takes `practice` steps after the
+    steps of `history` (a loaded run's, saved by an earlier one; none for a fresh run): N more
+    steps; without N, what is left of the default plan, or the main task once more if the
+    saved run had finished it (as `--practice` one longer would have run it)."""
+    n = len(history)
+    if practice is not None:
+        return n + practice
+    if n and next_step(program, None, history) is None:
+        return n + 1
+    return None
+
+
+def practice_plan(program: Program, practice: int | None,
+                  history: Sequence[tuple[PlannedStep, Mapping[str, float]]] = ()
+                  ) -> list[PlannedStep]:
+    """The longest plan for `practice` steps after `history` (None: the default), as
+    `next_step` gives it when no stage settles early after the history: the progress
+    display's total. It starts with the history's own steps."""
+    goal = practice_goal(program, practice, history)
+    done: list[tuple[PlannedStep, Mapping[str, float] | None]] = list(history)
+    while (step := next_step(program, goal, done)) is not None:
+        done.append((step, None))
+    return [p for p, _ in done]
 
 
 def experience(plan: list[PlannedStep], upto: int, controller: str) -> int:
     """How many steps before `upto` taught `controller`: the index its rate schedule uses."""
     return sum(1 for s in plan[:upto] if controller in s.learn)
+
+
+# -- a saved run's progress -----------------------------------------------------------------
+# A vertex file records the practice steps its run completed, so that `run --load` continues
+# the plan and the rate schedules where that run stopped. Each step keeps its stage (by name
+# and position, checked against the plan again on load), the controllers it taught (whose
+# count is each controller's rate-schedule index, `experience`) and its mean-squared force
+# error per "arm.axis" (what decides whether an `until settled` stage has settled).
+
+History = list[tuple[PlannedStep, dict[str, float]]]
+
+
+class ProgressError(ValueError):
+    """A saved progress record that does not fit the skill's practice plan (hand-edited)."""
+
+
+def progress_record(program: Program, done: Sequence[tuple[PlannedStep, Mapping[str, float]]]
+                    ) -> dict[str, object]:
+    """The JSON object a vertex file keeps of the steps `done` (a loaded run's history first)."""
+    ran = [p for p, _ in done]
+    return {
+        "steps": len(done),
+        # redundant with `plan`, kept for a reader: each controller's rate-schedule index
+        "experience": {n: experience(ran, len(ran), n) for n in program.controllers},
+        "plan": [{"stage": p.stage, "stage_index": p.stage_index, "task": p.task,
+                  "learn": list(p.learn), "mse_force_n2": dict(mse)} for p, mse in done],
+    }
+
+
+def _mse_of(entry: object, k: int) -> dict[str, float]:
+    if not isinstance(entry, dict) or not all(isinstance(key, str) for key in entry):
+        raise ProgressError(f"step {k}'s mse_force_n2 is not an object of numbers")
+    out: dict[str, float] = {}
+    for key, value in entry.items():
+        if (isinstance(value, bool) or not isinstance(value, int | float)
+                or not math.isfinite(value) or value < 0):
+            raise ProgressError(f"step {k}'s mse_force_n2[{key!r}] is {value!r}, not a "
+                                "finite number >= 0")
+        out[key] = float(value)
+    return out
+
+
+def restore_history(program: Program, record: object) -> History:
+    """The steps a progress record holds, as `next_step` plans them, checked against the
+    program: each step must be the one the plan gives after the steps before it (so a stage
+    that settled in the saved run has settled here too). ProgressError names what is wrong."""
+    if not isinstance(record, dict):
+        raise ProgressError("it is not an object")
+    plan, steps = record.get("plan"), record.get("steps")
+    if not isinstance(plan, list):
+        raise ProgressError("'plan' is not a list")
+    if isinstance(steps, bool) or not isinstance(steps, int) or steps != len(plan):
+        raise ProgressError(f"'steps' is {steps!r}, but 'plan' has {len(plan)}")
+    done: History = []
+    for k, entry in enumerate(plan):
+        if not isinstance(entry, dict):
+            raise ProgressError(f"step {k} is not an object")
+        expected = next_step(program, len(plan), done)
+        assert expected is not None  # fewer than len(plan) steps are done
+        saved = (entry.get("stage"), entry.get("stage_index"), entry.get("learn"))
+        if saved != (expected.stage, expected.stage_index, list(expected.learn)):
+            raise ProgressError(f"step {k} is {saved[0]!r} (stage {saved[1]!r}, learning "
+                                f"{saved[2]!r}), but the skill's plan has {expected.stage!r} "
+                                f"there (stage {expected.stage_index}, learning "
+                                f"{list(expected.learn)})")
+        done.append((expected, _mse_of(entry.get("mse_force_n2"), k)))
+    counts = record.get("experience")
+    ran = [p for p, _ in done]
+    want = {n: experience(ran, len(ran), n) for n in program.controllers}
+    if counts != want:
+        raise ProgressError(f"'experience' is {counts!r}, but the plan's steps give {want}")
+    return done

@@ -130,6 +130,10 @@ class RunResult:
     recording: str | None = None
     vertices_saved: str | None = None
     completed_vertices: dict[str, np.ndarray] | None = None  # after the last completed step
+    # the practice plan up to that step, each step with its MSE per "arm.axis" (a loaded run's
+    # history first): the progress `--save` records (plan.progress_record)
+    completed_steps: list[tuple[Any, Mapping[str, float]]] = field(default_factory=list)
+    resumed_after: int = 0  # practice steps an earlier run completed before this one (--load)
     wall_time_s: float = 0.0
     physics_steps: int = 0
     notes: list[str] = field(default_factory=list)
@@ -157,6 +161,7 @@ class RunResult:
             "interrupted": self.interrupted,
             "recording": self.recording,
             "vertices_saved": self.vertices_saved,
+            "resumed_after": self.resumed_after,
             "wall_time_s": round(self.wall_time_s, 3),
             "physics_steps": self.physics_steps,
             "notes": list(self.notes),
@@ -174,8 +179,10 @@ def summary_table(result: RunResult | Mapping[str, Any]) -> str:
     doc = result.to_dict() if isinstance(result, RunResult) else result
     head = (f"{'step':>4} {'stage':<18} {'ok':<3} {'sim s':>7} {'regr':>4}  "
             f"{'RMS err x/y/z N':^20}  {'peak err x/y/z N':^20}")
-    lines = [f"{doc['skill']} on {doc['scenario']} (seed {doc['seed']}, {doc['controller']})",
-             head.rstrip(), "-" * len(head)]
+    after = doc.get("resumed_after") or 0  # a recording made before it existed has none
+    resumed = f", after {after} loaded practice step{'s' * (after != 1)}" if after else ""
+    lines = [f"{doc['skill']} on {doc['scenario']} (seed {doc['seed']}, {doc['controller']}"
+             f"{resumed})", head.rstrip(), "-" * len(head)]
     steps: list[Mapping[str, Any]] = list(doc["practice"])
     for p in steps:
         lines.append(
@@ -215,7 +222,8 @@ def step_summaries(results: Sequence[RunResult]) -> list[dict[str, Any]]:
         docs = [r.practice[k].to_dict() for r in results if len(r.practice) > k]
         rms = [d["rms_force_error_n"] for d in docs]
         out.append({
-            "index": k, "stage": docs[0]["stage"], "seeds": len(docs),
+            # the plan's own step number: a sweep --load's steps go on from the saved run's
+            "index": docs[0]["index"], "stage": docs[0]["stage"], "seeds": len(docs),
             "succeeded": sum(bool(d["success"]) for d in docs),
             "mean_rms_force_error_n": {a: sum(x[a] for x in rms) / len(rms) for a in "xyz"},
             "worst_rms_force_error_n": {a: max(x[a] for x in rms) for a in "xyz"},
