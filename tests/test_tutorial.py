@@ -43,7 +43,7 @@ def test_the_tutorials_mistakes_give_the_errors_it_shows() -> None:
     assert rendered.strip() == "\n".join(shown.splitlines()[1:]).strip()  # after the $ line
 
 
-def test_the_tutorials_run_prints_the_table_it_shows(tmp_path, capsys) -> None:
+def test_the_tutorials_runs_and_export_print_what_it_shows(tmp_path, capsys) -> None:
     skill = tmp_path / "press.skill"
     skill.write_text(SKILL)
     vertices = tmp_path / "press.vertices.json"
@@ -60,6 +60,21 @@ def test_the_tutorials_run_prints_the_table_it_shows(tmp_path, capsys) -> None:
     assert rows(got) == rows(shown) and len(rows(got)) == 5  # 4 of 6 learn_z steps, then main
     note = next(ln for ln in shown if ln.startswith("note: "))
     assert note in got
+
+    # section 7: a --load of the finished plan's file runs the main task once more, as step 5
+    more = io.StringIO()
+    with contextlib.chdir(tmp_path), contextlib.redirect_stdout(more):
+        code = main(["run", "press.skill", "--load", str(vertices),
+                     "--record", "runs/press-2.rrd"])
+    assert code == 0
+    shown = block_after("numbered on from the five steps saved").splitlines()[1:]
+    assert more.getvalue().splitlines() == [ln.rstrip() for ln in shown]
+    capsys.readouterr()
+    with contextlib.chdir(tmp_path):
+        assert main(["export", "press.skill", "--vertices", "press.vertices.json",
+                     "-o", "press_learned.skill"]) == 0
+    shown = block_after("To make the vertices part of the skill itself").splitlines()[1:]
+    assert capsys.readouterr().err.splitlines() == shown
 
 
 def test_the_tutorials_warning_is_the_one_it_shows(tmp_path, capsys) -> None:
