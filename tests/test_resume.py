@@ -160,7 +160,10 @@ def saved_after(skill: Path, steps: int, path: Path) -> dict:
     (lambda p: p | {"steps": "2"}, "'steps' is '2', but 'plan' has 2"),
     (lambda p: p | {"plan": p["plan"][:1]}, "'steps' is 2, but 'plan' has 1"),
     (lambda p: p | {"plan": [p["plan"][0], p["plan"][0] | {"stage": "b", "stage_index": 1}]},
-     "step 1 is 'b' (stage 1, learning ['ZCtl']), but the skill's plan has 'a' there"),
+     "step 1 is 'b' (stage 1, task 'soft', learning ['ZCtl']), but the skill's plan has 'a' "
+     "there (stage 0, task 'soft', learning ['ZCtl'])"),
+    (lambda p: p | {"plan": [p["plan"][0] | {"task": "firm"}, p["plan"][1]]},
+     "step 0 is 'a' (stage 0, task 'firm', learning ['ZCtl']), but the skill's plan has"),
     (lambda p: p | {"plan": [p["plan"][0], p["plan"][1] | {"mse_force_n2": {"bolt_hand.z": -1}}]},
      "step 1's mse_force_n2['bolt_hand.z'] is -1, not a finite number >= 0"),
     (lambda p: p | {"plan": [p["plan"][0], p["plan"][1] | {"mse_force_n2": [1.0]}]},

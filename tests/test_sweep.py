@@ -270,13 +270,18 @@ def test_parallel_seeds_start_from_the_load_file_as_it_was_read_before_the_sweep
     from skilllang.cli import sweep_commands
     from skilllang.compile import compile_file
     from skilllang.fuzzy import save_vertices
+    from skilllang.runtime import practice_plan
+    from skilllang.runtime.plan import progress_record
 
     skill = tmp_path / "still.skill"
     skill.write_text(TINY.replace("hold bolt_hand for 0.2 s", "hold bolt_hand for 0.1 s"))
     program = compile_file(skill)
     saved = tmp_path / "v.json"
+    # saved after one step: the workers continue from it too (its history goes with the job)
+    done = [(practice_plan(program, 1)[0], {"bolt_hand.z": 1.0})]
     save_vertices(saved, program.source_hash,
-                  {n: s.controller.vertices for n, s in program.controllers.items()})
+                  {n: s.controller.vertices for n, s in program.controllers.items()},
+                  progress=progress_record(program, done))
     started = sweep_commands.run_parallel
 
     def remove_then_run(*args, **kwargs):
@@ -288,3 +293,4 @@ def test_parallel_seeds_start_from_the_load_file_as_it_was_read_before_the_sweep
                           "1", "--load", str(saved), "--json"])
     assert code == 0 and doc["succeeded"] == 2
     assert [r["practice"][0]["success"] for r in doc["runs"]] == [True, True]
+    assert [(r["resumed_after"], r["practice"][0]["index"]) for r in doc["runs"]] == [(1, 1)] * 2

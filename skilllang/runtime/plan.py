@@ -169,12 +169,13 @@ def restore_history(program: Program, record: object) -> History:
             raise ProgressError(f"step {k} is not an object")
         expected = next_step(program, len(plan), done)
         assert expected is not None  # fewer than len(plan) steps are done
-        saved = (entry.get("stage"), entry.get("stage_index"), entry.get("learn"))
-        if saved != (expected.stage, expected.stage_index, list(expected.learn)):
-            raise ProgressError(f"step {k} is {saved[0]!r} (stage {saved[1]!r}, learning "
-                                f"{saved[2]!r}), but the skill's plan has {expected.stage!r} "
-                                f"there (stage {expected.stage_index}, learning "
-                                f"{list(expected.learn)})")
+        saved = (entry.get("stage"), entry.get("stage_index"), entry.get("learn"),
+                 entry.get("task"))
+        if saved != (expected.stage, expected.stage_index, list(expected.learn), expected.task):
+            raise ProgressError(f"step {k} is {saved[0]!r} (stage {saved[1]!r}, task "
+                                f"{saved[3]!r}, learning {saved[2]!r}), but the skill's plan "
+                                f"has {expected.stage!r} there (stage {expected.stage_index}, "
+                                f"task {expected.task!r}, learning {list(expected.learn)})")
         done.append((expected, _mse_of(entry.get("mse_force_n2"), k)))
     counts = record.get("experience")
     ran = [p for p, _ in done]
