@@ -249,6 +249,8 @@ def test_the_progress_is_kept_and_a_version_1_file_without_it_still_reads(tmp_pa
     path.write_text(json.dumps(old))  # as vertex files were written before the progress
     saved = store_module.load_vertex_file(path, HASH)
     assert saved.progress is None
+    path.write_text(json.dumps(old | {"progress": progress}))  # not a version 1 key: ignored
+    assert store_module.load_vertex_file(path, HASH).progress is None
     assert all(saved.vertices[n].tobytes() == v.tobytes() for n, v in sample().items())
     save_vertices(path, HASH, sample())  # without a progress: null, read as none
     assert json.loads(path.read_text())["progress"] is None
@@ -257,6 +259,7 @@ def test_the_progress_is_kept_and_a_version_1_file_without_it_still_reads(tmp_pa
 
 @pytest.mark.parametrize("change, says", [
     ({"version": 3}, "unsupported vertex file version 3"),
+    ({"version": True}, "unsupported vertex file version True"),
     ({"progress": [1, 2]}, "corrupt vertex file (its practice progress is not an object)"),
 ])
 def test_an_unknown_version_or_a_progress_that_is_no_object_is_refused(tmp_path, change, says):

@@ -242,3 +242,5 @@ def test_restore_history_gives_the_plans_own_steps(skill) -> None:
     assert [s.stage for s in practice_plan(program, None, done)][5:] == ["main"]
     with pytest.raises(ProgressError):
         restore_history(program, record | {"experience": {}})
+    with pytest.raises(ValueError, match="at least 1"):  # not "no steps after the history"
+        practice_plan(program, 0, history)

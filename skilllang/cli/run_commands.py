@@ -165,9 +165,9 @@ def start_vertices(path: Path | None, program: Any, vertices_only: bool = False
     if vertices_only:
         return saved.vertices, ()
     if saved.progress is None:  # saved before vertex files kept it: as --vertices-only
-        print(f"note: {path} does not record how far its practice went (saved by an older "
-              "skilllang): the practice plan and the learning rates start afresh",
-              file=sys.stderr)
+        print(f"note: {path} does not record how far its practice went (files saved by "
+              "earlier versions of skilllang do not): the practice plan and the learning rates "
+              "start afresh", file=sys.stderr)
         return saved.vertices, ()
     try:
         history = restore_history(program, saved.progress)

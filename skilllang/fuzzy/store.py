@@ -136,7 +136,8 @@ def read_vertex_file(path: str | os.PathLike[str]) -> dict:
         raise VertexFileError(f"{target}: corrupt vertex file (nested too deeply)") from None
     if not isinstance(doc, dict) or doc.get("format") != FORMAT:
         raise VertexFileError(f"{target}: not a skilllang vertex file")
-    if doc.get("version") not in READABLE:
+    version = doc.get("version")
+    if type(version) is not int or version not in READABLE:  # `true` == 1 in Python
         raise VertexFileError(f"{target}: unsupported vertex file version {doc.get('version')!r}")
     if not isinstance(doc.get("controllers"), dict) or not isinstance(doc.get("source_hash"), str):
         raise VertexFileError(f"{target}: corrupt vertex file (missing controllers or hash)")
@@ -214,4 +215,5 @@ def load_vertex_file(path: str | os.PathLike[str], expected_hash: str,
         if out[name].shape != tuple(shape):
             raise VertexFileError(f"{target}: controller {name!r} has vertices of shape "
                                   f"{out[name].shape}, the skill needs {tuple(shape)}")
-    return VertexFile(out, doc.get("progress"))
+    # version 1 had no progress: a key of that name in one was not written by skilllang
+    return VertexFile(out, doc.get("progress") if doc["version"] >= 2 else None)

@@ -87,6 +87,8 @@ def practice_goal(program: Program, practice: int | None,
     steps; without N, what is left of the default plan, or the main task once more if the
     saved run had finished it (as `--practice` one longer would have run it)."""
     n = len(history)
+    if practice is not None and practice < 1:
+        raise ValueError(f"--practice must be at least 1, got {practice}")
     if practice is not None:
         return n + practice
     if n and next_step(program, None, history) is None:
