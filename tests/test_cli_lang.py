@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import re
+import sys
 from pathlib import Path
 
 import pytest
@@ -336,3 +337,15 @@ def test_fmt_and_export_leave_a_read_only_file_as_it_is(
         write_atomic(locked, "task t\n    wait for 1 s\n")  # export -o goes through this
     assert locked.read_text() == UGLY
     assert [p.name for p in tmp_path.iterdir()] == ["locked.skill"]  # no temp file left
+
+
+@pytest.mark.parametrize("module", ["skilllang", "skilllang.cli"])
+def test_python_dash_m_runs_the_command(module: str) -> None:
+    """`python -m skilllang` is the `skilllang` command too (it was "No module named
+    skilllang.__main__")."""
+    import subprocess
+
+    done = subprocess.run([sys.executable, "-m", module, "check", "skills/screw.skill"],
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.startswith("skills/screw.skill: ok")
