@@ -173,6 +173,17 @@ def test_a_single_task_without_main_is_main() -> None:
     assert warned(BASE.replace("main t\n", "")) == []
 
 
+def test_a_main_that_names_no_task_leaves_the_tasks_unwarned() -> None:
+    # `main t2` (a slip for t) and `main s` (a sequence) are errors of their own: what runs is
+    # not known, so "task t never runs: it is not main" would only repeat them, wrongly
+    for line in ("main t2", "main s"):
+        text = BASE.replace("main t", line) + "sequence s\n    wait for 1 s\n"
+        with pytest.raises(SkillErrors) as info:
+            compile_source(text, "w.skill")
+        assert [d.line for d in info.value.diagnostics] == [line_of(text, "main")]
+        assert not [w for w in info.value.warnings if "never runs" in w.message]
+
+
 def test_two_tasks_without_main_are_an_error_not_also_a_warning() -> None:
     text = BASE.replace("main t\n", "") + "task u\n    wait for 1 s\n"
     with pytest.raises(SkillErrors) as info:

@@ -146,10 +146,13 @@ class Linter:
     def tasks(self, tasks: Sequence[ast.TaskDecl], main: str | None,
               stages: Sequence[ast.StageDecl]) -> None:
         """A task that is not main and that no stage practises: nothing can run it."""
-        if main is None:
-            return  # no main task is an error, which asks for one
+        names = first(tasks)
+        if main not in names:
+            # no main task, or a main that names no task (a slip, a sequence), is an error
+            # that asks for one: which task was meant is not known, so none is "not main"
+            return
         practised = {s.task.text for s in stages}
-        for name, ident in first(tasks).items():
+        for name, ident in names.items():
             if name != main and name not in practised:
                 self.warn(ident, f"task {name} never runs: it is not main and no stage "
                           "practises it",
