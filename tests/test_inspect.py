@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import csv
 import io
 import json
@@ -91,6 +92,21 @@ def test_the_recordings_cell_view_opens_where_the_gui_camera_looks(recorded) -> 
     # 0.9 m from the rendezvous point, above it, looking down
     assert math.dist(eye, target) == pytest.approx(0.9, abs=1e-3) and eye[2] > target[2]
     assert views["learning/surface"].eye is not None  # framed on the skill's one controller
+
+
+def test_inspect_json_has_the_signals_named_by_signal_only(recorded, capsys) -> None:
+    # its help said "everything ... (signals included)", but a recording's every signal would
+    # be megabytes: --json carries the ones --signal names, and says so
+    rrd, _ = recorded
+    _, out, _ = inspect([str(rrd), "--json"], capsys)
+    assert json.loads(out)["signals"] == {}
+    _, out, _ = inspect([str(rrd), "--json", "--signal", "ZCtl"], capsys)
+    assert list(json.loads(out)["signals"]) == ["ZCtl"]
+    from skilllang.cli import build_parser
+
+    sub = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction))
+    helps = {o: a.help for a in sub.choices["inspect"]._actions for o in a.option_strings}
+    assert "--signal" in helps["--json"] and "signals included" not in helps["--json"]
 
 
 def test_inspect_events_lists_phases_and_guards_of_one_step(recorded, capsys) -> None:

@@ -19,7 +19,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     ins = sub.add_parser(
         "inspect",
         help="print what a recording holds: the run's summary, its events, a signal as CSV",
-        description="Read a .rrd written by `skilllang run` or `compare --record` and print "
+        description="Read a .rrd written by `skilllang run`, `compare --record` or `sweep "
+        "--record-dir` and print "
         "which skill ran and its per-practice-step summary table, as the run printed it; no "
         "viewer and no display needed. A recording whose writer was killed is read up to "
         "where it was cut off.",
@@ -36,7 +37,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     ins.add_argument("--step", type=int, metavar="K",
                      help="only practice step K (0-based) in the events and signals")
     ins.add_argument("--json", action="store_true",
-                     help="print everything as one JSON object (signals included)")
+                     help="print the parameters, the summary, the events and the learning "
+                     "curve as one JSON object, with the signals --signal names (none without)")
     ins.set_defaults(func=cmd_inspect)
 
 
