@@ -89,7 +89,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="run a skill and a PID or no-force-control baseline on the same scenario",
         description="Run SKILL as `skilllang run` does (no recording unless --record), then the "
         "same main task with a PID force loop per controller (gains tuned automatically in "
-        "--trials short trials) or with no force control, and print both summaries.",
+        "--trials trials, each a run of the main task on the same scenario and seed) or with no "
+        "force control, and print both summaries.",
     )
     cmp.add_argument("skill", type=Path, help="the .skill file")
     cmp.add_argument("--baseline", choices=("pid", "none"), default="pid",
