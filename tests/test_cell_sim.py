@@ -556,3 +556,73 @@ def test_screw_both_hands_face_each_other_and_a_regrasp_takes_the_nut_not_the_bo
     again = cell._grasps["nut_hand"]
     assert again is not None and again.part == nut_body
     assert cell.state("nut_hand").holding
+
+
+GUI_PROBE = """
+import json, pybullet as pb
+calls = []
+real = pb.configureDebugVisualizer
+pb.configureDebugVisualizer = lambda *a, **k: (calls.append([a[0], a[1]]), real(*a, **k))[1]
+from skilllang.cell import PyBulletCell, load_scenario
+cell = PyBulletCell(gui=True)
+cell.reset(load_scenario("default"), 0)
+for _ in range(5):
+    cell.step()
+cam = pb.getDebugVisualizerCamera(physicsClientId=cell.client)
+print("PROBE " + json.dumps({"calls": calls, "yaw": cam[8], "pitch": cam[9], "dist": cam[10],
+                  "target": list(cam[11]), "gui_flag": pb.COV_ENABLE_GUI}), flush=True)
+cell.close()
+"""
+
+
+@pytest.fixture
+def x_display() -> Iterator[str]:
+    """An X display: the session's if one answers, else a private Xvfb where it is installed."""
+    import shutil
+    import subprocess
+    import time
+
+    from skilllang.cell.pybullet_cell import x_display_reachable
+
+    display = os.environ.get("DISPLAY")
+    if display and x_display_reachable(display):
+        yield display
+        return
+    if shutil.which("Xvfb") is None:
+        pytest.skip("no X server and no Xvfb: the GUI cannot open here")
+    number = next(n for n in range(90, 200) if not os.path.exists(f"/tmp/.X11-unix/X{n}"))
+    server = subprocess.Popen(["Xvfb", f":{number}", "-screen", "0", "1024x768x24"],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 20.0
+        while not x_display_reachable(f":{number}") and time.monotonic() < deadline:
+            time.sleep(0.1)
+        if not x_display_reachable(f":{number}"):
+            pytest.skip("Xvfb did not start")
+        yield f":{number}"
+    finally:
+        server.terminate()
+        server.wait(timeout=20)
+
+
+def test_the_gui_opens_on_the_work_area_without_side_panels(x_display: str) -> None:
+    """With a display the GUI really opens (in a process of its own: PyBullet allows one GUI
+    per process), looks where the recording's 3D view looks, and hides the example
+    browser's side panels, which covered a third of the window."""
+    import json
+    import subprocess
+    import sys
+
+    from skilllang.cell.pybullet_cell import CAMERA
+
+    done = subprocess.run([sys.executable, "-c", GUI_PROBE], capture_output=True, text=True,
+                          timeout=300, env={**os.environ, "DISPLAY": x_display})
+    assert done.returncode == 0, done.stderr[-2000:]
+    # the GUI's own chatter shares stdout
+    got = json.loads(next(line[6:] for line in done.stdout.splitlines()
+                          if line.startswith("PROBE ")))
+    assert [got["gui_flag"], 0] in got["calls"]
+    distance, yaw, pitch, target = CAMERA
+    assert got["dist"] == pytest.approx(distance, abs=1e-3)
+    assert (got["yaw"], got["pitch"]) == pytest.approx((yaw, pitch), abs=1e-3)
+    assert got["target"] == pytest.approx(list(target), abs=1e-4)

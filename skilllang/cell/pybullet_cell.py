@@ -79,6 +79,8 @@ class PyBulletCell:
         self.client = pb.connect(pb.GUI if gui else pb.DIRECT)
         if self.client < 0:
             raise RuntimeError("could not connect to PyBullet")
+        if gui:  # the example browser's side panels (camera previews, sliders) hide the cell
+            pb.configureDebugVisualizer(pb.COV_ENABLE_GUI, 0, physicsClientId=self.client)
         self._arms: dict[str, SimArm] = {}
         self._grasps: dict[str, Grasp | None] = {}
         self._scene: Scene | None = None
