@@ -82,7 +82,8 @@ def test_slot_insertion_finds_the_slot_and_pushes_the_block_along_it(seed) -> No
     assert len(result.practice) == 3  # the curriculum's two steps, then the main task
     for step in result.practice:
         labels = [e.label for e in step.events]
-        assert labels == ["contact", "in_slot", "bottom"], labels
+        # then the check across the slot: a wall on either side within the clearance
+        assert labels == ["contact", "in_slot", "bottom", "wall", "wall"], labels
         truth = step.diagnostics
         # down 20 mm to the walls' top and 30 mm between them, to the floor
         assert truth["ledge.z"] - start["ledge.z"] == pytest.approx(-0.050, abs=0.002)

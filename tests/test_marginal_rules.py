@@ -52,11 +52,12 @@ VIRTUAL_RULES = ("    IF FzErr IS <hi> THEN MoveZ Big  # every core term of Dist
 SHIPPED_DIGESTS = {
     # grind: since its contact guard holds for 0.1 s (the start-up jolt of a closed chain)
     "grind.skill": "cddb07fdb632a722b4682dad20eba8ffeea1a44752702e3e46993c904f5a6d75",
-    # hole_search: since its descent over the bolt learns its own compliance across it
-    "hole_search.skill": "3ebabd2a3ad8102c07e22158f7929aada4a76cc816c8689eea6fdf7dc73ae156",
+    # hole_search: since its contact needs both hands (a squeeze's jolt loads one in free air)
+    "hole_search.skill": "3e48d7b943b4203b34cd8b5c9310e8a70d47a52332ffe3fc54d8c0f1ab93d71a",
     "screw.skill": "b120ee31aae0bfa17ab4448da725fc5c807eac3568f8674d6eeebac13b43163f",
     "screw_both.skill": "3cfbfa486c918a43da40514999615cfdf382fdc23bdccc99b205359fc3832f50",
-    "slot.skill": "db42e51174c76e39828a80f6327e4027735726ae5682691a318c64e19815c6f9",
+    # slot: since it checks the bottom's depth and, after the push, the walls across the slot
+    "slot.skill": "de61b58091d174e8d59b400a58b35648d5fc7d6d3ec40cf8466b6b549576640b",
     # transport: since its stage repeats "until settled"
     "transport.skill": "ed8fd4bdca01328caf51e83e4af3c04988315aead56b2e47ea6c247f81da0228",
 }

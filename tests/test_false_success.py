@@ -1,0 +1,57 @@
+"""Runs on the real cell whose reported outcome disagreed with the cell's ground truth (the
+task reported done with the part somewhere else): each now fails, naming why, and the cell
+confirms that the task was not done (tests/ground_truth.py judges it from the part poses)."""
+
+from __future__ import annotations
+
+import pytest
+from ground_truth import run_with_truth
+
+
+def only_step(skill: str, seed: int, **settings: float):
+    result, truths = run_with_truth(skill, seed, settings, practice=1)
+    (step,) = result.practice
+    (truth,) = truths
+    return step, truth
+
+
+def test_a_slot_far_off_fails_the_check_across_it_instead_of_reading_as_inserted() -> None:
+    """The slot 41 mm off (block_position_error_mm 50, seed 1): the block went 26 mm down beside
+    the wall without contact ("in the slot"), landed on the floor's edge ("bottom") and was
+    pushed along beside the wall, a success. In the slot a wall stops the block within the
+    clearance on either side; here nothing does on one side."""
+    step, truth = only_step("slot", 1, block_position_error_mm=50.0)
+    assert abs(step.diagnostics["ledge.y"] - step.diagnostics["scene.slot_y"]) > 0.03
+    assert not truth.done, truth.why
+    assert not step.success
+    # the first check goes towards the wall the block hangs beside; the second finds none
+    assert step.phase == "move_3"
+    assert "fail guard 'not_in_slot' fired (travel(bolt_hand) > 1.5 mm)" in str(step.cause)
+
+
+def test_a_block_started_above_the_walls_top_is_not_taken_for_inserted() -> None:
+    """Started 30 mm above the walls (ledge_start_height_mm 30; the skill's free descent of
+    26 mm reads as "in the slot"), the block came down on a wall's top 4 mm further and was
+    pushed along it, 30 mm above the slot's floor, a success. A bottom less than 20 mm down is
+    a wall's top: the slot is 30 mm deep."""
+    step, truth = only_step("slot", 0, ledge_start_height_mm=30.0)
+    assert not truth.done, truth.why
+    assert not step.success
+    assert step.phase == "approach_2" and "'not_in_slot'" in str(step.cause)
+
+
+@pytest.mark.parametrize("setting", [{"sensor_noise_n": 2.0}, {"tracking_error_deg": 0.3}])
+def test_hole_search_does_not_find_the_hole_in_free_air(setting: dict[str, float]) -> None:
+    """hole_search took the bolt-hand's reading under -1 N for the contact: sensor noise (2 N)
+    or the jolt of the arms' tracking offsets squeezing the ledge (0.3 deg) gave it in free
+    air, 20 mm above the bolt; both hands then read unloaded, "hole found", and the ledge went
+    5 mm down through the air, a success with the ledge 15 mm over the bolt's top. The contact
+    now needs both hands: the squeeze loads one and unloads the other, and the report agrees
+    with the cell (under the noise the spiral still stops on the bolt's top, and the check
+    going down fails the step as not_over_bolt)."""
+    step, truth = only_step("hole_search", 0, **setting)
+    assert step.success == truth.done, (step.cause, truth.why)
+    labels = [e.label for e in step.events]
+    assert "contact" in labels
+    contact = step.events[labels.index("contact")].time
+    assert contact > 4.0  # the move across (1.1 s), then 20 mm down at 5 mm/s
