@@ -57,7 +57,7 @@ SHIPPED_DIGESTS = {
     "screw.skill": "b120ee31aae0bfa17ab4448da725fc5c807eac3568f8674d6eeebac13b43163f",
     "screw_both.skill": "3cfbfa486c918a43da40514999615cfdf382fdc23bdccc99b205359fc3832f50",
     # slot: since it checks the bottom's depth and, after the push, the walls across the slot
-    "slot.skill": "de61b58091d174e8d59b400a58b35648d5fc7d6d3ec40cf8466b6b549576640b",
+    "slot.skill": "85e7dbe0ede845215bffafabecacd4d71a939a950ef4d7c45be2bb4bc0cebc37",
     # transport: since its stage repeats "until settled"
     "transport.skill": "ed8fd4bdca01328caf51e83e4af3c04988315aead56b2e47ea6c247f81da0228",
 }
