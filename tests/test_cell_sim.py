@@ -97,14 +97,14 @@ def test_commands_move_the_tool_in_its_frame_and_stop_freezes(cell: PyBulletCell
 
 
 def transport(cell: PyBulletCell, params: dict[str, float]) -> tuple[np.ndarray, np.ndarray]:
-    """Carry the ledge 3 cm along x and back with both hands; per cycle the internal force
-    (ground truth) and the norm of the force the bolt-hand's sensor reads."""
+    """Carry the ledge 10 cm along x with both hands, then hold it for 0.5 s; per cycle the
+    internal force (ground truth) and the norm of the force the bolt-hand's sensor reads."""
     cell.reset(Scenario("t", "transport", params), 4)
     internal, sensed = [], []
-    for k in range(150):
-        v = 0.02 if k < 75 else -0.02
+    for k in range(175):
+        v = 0.1 / 150 if k < 150 else 0.0
         for arm in (B, N):
-            cell.command(arm, np.array([v * 0.02, 0.0, 0.0]), np.zeros(3), frame="world")
+            cell.command(arm, np.array([v, 0.0, 0.0]), np.zeros(3), frame="world")
         cell.step()
         internal.append(cell.diagnostics()["internal_force"])
         sensed.append(float(np.linalg.norm(cell.state(B).wrench[:3])))
@@ -112,14 +112,55 @@ def transport(cell: PyBulletCell, params: dict[str, float]) -> tuple[np.ndarray,
 
 
 def test_a_closed_chain_with_tracking_error_builds_internal_force(cell: PyBulletCell) -> None:
-    with_error, sensed_with_error = transport(cell, {"tracking_error_deg": 0.1})
-    exact, sensed_exact = transport(cell, {"tracking_error_deg": 0.1, "exact_tracking": 1.0})
-    assert with_error.mean() > 1.0  # seed 000 Fig. 3: newtons of internal force
-    assert exact.max() < 0.5  # both arms exactly on their targets: (almost) none
-    assert with_error.mean() > 10 * exact.mean()
+    """The arms have their joint offsets from the start and the hands close on the ledge where
+    they are: what squeezes the ledge is the offsets' change along the path (seed 000 Fig. 3),
+    held when the ledge stops."""
+    with_error, sensed_with_error = transport(cell, {"tracking_error_deg": 0.3})
+    none, sensed_none = transport(cell, {})
+    exact, _ = transport(cell, {"tracking_error_deg": 0.3, "exact_tracking": 1.0})
+    assert with_error.mean() > 1.0 and with_error[-10:].mean() > 1.5  # newtons of it
+    assert none.mean() < 0.2 and none[-10:].max() < 0.2  # no error: (almost) none
+    assert with_error.mean() > 10 * none.mean()
+    # the exact-tracking mode ignores the offsets (what it has is the pinned arms' own split
+    # of the ledge's weight drifting as they move)
+    assert exact.mean() < 0.5 * with_error.mean()
     # The sensors see it too: the two hands are pulled (or pushed) against each other.
     assert sensed_with_error.mean() == pytest.approx(with_error.mean(), rel=0.15)
-    assert sensed_exact.mean() < 0.5
+    assert sensed_none.mean() < 0.2
+
+
+@pytest.mark.parametrize("seed", [3, 4])
+def test_a_closed_chain_with_tracking_error_starts_without_a_jolt(cell: PyBulletCell,
+                                                                   seed: int) -> None:
+    """A real arm has its tracking error all the time: it settles and grasps with it, so the
+    first cycles after a reset see no step in a closed chain. (The offsets were switched on
+    after the tare: at 0.1 deg a jolt of 4-6 N of internal force that both sensors read at
+    the start of every practice step; grind.skill's contact guard fired on it in free air.)"""
+    cell.reset(Scenario("t", "transport", {"tracking_error_deg": 0.1}), seed)
+    internal, sensed = [], []
+    for _ in range(25):
+        cell.step()
+        internal.append(cell.diagnostics()["internal_force"])
+        sensed.append(max(float(np.linalg.norm(cell.state(a).wrench[:3])) for a in (B, N)))
+    assert max(internal) < 0.05 and max(sensed) < 0.05
+    # the error is there all the same: the joints are off their targets by the offsets
+    for arm in (B, N):
+        offsets = np.linalg.norm(cell._arms[arm].joint_offsets)
+        assert offsets > 1e-3
+        assert cell.diagnostics()[f"{arm}.tracking_error"] == pytest.approx(offsets, rel=0.05)
+
+
+def test_a_part_held_by_one_hand_starts_where_that_hand_actually_is(cell: PyBulletCell) -> None:
+    """The hand off its target by its tracking error still holds its part as the scene drew
+    the grasp (offset, tilt): the part went along with the tool, not the tool off the part."""
+    params = {"grasp_offset_mm": 1.0, "grasp_tilt_deg": 1.0}
+    cell.reset(Scenario("s", "screw", params), 5)
+    drawn = bolt_in_tool(cell)
+    cell.reset(Scenario("s", "screw", {**params, "tracking_error_deg": 0.3}), 5)
+    assert cell.diagnostics()[f"{B}.tracking_error"] > 1e-3
+    assert np.allclose(bolt_in_tool(cell), drawn, atol=1e-6)
+    run(cell, 15)
+    assert np.allclose(bolt_in_tool(cell), drawn, atol=2e-5)
 
 
 def trace(cell: PyBulletCell, name: str, seed: int, cycles: int = 20) -> np.ndarray:

@@ -10,12 +10,14 @@ from skilllang.cli import main
 from skilllang.cli.sweep_commands import seed_list
 from skilllang.record import load_recording
 
-# Holds still and fails if the x force reads over 0.2 N: on `uncertain` (sensor offset and
-# noise drawn from the seed) that depends on the seed.
+# Holds still and fails if the x force reads over 0.07 N for 0.1 s: on `uncertain` that
+# depends on the seed's sensor offset (seeds 2 and 3 draw 0.10 N along the bolt-hand's x, 0
+# and 1 below zero). Until the tracking error was in place before the tare, its step at the
+# start fired a guard at 0.2 N without the `for` on seeds 2, 6 and 9.
 OFFSET = """skill offset
 task t
     hold bolt_hand for 0.3 s
-        fail if force(bolt_hand, x) > 0.2 N as offset
+        fail if force(bolt_hand, x) > 0.07 N for 0.1 s as offset
 main t
 """
 

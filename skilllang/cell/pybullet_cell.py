@@ -14,7 +14,7 @@ import pybullet as pb
 from skilllang.cell.api import ArmState, BodyPose, Scenario, VisualShape
 from skilllang.cell.arm import FINGER_OPEN, SimArm
 from skilllang.cell.description import load_description
-from skilllang.cell.frames import apply_increment, quat_to_matrix
+from skilllang.cell.frames import apply_increment, matrix_to_quat, quat_to_matrix
 from skilllang.cell.grasp import Grasp
 from skilllang.cell.parts import block_part_pose, bolt_part_pose
 from skilllang.cell.scenario import draw_uncertainties, scenario_params
@@ -120,6 +120,22 @@ class PyBulletCell:
             self._arms[mount.name] = arm
         scene = BUILDERS[scenario.task](c, self._arms, unc, params)
         self._scene = scene
+        # A real arm has its tracking error all the time: it arrives at its start pose off by
+        # its joint offsets and closes its jaws on the part where it actually is. So the
+        # arms start on their targets plus the offsets (the PD then holds them there, with no
+        # step when the cycles begin), a part one hand holds goes with that hand's tool (the
+        # grasp the scene drew is kept), and a part both hold stays put: each grasp closes where
+        # its hand is, so the closed chain starts without internal force and builds it up only
+        # as the error changes along the path. (The offsets used to be switched on after the
+        # tare: a step that jolted a closed chain at the start of every practice step.)
+        holders = [scene.holds.get(name) for name in self._arms]
+        for name, arm in self._arms.items():
+            arm.joint_offsets = unc.joint_offsets[name].copy()
+            part = scene.holds.get(name)
+            alone = part is not None and holders.count(part) == 1
+            self._start_with_error(arm, scene.parts[part] if alone else None)
+        if scene.coupling is not None and any(a.joint_offsets.any() for a in self._arms.values()):
+            scene.coupling.reset()  # the parts moved with their hands: take their poses anew
         self._grasps = {}
         for name, arm in self._arms.items():
             part = scene.holds.get(name)
@@ -132,7 +148,7 @@ class PyBulletCell:
             self._grasps[name] = g
             arm.gripper_closed = True
             arm.finger_target = scene.widths.get(part, 0.0)
-            arm.set_configuration(arm.last_target, arm.finger_target)
+            arm.set_configuration(self._start_configuration(arm), arm.finger_target)
         self._update_payloads()
         self._collect_link_shapes()
         self._index_link_poses()
@@ -154,9 +170,6 @@ class PyBulletCell:
             sensor.reset(sensor.filtered() / sensor.gain)
             self.tare(name)
             self._rest_force[name] = self._world_force(arm)
-            # The arms settled on their exact targets; from now on they track with their
-            # errors, so a closed chain builds up internal force the sensors see.
-            arm.joint_offsets = unc.joint_offsets[name].copy()
             arm.vibration_amplitude = unc.vibration_amplitude
         self.scenario, self.seed = scenario, seed
         self._t, self._steps = 0.0, 0
@@ -170,6 +183,32 @@ class PyBulletCell:
             target, distance, yaw, pitch, 0.0, 2)).reshape(4, 4).T  # column-major floats
         eye = -view[:3, :3].T @ view[:3, 3]  # the camera's origin in the world
         return (tuple(float(v) for v in eye), tuple(float(v) for v in target))
+
+    def _start_with_error(self, arm: SimArm, part: int | None) -> None:
+        """Put `arm` where it actually is at its start pose: its IK target (`last_target`)
+        plus its joint offsets, and `part` (held by it alone) along with its tool. An arm in
+        the exact-tracking mode, or without offsets, stays on its target."""
+        if arm.exact or not arm.joint_offsets.any():
+            return
+        c = self.client
+        p0, r0 = arm.tool_pose()
+        if part is not None:
+            pp, pq = pb.getBasePositionAndOrientation(part, physicsClientId=c)
+            rel_p, rel_r = r0.T @ (np.array(pp) - p0), r0.T @ quat_to_matrix(pq)
+        arm.set_configuration(self._start_configuration(arm))
+        if part is not None:
+            p1, r1 = arm.tool_pose()
+            pb.resetBasePositionAndOrientation(part, (p1 + r1 @ rel_p).tolist(),
+                                               matrix_to_quat(r1 @ rel_r).tolist(),
+                                               physicsClientId=c)
+
+    @staticmethod
+    def _start_configuration(arm: SimArm) -> np.ndarray:
+        """Where the arm's joints are while it holds its start pose: on the target in the
+        exact-tracking mode, else off it by the joint offsets."""
+        if arm.exact or not arm.joint_offsets.any():
+            return arm.last_target
+        return arm.last_target + arm.joint_offsets
 
     def _arm(self, arm: str) -> SimArm:
         try:
