@@ -63,7 +63,8 @@ def test_hole_search_puts_the_hole_over_the_bolt_in_every_practice_step(tmp_path
 
 # The shipped scenario: the slot off its nominal place (seed 0: 1.6 mm, seed 6: 1.4 mm the other
 # way), the arms' tracking offsets squeezing the ledge (seed 6: the most of seeds 0-7, 1.3 N
-# RMS along sensor x in the spiral), sensor gains, noise and offsets. On seed 0, with the contact
+# RMS along sensor x in the spiral, while the offsets still came on after the tare), sensor
+# gains, noise and offsets. On seed 0, with the contact
 # read from the bolt-hand alone, the squeeze's jolt when the tracking offsets come on (-1.03 N)
 # passed for the contact at once, and the block was pushed along the wall's top, 20 mm up, in
 # a run that said it succeeded.
@@ -92,8 +93,8 @@ def test_slot_insertion_finds_the_slot_and_pushes_the_block_along_it(seed) -> No
         assert abs(truth["ledge.y"] - truth["scene.slot_y"]) <= 0.5 * 0.6e-3 + 1e-4
         # the draw moved the slot sideways by more than its clearance: no straight way in
         assert abs(truth["scene.slot_y"]) > 0.5e-3
-        # no wall jammed against, from the first contact on (before it, the squeeze of the
-        # ledge alone reaches 2.8 N on seed 3, in the cycles after the offsets come on)
+        # no wall jammed against, from the first contact on (before it, until the tracking
+        # offsets were in place at reset, their step squeezed the ledge to 2.8 N on seed 3)
         for phase in ("spiral_search", "approach_2", "move"):
             assert max(step.phases[phase].peaks().values()) < 2.5, phase
     # across the slot (sensor x) the controllers learned from zero vertices: in the push along
