@@ -43,8 +43,8 @@ def test_a_block_started_above_the_walls_top_is_not_taken_for_inserted() -> None
 @pytest.mark.parametrize("setting", [{"sensor_noise_n": 2.0}, {"tracking_error_deg": 0.3}])
 def test_hole_search_does_not_find_the_hole_in_free_air(setting: dict[str, float]) -> None:
     """hole_search took the bolt-hand's reading under -1 N for the contact: sensor noise (2 N)
-    or the jolt of the arms' tracking offsets squeezing the ledge (0.3 deg) gave it in free
-    air, 20 mm above the bolt; both hands then read unloaded, "hole found", and the ledge went
+    or, while the cell switched the arms' tracking offsets on after the tare, their jolt
+    squeezing the ledge (0.3 deg) gave it in free air, 20 mm above the bolt; both hands then read unloaded, "hole found", and the ledge went
     5 mm down through the air, a success with the ledge 15 mm over the bolt's top. The contact
     now needs both hands: the squeeze loads one and unloads the other, and the report agrees
     with the cell (under the noise the spiral still stops on the bolt's top, and the check
