@@ -44,11 +44,12 @@ def test_a_block_started_above_the_walls_top_is_not_taken_for_inserted() -> None
 def test_hole_search_does_not_find_the_hole_in_free_air(setting: dict[str, float]) -> None:
     """hole_search took the bolt-hand's reading under -1 N for the contact: sensor noise (2 N)
     or, while the cell switched the arms' tracking offsets on after the tare, their jolt
-    squeezing the ledge (0.3 deg) gave it in free air, 20 mm above the bolt; both hands then read unloaded, "hole found", and the ledge went
-    5 mm down through the air, a success with the ledge 15 mm over the bolt's top. The contact
-    now needs both hands: the squeeze loads one and unloads the other, and the report agrees
-    with the cell (under the noise the spiral still stops on the bolt's top, and the check
-    going down fails the step as not_over_bolt)."""
+    squeezing the ledge (0.3 deg) gave it in free air, 20 mm above the bolt; both hands then
+    read unloaded, "hole found", and the ledge went 5 mm down through the air, a success with
+    the ledge 15 mm over the bolt's top. The contact now needs both hands: a squeeze loads one
+    and unloads the other, and the report agrees with the cell (under the noise the spiral
+    still stops on the bolt's top, and the check going down fails the step as
+    not_over_bolt)."""
     step, truth = only_step("hole_search", 0, **setting)
     assert step.success == truth.done, (step.cause, truth.why)
     labels = [e.label for e in step.events]
