@@ -220,9 +220,16 @@ def test_outputs_that_would_overwrite_the_skill_or_each_other_are_refused(
 
 def test_sigterm_closes_the_run_like_ctrl_c_and_exits_143(tmp_path) -> None:
     """A `kill` (or a CI's cancel) during a run on the real cell: the step is closed out, the
-    recording is complete and readable, the exit code is 128 + SIGTERM."""
+    recording is complete and readable, the exit code is 128 + SIGTERM. The signal is sent
+    once the progress line (shown on a terminal only: stderr is a pseudo-terminal here) says
+    the hold is a simulated second in, not after a fixed time: on a loaded machine that
+    could still be the imports, where a SIGTERM kills the process outright."""
+    import os
+    import pty
+    import re
     import signal
     import subprocess
+    import threading
     import time
 
     from skilllang.record import load_recording
@@ -230,18 +237,45 @@ def test_sigterm_closes_the_run_like_ctrl_c_and_exits_143(tmp_path) -> None:
     skill = tmp_path / "long.skill"
     skill.write_text(TINY.replace("for 0.2 s", "for 60 s"))
     rrd = tmp_path / "long.rrd"
+    terminal, child_end = pty.openpty()
     proc = subprocess.Popen([sys.executable, "-m", "skilllang.cli", "run", str(skill),
                              "--record", str(rrd)], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+                            stderr=child_end, text=True)
+    os.close(child_end)
+    chunks: list[bytes] = []
+
+    def read_terminal() -> None:
+        while True:
+            try:
+                data = os.read(terminal, 4096)
+            except OSError:  # EIO: the child's side closed
+                return
+            if not data:
+                return
+            chunks.append(data)
+
+    reader = threading.Thread(target=read_terminal, daemon=True)
+    reader.start()
+
+    def stderr_text() -> str:
+        return b"".join(chunks).decode(errors="replace")
+
+    def sim_time() -> float:
+        times = re.findall(r"t = +([0-9.]+) s", stderr_text())
+        return float(times[-1]) if times else -1.0
+
     try:
-        deadline = time.monotonic() + 60.0
-        while not (rrd.exists() and rrd.stat().st_size > 0) and time.monotonic() < deadline:
-            time.sleep(0.1)  # the recorder is open: the run is under way
-        time.sleep(1.0)
+        deadline = time.monotonic() + 300.0  # generous: a loaded machine, a cold cache
+        while sim_time() < 1.0 and proc.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert sim_time() >= 1.0, f"the hold never got under way: {stderr_text()!r}"
         proc.send_signal(signal.SIGTERM)
-        out, err = proc.communicate(timeout=60)
+        out, _ = proc.communicate(timeout=300)
+        reader.join(timeout=30)
     finally:
         proc.kill()
+        os.close(terminal)
+    err = stderr_text()
     assert proc.returncode == 143, err
     assert "interrupted" in err and "Traceback" not in err
     assert f"recording: {rrd}" in out
@@ -249,25 +283,54 @@ def test_sigterm_closes_the_run_like_ctrl_c_and_exits_143(tmp_path) -> None:
     assert "abort" in [e.label for e in events]
 
 
-@pytest.mark.parametrize("after", [0.2, 0.4])
-def test_ctrl_c_while_the_command_is_still_loading_prints_no_traceback(after, tmp_path) -> None:
-    """Interrupted during its imports (numpy, the compiler, PyBullet: the first second or so),
-    the command says so in one line and exits 130."""
+# Runs the command as `python -m skilllang.cli ARGS` does, but holds it inside the import of
+# the module named first (sys.argv[1]) after saying so on stderr, until a signal ends the wait.
+PAUSED_AT_IMPORT = """
+import importlib.abc, runpy, sys, time
+
+name = sys.argv.pop(1)
+
+
+class PauseAt(importlib.abc.MetaPathFinder):
+    def find_spec(self, fullname, path, target=None):
+        if fullname == name:
+            sys.meta_path.remove(self)
+            sys.stderr.write(f"paused at import {name}\\n")
+            sys.stderr.flush()
+            time.sleep(120)  # the test's SIGINT ends this with a KeyboardInterrupt
+        return None
+
+
+sys.meta_path.insert(0, PauseAt())
+sys.argv[0] = "skilllang"
+runpy.run_module("skilllang.cli", run_name="__main__", alter_sys=True)
+"""
+
+
+@pytest.mark.parametrize("module", ["numpy", "lark"])
+def test_ctrl_c_while_the_command_is_still_loading_prints_no_traceback(module, tmp_path) -> None:
+    """Interrupted during its imports (numpy for the controllers, lark for the compiler: the
+    first second or so), the command says so in one line and exits 130. The command is held
+    inside that import until the signal comes: a SIGINT sent after a fixed time landed, on a
+    loaded machine, in Python's own start-up (site, runpy), before the command's first line,
+    where no program can catch it."""
     import signal
     import subprocess
-    import time
 
-    proc = subprocess.Popen([sys.executable, "-m", "skilllang.cli", "run", "skills/screw.skill",
-                             "--record", str(tmp_path / "r.rrd")],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    time.sleep(after)
-    proc.send_signal(signal.SIGINT)
-    _, err = proc.communicate(timeout=60)
+    proc = subprocess.Popen([sys.executable, "-c", PAUSED_AT_IMPORT, module, "run",
+                             "skills/screw.skill", "--record", str(tmp_path / "r.rrd")],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    try:
+        first = proc.stderr.readline()  # blocks until the command is held in the import
+        assert first == f"paused at import {module}\n", first + proc.stderr.read()
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=120)
+    finally:
+        proc.kill()
     assert "Traceback" not in err, err
-    # 130; seen now and then under pytest (cause not found): the message is printed and the
-    # process still ends by the signal itself, which a shell reports as 128 + 2 = 130 too
-    assert proc.returncode in (130, -signal.SIGINT), (proc.returncode, err)
-    assert "interrupted" in err
+    assert proc.returncode == 130, (proc.returncode, err)
+    assert err == "skilllang: interrupted\n"  # main's own line: nothing else was printed
+    assert not (tmp_path / "r.rrd").exists()  # stopped before the run was set up
 
 
 def test_a_run_refused_after_its_default_recording_was_reserved_leaves_no_empty_file(

@@ -149,13 +149,19 @@ def test_ctrl_c_stops_the_workers_runs_and_prints_what_ran(tmp_path) -> None:
                              "--seeds", "0-5", "--jobs", "2", "--record-dir", str(recs)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        deadline = time.monotonic() + 60.0
-        while time.monotonic() < deadline and not any(
-                p.stat().st_size > 0 for p in recs.glob("*.rrd")):
-            time.sleep(0.1)  # a worker's recorder is open: its run is under way
-        time.sleep(1.0)
+        def under_way() -> bool:  # a worker's recorder is open: its run is under way
+            return any(p.stat().st_size > 0 for p in recs.glob("*.rrd"))
+
+        # generous: on a loaded machine a nice'd sweep and its two spawned workers take tens
+        # of seconds to start; the 60 s this was ran out silently, sending the SIGINT at
+        # whatever point the sweep had reached (no fixed sleep either: that a run is under
+        # way is what counts)
+        deadline = time.monotonic() + 300.0
+        while not under_way() and proc.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert under_way(), f"no seed's run got under way: {proc.poll()}"
         proc.send_signal(signal.SIGINT)
-        out, err = proc.communicate(timeout=120)
+        out, err = proc.communicate(timeout=300)
     finally:
         proc.kill()
     assert proc.returncode == 130, err
