@@ -218,6 +218,17 @@ def test_outputs_that_would_overwrite_the_skill_or_each_other_are_refused(
     assert sorted(p.name for p in tmp_path.iterdir()) == ["tiny.skill"]  # nothing written
 
 
+def default_signals() -> None:
+    """A child's SIGINT and SIGTERM as a terminal's command gets them: pytest started in the
+    background of a script (`pytest ... &`) passes SIGINT on ignored, and the run keeps an
+    ignored signal ignored (on purpose: see the test below), so a Ctrl-C test would wait
+    for a run that never stops. For Popen's preexec_fn."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
 def test_sigterm_closes_the_run_like_ctrl_c_and_exits_143(tmp_path) -> None:
     """A `kill` (or a CI's cancel) during a run on the real cell: the step is closed out, the
     recording is complete and readable, the exit code is 128 + SIGTERM. The signal is sent
@@ -240,7 +251,7 @@ def test_sigterm_closes_the_run_like_ctrl_c_and_exits_143(tmp_path) -> None:
     terminal, child_end = pty.openpty()
     proc = subprocess.Popen([sys.executable, "-m", "skilllang.cli", "run", str(skill),
                              "--record", str(rrd)], stdout=subprocess.PIPE,
-                            stderr=child_end, text=True)
+                            stderr=child_end, text=True, preexec_fn=default_signals)
     os.close(child_end)
     chunks: list[bytes] = []
 
@@ -319,7 +330,8 @@ def test_ctrl_c_while_the_command_is_still_loading_prints_no_traceback(module, t
 
     proc = subprocess.Popen([sys.executable, "-c", PAUSED_AT_IMPORT, module, "run",
                              "skills/screw.skill", "--record", str(tmp_path / "r.rrd")],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=default_signals)
     try:
         first = proc.stderr.readline()  # blocks until the command is held in the import
         assert first == f"paused at import {module}\n", first + proc.stderr.read()

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 from test_e2e_screw import cli_json  # the CLI's one JSON object, parsed
-from test_run_cli import TINY  # the tiny learning skill of the CLI tests
+from test_run_cli import TINY, default_signals  # the CLI tests' tiny learning skill
 
 from skilllang.cli import main
 from skilllang.cli.sweep_commands import seed_list
@@ -147,7 +147,8 @@ def test_ctrl_c_stops_the_workers_runs_and_prints_what_ran(tmp_path) -> None:
     recs = tmp_path / "recs"
     proc = subprocess.Popen([sys.executable, "-m", "skilllang.cli", "sweep", str(skill),
                              "--seeds", "0-5", "--jobs", "2", "--record-dir", str(recs)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=default_signals)
     try:
         def under_way() -> bool:  # a worker's recorder is open: its run is under way
             return any(p.stat().st_size > 0 for p in recs.glob("*.rrd"))
