@@ -14,7 +14,6 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -188,7 +187,6 @@ def main() -> int:
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
     settings = {k: float(v) for k, v in (s.split("=", 1) for s in args.settings)}
-    t0 = time.time()
     result, truths = run_with_truth(args.skill, args.seed, settings, args.practice,
                                     args.scenario)
     rows = [{"step": p.index, "task": p.task, "reported": p.success, "true": t.done,
@@ -196,7 +194,7 @@ def main() -> int:
                                                                strict=True)]
     if args.json:
         print(json.dumps({"skill": args.skill, "seed": args.seed, "settings": settings,
-                          "wall_s": round(time.time() - t0, 1), "steps": rows}))
+                          "steps": rows}))
     else:
         for r in rows:
             flag = "" if r["reported"] == r["true"] else (
@@ -204,7 +202,6 @@ def main() -> int:
             print(f"step {r['step']} {r['task']}: reported {r['reported']}, true {r['true']}"
                   f"{flag}\n    {r['truth']}" + (f"\n    cause: {r['cause']}" if r["cause"]
                                                    else ""))
-        print(f"wall {time.time() - t0:.1f} s")
     return 0
 
 
