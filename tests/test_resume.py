@@ -54,6 +54,15 @@ def run_json(argv: list[str], capsys) -> tuple[int, dict, str]:
     return code, json.loads(out), err
 
 
+def run_and_save(steps: int, skill: Path, tmp_path: Path, capsys) -> Path:
+    """The vertex file of a run of the first `steps` practice steps."""
+    saved = tmp_path / "v.json"
+    assert main(["run", str(skill), "--practice", str(steps), "--save", str(saved),
+                 "--record", str(tmp_path / "a.rrd")]) == 0
+    capsys.readouterr()
+    return saved
+
+
 @pytest.fixture(scope="module")
 def skill(tmp_path_factory) -> Path:
     path = tmp_path_factory.mktemp("resume") / "resume.skill"
@@ -106,10 +115,7 @@ def test_vertices_only_starts_the_plan_and_the_rates_afresh(skill, whole_run, tm
                                                            capsys) -> None:
     """--vertices-only is the old --load: the saved run's vertices, the plan from stage a."""
     whole, _ = whole_run
-    saved = tmp_path / "v.json"
-    assert main(["run", str(skill), "--practice", "2", "--save", str(saved),
-                 "--record", str(tmp_path / "a.rrd")]) == 0
-    capsys.readouterr()
+    saved = run_and_save(2, skill, tmp_path, capsys)
     code, doc, _ = run_json(["run", str(skill), "--load", str(saved), "--vertices-only",
                              "--practice", "1", "--record", str(tmp_path / "b.rrd")], capsys)
     assert code == 0 and doc["resumed_after"] == 0
@@ -123,10 +129,7 @@ def test_vertices_only_starts_the_plan_and_the_rates_afresh(skill, whole_run, tm
 
 def test_a_file_saved_before_the_progress_was_kept_loads_from_the_plans_start(
         skill, tmp_path, capsys) -> None:
-    saved = tmp_path / "v.json"
-    assert main(["run", str(skill), "--practice", "2", "--save", str(saved),
-                 "--record", str(tmp_path / "a.rrd")]) == 0
-    capsys.readouterr()
+    saved = run_and_save(2, skill, tmp_path, capsys)
     new = json.loads(saved.read_text())
     old = {k: v for k, v in new.items() if k != "progress"} | {"version": 1}
     old_file = tmp_path / "old.json"
@@ -201,10 +204,7 @@ def test_vertices_only_without_load_is_a_usage_error(skill, capsys) -> None:
 def test_sweep_load_continues_each_seed_as_run_load_does(skill, whole_run, tmp_path,
                                                         capsys) -> None:
     whole, _ = whole_run
-    saved = tmp_path / "v.json"
-    assert main(["run", str(skill), "--practice", "3", "--save", str(saved),
-                 "--record", str(tmp_path / "a.rrd")]) == 0
-    capsys.readouterr()
+    saved = run_and_save(3, skill, tmp_path, capsys)
     code, doc, err = run_json(["sweep", str(skill), "--seeds", "0", "--load", str(saved),
                                "--practice", "1"], capsys)
     assert code == 0, err

@@ -134,7 +134,7 @@ class PyBulletCell:
             part = scene.holds.get(name)
             alone = part is not None and holders.count(part) == 1
             self._start_with_error(arm, scene.parts[part] if alone else None)
-        if scene.coupling is not None and any(a.joint_offsets.any() for a in self._arms.values()):
+        if scene.coupling is not None and any(map(self._starts_off_target, self._arms.values())):
             scene.coupling.reset()  # the parts moved with their hands: take their poses anew
         self._grasps = {}
         for name, arm in self._arms.items():
@@ -188,7 +188,7 @@ class PyBulletCell:
         """Put `arm` where it actually is at its start pose: its IK target (`last_target`)
         plus its joint offsets, and `part` (held by it alone) along with its tool. An arm in
         the exact-tracking mode, or without offsets, stays on its target."""
-        if arm.exact or not arm.joint_offsets.any():
+        if not self._starts_off_target(arm):
             return
         c = self.client
         p0, r0 = arm.tool_pose()
@@ -203,12 +203,18 @@ class PyBulletCell:
                                                physicsClientId=c)
 
     @staticmethod
-    def _start_configuration(arm: SimArm) -> np.ndarray:
-        """Where the arm's joints are while it holds its start pose: on the target in the
-        exact-tracking mode, else off it by the joint offsets."""
-        if arm.exact or not arm.joint_offsets.any():
-            return arm.last_target
-        return arm.last_target + arm.joint_offsets
+    def _starts_off_target(arm: SimArm) -> bool:
+        """Whether the arm holds its start pose off its target: it has joint offsets and is
+        not in the exact-tracking mode."""
+        return not arm.exact and bool(arm.joint_offsets.any())
+
+    @classmethod
+    def _start_configuration(cls, arm: SimArm) -> np.ndarray:
+        """Where the arm's joints are while it holds its start pose: off its target by the
+        joint offsets, or on it."""
+        if cls._starts_off_target(arm):
+            return arm.last_target + arm.joint_offsets
+        return arm.last_target
 
     def _arm(self, arm: str) -> SimArm:
         try:
