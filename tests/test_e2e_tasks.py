@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from ground_truth import run_with_truth
 
 from skilllang.cell import load_scenario
 from skilllang.cli.run_commands import new_cell
@@ -61,6 +62,16 @@ def test_hole_search_puts_the_hole_over_the_bolt_in_every_practice_step(tmp_path
         assert truth["ledge.z"] - truth["scene.peg_top"] < 0.006
 
 
+def slot_start(seed: int) -> dict[str, float]:
+    """The slot scene's ground truth at reset (the ledge's start pose)."""
+    cell = new_cell()
+    try:
+        cell.reset(load_scenario("slot"), seed)
+        return cell.diagnostics()
+    finally:
+        cell.close()
+
+
 # The shipped scenario: the slot off its nominal place (seed 0: 1.6 mm, seed 6: 1.4 mm the other
 # way), the arms' tracking offsets squeezing the ledge (seed 6: the most of seeds 0-7, 1.3 N
 # RMS along sensor x in the spiral, while the offsets still came on after the tare), sensor
@@ -72,19 +83,18 @@ def test_hole_search_puts_the_hole_over_the_bolt_in_every_practice_step(tmp_path
 def test_slot_insertion_finds_the_slot_and_pushes_the_block_along_it(seed) -> None:
     """The block lands on a wall, the spiral finds the gap, the block goes down to the slot's
     floor and 40 mm along it (cell ground truth)."""
-    cell = new_cell()
-    try:
-        cell.reset(load_scenario("slot"), seed)
-        start = cell.diagnostics()
-    finally:
-        cell.close()
+    start = slot_start(seed)
     result = run_skill("slot", None, seed=seed)
     assert result.success, result.cause
     assert len(result.practice) == 3  # the curriculum's two steps, then the main task
     for step in result.practice:
         labels = [e.label for e in step.events]
-        # then the check across the slot: a wall on either side within the clearance
-        assert labels == ["contact", "in_slot", "bottom", "wall", "wall"], labels
+        # the block dropped in clear of the walls: it does not back off (free), the second
+        # approach goes on down without contact and the second search ends at once; then the
+        # check across the slot: a wall on either side within the clearance
+        assert labels == ["contact", "in_slot", "free", "in_slot", "in_slot", "bottom", "wall",
+                          "wall"], labels
+        assert "move" not in step.phases and "spiral_search_2" not in step.phases
         truth = step.diagnostics
         # down 20 mm to the walls' top and 30 mm between them, to the floor
         assert truth["ledge.z"] - start["ledge.z"] == pytest.approx(-0.050, abs=0.002)
@@ -95,19 +105,43 @@ def test_slot_insertion_finds_the_slot_and_pushes_the_block_along_it(seed) -> No
         assert abs(truth["scene.slot_y"]) > 0.5e-3
         # no wall jammed against, from the first contact on (before it, until the tracking
         # offsets were in place at reset, their step squeezed the ledge to 2.8 N on seed 3)
-        for phase in ("spiral_search", "approach_2", "move"):
+        for phase in ("spiral_search", "approach_2", "approach_3", "move_2"):
             assert max(step.phases[phase].peaks().values()) < 2.5, phase
     # across the slot (sensor x) the controllers learned from zero vertices: in the push along
     # the slot, where they act, the main step's force error is well below that of the same step
     # with nothing learning (before it, the tracking offsets' squeeze along the ledge, which
     # is sensor x too, is left as it is)
     frozen = run_skill("slot", 1, learn=False, main_only=True, seed=seed).practice[0]
-    rms = [step.phases["move"].rms()["x"] for step in result.practice]
-    untaught = frozen.phases["move"].rms()["x"]
+    rms = [step.phases["move_2"].rms()["x"] for step in result.practice]
+    untaught = frozen.phases["move_2"].rms()["x"]
     print(f"slot seed {seed}, RMS force error across the slot in the push, per practice step "
           f"{[round(r, 3) for r in rms]}, nothing learning {untaught:.3f}")
     assert rms[-1] < 0.7 * untaught
     assert rms[-1] <= rms[0]
+
+
+# Seeds 9 and 21 put the slot 2 mm off to one side: the block lands on that wall's top, and on
+# the first practice step the spiral brings it to the very edge of the clearance (0.30-0.31 mm
+# off the centre line, half the clearance is 0.30). On 21 it dropped in 1.5 mm against the
+# wall's inner face, on 9 its edge snagged 0.02-0.2 mm down on the wall's top edge; either way
+# the spiral, going on with its turn, drove it back into that face, the wall's friction kept
+# the hands' z force on (so `in_slot` did not fire), and at 13.5 N across the slot the
+# bolt-hand reached its 3 N*m torque limit. Now the push across ends the search (at_wall), the
+# hands back off until the wall lets the block go, come down again and search from there.
+@pytest.mark.parametrize("seed", [9, 21])
+def test_slot_a_block_at_the_edge_of_the_clearance_is_not_driven_into_the_wall(seed) -> None:
+    result, truths = run_with_truth("slot", seed, practice=1)
+    (step,) = result.practice
+    assert step.success, step.cause
+    labels = [e.label for e in step.events]
+    assert labels[:3] == ["contact", "at_wall", "free"], labels
+    assert labels[-3:] == ["bottom", "wall", "wall"], labels
+    # the search stops at the wall's push (3 N, a cycle's lag more at most): before, 13.5 N
+    assert step.phases["spiral_search"].peaks()["x"] < 3.5
+    assert step.phases["spiral_search_2"].peaks()["x"] < 3.0
+    # cell ground truth: on the slot's floor, within its clearance, 40 mm along it (the search
+    # moved it along the slot too, by up to 2 mm on 21)
+    assert truths[0].done, truths[0].why
 
 
 def test_screwing_with_both_hands_seats_the_bolt_with_both_wrists_turning(tmp_path) -> None:

@@ -25,7 +25,7 @@ def test_a_slot_far_off_fails_the_check_across_it_instead_of_reading_as_inserted
     assert not truth.done, truth.why
     assert not step.success
     # the first check goes towards the wall the block hangs beside; the second finds none
-    assert step.phase == "move_3"
+    assert step.phase == "move_4"  # move is the back-off, move_2 the push
     assert "fail guard 'not_in_slot' fired (travel(bolt_hand) > 1.5 mm)" in str(step.cause)
 
 
@@ -33,11 +33,31 @@ def test_a_block_started_above_the_walls_top_is_not_taken_for_inserted() -> None
     """Started 30 mm above the walls (ledge_start_height_mm 30; the skill's free descent of
     26 mm reads as "in the slot"), the block came down on a wall's top 4 mm further and was
     pushed along it, 30 mm above the slot's floor, a success. A bottom less than 20 mm down is
-    a wall's top: the slot is 30 mm deep."""
-    step, truth = only_step("slot", 0, ledge_start_height_mm=30.0)
+    a wall's top: the slot is 30 mm deep. Since the skill comes down a second time (after
+    backing off a wall, up to 5 mm without contact), a block 30 mm up meets the wall's top in
+    that descent and the second search puts it in; 35 mm up it goes down both free descents
+    (26 + 5 mm) and still lands on the wall's top in the check."""
+    step, truth = only_step("slot", 0, ledge_start_height_mm=35.0)
     assert not truth.done, truth.why
     assert not step.success
-    assert step.phase == "approach_2" and "'not_in_slot'" in str(step.cause)
+    assert step.phase == "approach_3" and "'not_in_slot'" in str(step.cause)
+    step, truth = only_step("slot", 0, ledge_start_height_mm=30.0)
+    assert truth.done, truth.why
+    assert step.success, step.cause
+    assert [e.label for e in step.events][:4] == ["in_slot", "in_slot", "free", "contact"]
+
+
+def test_a_block_straight_over_the_slot_is_not_taken_for_one_on_a_wall() -> None:
+    """The slot right under the block (block_position_error_mm 0): the block goes 6 mm into it
+    on the first descent and 5 mm more on the second (the one after backing off a wall), so the
+    check's descent meets the floor 19 mm down. With the check's bound at 20 mm, the one it
+    had when there was a single descent, that read as a wall's top: a false failure with the
+    block on the slot's floor."""
+    step, truth = only_step("slot", 0, block_position_error_mm=0.0)
+    assert truth.done, truth.why
+    assert step.success, step.cause
+    labels = [e.label for e in step.events]
+    assert labels[:5] == ["in_slot", "in_slot", "free", "in_slot", "in_slot"], labels
 
 
 @pytest.mark.parametrize("setting", [{"sensor_noise_n": 2.0}, {"tracking_error_deg": 0.3}])

@@ -56,8 +56,9 @@ SHIPPED_DIGESTS = {
     "hole_search.skill": "3e48d7b943b4203b34cd8b5c9310e8a70d47a52332ffe3fc54d8c0f1ab93d71a",
     "screw.skill": "b120ee31aae0bfa17ab4448da725fc5c807eac3568f8674d6eeebac13b43163f",
     "screw_both.skill": "3cfbfa486c918a43da40514999615cfdf382fdc23bdccc99b205359fc3832f50",
-    # slot: since it checks the bottom's depth and, after the push, the walls across the slot
-    "slot.skill": "85e7dbe0ede845215bffafabecacd4d71a939a950ef4d7c45be2bb4bc0cebc37",
+    # slot: since its search ends at a wall's push across the slot, then backs off, comes down
+    # again and searches once more (seeds 9 and 21 drove the block into a wall, 3 N*m limit)
+    "slot.skill": "16d2b208025b1613e21252e9a2b52b08ec2b89d312a2d0c0c7daf627b7147565",
     # transport: since its stage repeats "until settled"
     "transport.skill": "ed8fd4bdca01328caf51e83e4af3c04988315aead56b2e47ea6c247f81da0228",
 }
