@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from ground_truth import run_with_truth
 from test_sequences import line_of
 
 from skilllang.cell.thread import STATE_CODE
@@ -285,6 +286,20 @@ def test_a_bolt_that_jams_early_is_a_failure_not_a_seating() -> None:
         and "impulse torque(bolt_hand, z) < -0.25 N*m" in step.cause, step.cause
     assert truth["thread.state_code"] == STATE_CODE["jammed"]
     assert truth["thread.engaged_turns"] < 2.0  # far from the 5.5 turns of a seated bolt
+
+
+def test_the_spiral_reaches_a_hole_centred_7_mm_off_on_uncertain() -> None:
+    """`uncertain` seed 14: the grasp offset, the block's error and both hands' tracking error
+    line up with the 2 mm move beside the hole and the hands' give under the contact, and the
+    spiral is centred 6.8 mm off the hole. The 5 mm spiral never came within the chamfer's
+    1.8 mm and ran out; the 7 mm one finds the hole on its way on, after the 26.2 s the 5 mm
+    spiral took, and the first step goes one turn into the thread (the cell's ground truth)."""
+    result, truths = run_with_truth(SCREW, seed=14, scenario="uncertain", practice=1)
+    (step,), (truth,) = result.practice, truths
+    assert step.success, step.cause
+    assert truth.done, truth.why
+    times = {e.label: e.time for e in step.events if e.label in ("contact", "in_hole")}
+    assert times["in_hole"] - times["contact"] > 26.2  # found past the old radius
 
 
 def test_abort_names_the_phase_keeps_the_recording_and_saves_nothing(tmp_path, capsys) -> None:

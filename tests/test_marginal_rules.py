@@ -54,7 +54,8 @@ SHIPPED_DIGESTS = {
     "grind.skill": "cddb07fdb632a722b4682dad20eba8ffeea1a44752702e3e46993c904f5a6d75",
     # hole_search: since its contact needs both hands (a squeeze's jolt loads one in free air)
     "hole_search.skill": "3e48d7b943b4203b34cd8b5c9310e8a70d47a52332ffe3fc54d8c0f1ab93d71a",
-    "screw.skill": "b120ee31aae0bfa17ab4448da725fc5c807eac3568f8674d6eeebac13b43163f",
+    # screw: since its spiral reaches 7 mm (5 mm missed the hole on `uncertain` seeds 14, 17)
+    "screw.skill": "8ba3ba24615e6cb1fdeb141203b0cb5e4a4b81d5b7cc9d305a6aa76c64053fa7",
     "screw_both.skill": "3cfbfa486c918a43da40514999615cfdf382fdc23bdccc99b205359fc3832f50",
     # slot: since its search ends at a wall's push across the slot, then backs off, comes down
     # again and searches once more (seeds 9 and 21 drove the block into a wall, 3 N*m limit)
