@@ -200,6 +200,15 @@ def test_screwing_with_both_hands_seats_the_bolt_with_both_wrists_turning(tmp_pa
                 f = f.values[f.sim_time >= both]
                 assert np.abs(f).max() < 2.5
                 assert np.sqrt(np.mean(f**2)) < 0.4
+        # the nut-hand's force error counts where a phase names it, in the turns of both: in
+        # the bolt-hand's own phases it holds the nut against the bolt-hand's push with no
+        # desired force of its own, and counting that read as 1.9 N RMS along z
+        stats = step.to_dict()["per_arm"]
+        assert stats["nut_hand"]["rms_force_error_n"]["z"] < 0.6, stats
+        # ... so the bolt-hand has more counted cycles by exactly those of its own phases
+        bolt_only = sum(s.n for name, s in step.phases.items()
+                        if name in ("approach", "spiral_search", "notch_find", "screw_in"))
+        assert step.force["bolt_hand"].n - step.force["nut_hand"].n == bolt_only > 0
     # the nut-hand's controllers started from zero vertices: what they put out, they learned
     for name in ("NutX", "NutY"):
         out = rec.scalars(f"controllers/{name}/output").in_practice(len(result.practice) - 1)

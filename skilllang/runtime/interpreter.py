@@ -735,10 +735,14 @@ class PracticeStep:
                 cell.command(arm, corr_t[arm], corr_r[arm], frame="tool")
         # statistics of the force error (the summary's RMS and peaks), over the force-controlled
         # cycles: while a screwing hand re-grasps, its fingers are open and no desired force
-        # can apply, so those cycles would only count the missing push (the recording has them)
+        # can apply, so those cycles would only count the missing push (the recording has them);
+        # an arm the phase does not name has no desired force either (the nut-hand holding the
+        # nut that the bolt-hand alone pushes on read as 3-4 N of error)
         head = self.result.arms
         pstats = self.result.phases.setdefault(phase.name, ForceStats())
         for arm, r in readings.items():
+            if arm not in phase.arms:
+                continue
             if arm in regrasp and regrasping:
                 self.result.regrasp_cycles += 1
                 continue
@@ -885,7 +889,7 @@ def run_program(
             scene_logged = True
         result.physics_steps += cell.physics_steps()
         result.practice.append(res)
-        mse = {f"{arm}.{axis}": v for arm, stats in res.force.items()
+        mse = {f"{arm}.{axis}": v for arm, stats in res.counted().items()
                for axis, v in stats.mse().items()}
         if recorder is not None:
             surfaces = _surfaces(step, laws, planned)

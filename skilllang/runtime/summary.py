@@ -84,6 +84,11 @@ class PracticeResult:
                 out = out.merge(self.force[arm])
         return out
 
+    def counted(self) -> dict[str, ForceStats]:
+        """Each arm's force error, for the arms a phase named (an arm no phase names has no
+        desired force, and a mean over no cycles is no error of 0)."""
+        return {a: s for a, s in self.force.items() if s.n > 0}
+
     def to_dict(self) -> dict[str, object]:
         pooled = self.pooled()
         return {
@@ -105,7 +110,7 @@ class PracticeResult:
             "mse_force_n2": pooled.mse(),
             "per_arm": {
                 a: {"rms_force_error_n": s.rms(), "peak_force_error_n": s.peaks()}
-                for a, s in self.force.items()
+                for a, s in self.counted().items()
             },
             "phases": {p: {"rms_force_error_n": s.rms(), "mean_force_error_n": s.mean(),
                            "peak_force_error_n": s.peaks(), "cycles": s.n}
