@@ -270,17 +270,34 @@ def test_inspect_shows_the_learning_curve_of_the_recording(recorded, capsys) -> 
 
 
 def test_the_learning_curve_shows_the_arms_the_table_pools(recorded, capsys) -> None:
-    # the nut-hand, which no controller drives, showed 4 N^2 beside the table's bolt-hand
+    # the nut-hand, which no controller drives, showed 4 N^2 beside the table's bolt-hand;
+    # and no phase names it, so it has no desired force and no learning curve at all
     rrd, doc = recorded
     assert {a for p in doc["practice"] for a in p["arms"]} == {"bolt_hand"}
+    assert {a for p in doc["practice"] for a in p["per_arm"]} == {"bolt_hand"}
     code, out, _ = inspect([str(rrd), "--json"], capsys)
-    assert {k.split(".")[0] for k in json.loads(out)["mse_force_n2"]} == {"bolt_hand",
-                                                                         "nut_hand"}
+    assert {k.split(".")[0] for k in json.loads(out)["mse_force_n2"]} == {"bolt_hand"}
     code, out, _ = inspect([str(rrd)], capsys)
     curve = out.split("learning curve:")[1].split("\n\n")[0].splitlines()[1:]
     assert curve[0].split() == ["step", "0", "1"]  # a column per practice step
     assert [ln.split()[0] for ln in curve[1:4]] == ["bolt_hand.x", "bolt_hand.y", "bolt_hand.z"]
     assert not any(ln.strip().startswith("nut_hand.") for ln in curve)
+    assert "outside the table" not in out
+
+
+def test_an_arm_a_phase_names_but_no_controller_drives_is_noted_beside_the_curve(
+        tmp_path, capsys) -> None:
+    # `hold both`: the nut-hand has the phase's desired force, so its error counts (per_arm,
+    # the curve in --json), but the table pools the bolt-hand only, which ZCtl drives
+    skill = tmp_path / "touch.skill"
+    both = CONTACT.replace("    hold bolt_hand for 0.3 s", "    hold both for 0.3 s")
+    assert both != CONTACT
+    skill.write_text(both)
+    rrd = tmp_path / "touch.rrd"
+    assert main(["run", str(skill), "--practice", "2", "--record", str(rrd), "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert {a for p in doc["practice"] for a in p["per_arm"]} == {"bolt_hand", "nut_hand"}
+    code, out, _ = inspect([str(rrd)], capsys)
     assert "(nut_hand too, outside the table: no controller drives it; --json has every arm)" \
         in out
 
