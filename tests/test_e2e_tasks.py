@@ -40,8 +40,11 @@ def run_skill(name: str, practice: int | None, scenario: str | Path | None = Non
 
 
 # seed 5 puts the bolt where the hole's corner rides over its edge: the search used to take
-# that for the hole, with the bolt 4 mm off and the ledge still on its top
-@pytest.mark.parametrize("seed", [0, 5])
+# that for the hole, with the bolt 4 mm off and the ledge still on its top. On seed 21 the
+# ledge fell into the hole in the main step with one hand reading the closed chain's shear
+# (-0.26 N, under the -0.2 N the first guard asks of both): missed, the spiral dragged the
+# hole's rim across the bolt to the bolt-hand's torque limit.
+@pytest.mark.parametrize("seed", [0, 5, 21])
 def test_hole_search_puts_the_hole_over_the_bolt_in_every_practice_step(tmp_path, seed) -> None:
     rrd = tmp_path / "hole.rrd"
     result = run_skill("hole_search", None, rrd=rrd, seed=seed)
