@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -37,13 +38,20 @@ class StepTrace:
 
 
 class Probe:
-    """A progress callback (progress_every = 1) that samples the cell's parts every cycle."""
+    """A progress callback (progress_every = 1) that samples the cell's parts every cycle;
+    `watch(cell, progress)`, if given, is called after it (a test's own sampling)."""
 
-    def __init__(self, cell: Any) -> None:
+    def __init__(self, cell: Any, watch: Callable[[Any, Any], None] | None = None) -> None:
         self.cell = cell
+        self.watch = watch
         self.steps: dict[int, StepTrace] = {}
 
     def __call__(self, p: Any) -> None:
+        self._sample(p)
+        if self.watch is not None:
+            self.watch(self.cell, p)
+
+    def _sample(self, p: Any) -> None:
         trace = self.steps.setdefault(p.practice, StepTrace())
         scene = self.cell._scene
         if not trace.start:
@@ -150,9 +158,11 @@ def truth(task: str, trace: StepTrace, d: dict[str, float], params: dict[str, fl
 
 
 def run_with_truth(skill: str | Path, seed: int = 0, settings: dict[str, float] | None = None,
-                   practice: int | None = None, scenario: str | None = None
+                   practice: int | None = None, scenario: str | None = None,
+                   watch: Callable[[Any, Any], None] | None = None,
                    ) -> tuple[Any, list[Truth]]:
-    """Run a skill as `skilllang run` does and judge every practice step by the cell."""
+    """Run a skill as `skilllang run` does and judge every practice step by the cell;
+    `watch(cell, progress)` is called every cycle."""
     import dataclasses
 
     from skilllang.cell import load_scenario
@@ -166,7 +176,7 @@ def run_with_truth(skill: str | Path, seed: int = 0, settings: dict[str, float] 
     scene = dataclasses.replace(scene, params={**scene.params, **(settings or {})})
     cell = new_cell()
     try:
-        probe = Probe(cell)
+        probe = Probe(cell, watch)
         result = run_program(program, cell, scene,
                              RunOptions(practice=practice, seed=seed, progress_every=1),
                              fuzzy_laws(program), None, probe)

@@ -191,11 +191,18 @@ def test_screwing_with_both_hands_seats_the_bolt_with_both_wrists_turning(tmp_pa
         assert sum(turned.values()) == pytest.approx(truth["thread.turns"], abs=0.3)
         # while both turn the bolt-hand keeps its path across the axis and the nut-hand
         # follows: the common mode of the one internal force stays put (with both hands'
-        # cross-force controllers on, the bolt-hand's tool went 7-9 mm across it)
+        # cross-force controllers on, the bolt-hand's tool went 7-9 mm across it). Counted
+        # while it holds the bolt: a re-grasp takes the bolt where the nut-hand has put it.
         tool = rec.scalars("arms/bolt_hand/tool_position").in_practice(index)
-        moved = tool.values[tool.sim_time >= both]
-        across = np.hypot(*(moved[-1] - moved[0])[[0, 2]])  # the thread axis is world y
-        assert across < 0.002, across
+        holds = [(e.time, "opens" not in e.message) for e in step.events
+                 if e.label == "regrasp" and e.arm == "bolt_hand" and e.time >= both]
+        edges = [both] + [t for t, _ in holds] + [np.inf]
+        across = np.zeros(2)
+        for k, (t0, t1) in enumerate(zip(edges[:-1], edges[1:], strict=True)):
+            held = tool.values[(tool.sim_time >= t0) & (tool.sim_time < t1)]
+            if (k == 0 or holds[k - 1][1]) and len(held) > 1:
+                across += (held[-1] - held[0])[[0, 2]]  # the thread axis is world y
+        assert np.hypot(*across) < 0.002, across
         # while both turn, each hand's cross force stays within a tolerance
         for arm in ("bolt_hand", "nut_hand"):
             for axis in "xy":

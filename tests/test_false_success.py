@@ -76,3 +76,33 @@ def test_hole_search_does_not_find_the_hole_in_free_air(setting: dict[str, float
     assert "contact" in labels
     contact = step.events[labels.index("contact")].time
     assert contact > 4.0  # the move across (1.1 s), then 20 mm down at 5 mm/s
+
+
+@pytest.mark.slow
+def test_a_bolt_hand_closes_on_the_same_place_of_the_bolt_at_every_regrasp() -> None:
+    """`screw` with tracking error 0.3 deg, seed 0, reported seated with the head 0.33 mm off
+    the face: the re-grasping hand went back to where it let go in the base frame, but the
+    block had sprung up 3 mm with the unloaded nut-hand, so the jaws closed 0.5-1.6 mm lower on
+    the bolt each time. After six re-grasps the fingertips reached the block, and their
+    friction on it, turning, gave the torque impulse taken for the seating. Now the hand
+    returns to that place in the nut-hand's frame: the grasp point along the bolt stays put."""
+    import numpy as np
+    import pybullet as pb
+
+    grasp: dict[int, list[float]] = {}  # practice step -> grasp point along the bolt, m
+
+    def watch(cell, p) -> None:
+        st = cell.state("bolt_hand")
+        if not st.gripper_closed:
+            return
+        pos, q = pb.getBasePositionAndOrientation(cell._scene.parts["bolt"],
+                                                  physicsClientId=cell.client)
+        axis = np.array(pb.getMatrixFromQuaternion(q)).reshape(3, 3)[:, 2]
+        grasp.setdefault(p.practice, []).append(float(axis @ (st.tool_position - pos)))
+
+    result, truths = run_with_truth("screw", 0, {"tracking_error_deg": 0.3}, watch=watch)
+    main = result.practice[-1]
+    assert main.task == "screw" and main.regrasps >= 6
+    assert main.success and truths[-1].done, truths[-1].why
+    along = np.array(grasp[main.index]) * 1e3
+    assert along.max() - along.min() < 0.6, (along.min(), along.max())  # mm (was 3.5)

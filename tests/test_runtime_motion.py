@@ -177,3 +177,36 @@ def test_a_shortfall_is_printed_with_the_decimals_that_show_it(advanced: float, 
     from skilllang.runtime.interpreter import shortfall_mm
 
     assert shortfall_mm(advanced, want) == expected
+
+
+def _arm_state(position, rotation, holding: bool = True):
+    from skilllang.cell.api import ArmState
+
+    return ArmState(np.zeros(6), np.asarray(position, dtype=float), np.asarray(rotation),
+                    0.6, 0.0, (-2.6, 2.6), True, holding)
+
+
+def test_a_regrasp_returns_to_where_it_let_go_on_the_other_hands_part() -> None:
+    """The nut-hand springs up 3 mm and turns 10 deg while the bolt-hand is open: the bolt-hand
+    goes back to the same place on the part, not to the same place in the base frame."""
+    from skilllang.runtime.interpreter import point_on_counterpart, regrasp_target
+
+    c, s = math.cos(math.radians(10.0)), math.sin(math.radians(10.0))
+    turned = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    bolt = _arm_state([0.20, 0.01, 0.22], np.eye(3))
+    nut = _arm_state([0.25, 0.05, 0.20], np.eye(3))
+    on = point_on_counterpart("bolt_hand", {"bolt_hand": bolt, "nut_hand": nut})
+    assert on is not None and on[0] == "nut_hand"
+    released_at = bolt.tool_position.copy()
+    moved = _arm_state([0.25, 0.05, 0.203], turned)
+    target = regrasp_target(released_at, on, {"bolt_hand": bolt, "nut_hand": moved})
+    want = moved.tool_position + turned @ (released_at - nut.tool_position)
+    np.testing.assert_allclose(target, want, atol=1e-12)
+    assert target[2] == pytest.approx(0.223)
+    # the other hand let go of its part meanwhile, or no other hand held one: the base frame
+    gone = _arm_state([0.25, 0.05, 0.203], turned, holding=False)
+    np.testing.assert_array_equal(
+        regrasp_target(released_at, on, {"bolt_hand": bolt, "nut_hand": gone}), released_at)
+    assert point_on_counterpart("bolt_hand", {"bolt_hand": bolt, "nut_hand": gone}) is None
+    np.testing.assert_array_equal(regrasp_target(released_at, None, {"bolt_hand": bolt}),
+                                  released_at)

@@ -271,7 +271,9 @@ main t
     step = result.practice[0]
     assert step.success and step.regrasps > 0, step.cause
     assert [e.label for e in step.events][-1] == "enough"
-    assert 5.0 <= step.sim_time_s < 5.5
+    # at most one re-grasp after 5 s: 0.76 s here (open 0.2 s, back 1 deg, lower to within
+    # 0.1 mm, close 0.2 s)
+    assert 5.0 <= step.sim_time_s < 5.8, [(round(e.time, 2), e.message) for e in step.events][-6:]
 
 
 def test_progress_reports_the_force_error_per_axis_and_numbers_steps_as_the_table(

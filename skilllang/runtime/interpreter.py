@@ -82,7 +82,7 @@ class RunOptions:
     advance_ratio: float = 0.5  # screw_in with a pitch: advance per turn >= this * pitch
     gripper_time: float = 0.2  # s to wait for a gripper to open or close
     regrasp_lift: float = 0.006  # m the open hand backs off along -Z while it turns back
-    regrasp_higher: float = 0.0015  # m the jaws close above where they let go (never lower)
+    regrasp_higher: float = 0.0  # m the jaws close above where they let go
     progress_every: int = 10  # cycles between progress callbacks
     learn: bool = True  # False: never update vertices (baselines, replays)
     # polled at the start of every control cycle: True ends the step as an interruption there,
@@ -124,6 +124,8 @@ class _Regrasp:
     count: int = 0
     quiet: int = 0  # cycles left in which the guards still ignore the re-grasp's transient
     released_at: np.ndarray | None = None  # tool position where the hand let go of the part
+    # the same point in the tool frame of the hand that held the other part then (its name)
+    released_on: tuple[str, np.ndarray] | None = None
     advance: AdvanceCheck | None = None  # the thread check, for a screw_in with a pitch
 
 
@@ -587,6 +589,7 @@ class PracticeStep:
                 rg.back_left = min(p.get("regrasp_back", math.inf), abs(st.wrist_angle - target))
                 tr.turn_wrist = None
                 rg.released_at = np.array(st.tool_position, dtype=float)
+                rg.released_on = point_on_counterpart(arm, states)
                 if rg.advance is not None:
                     rg.advance.release()
                 cell.open_gripper(arm)
@@ -622,15 +625,17 @@ class PracticeStep:
                 rg.mode, rg.cycles = "lower", 0
             return lift, rot
         if rg.mode == "lower":
-            # back to where the hand let go (the part stays put in its thread), so the jaws
-            # close on the same place of the part every time
+            # back to where the hand let go on the part, which stays put in its thread but
+            # moves with the other part's compliant hand (unloaded, it springs back by the
+            # push: 3 mm in `screw`), so the jaws close on the same place of the part every time
             assert rg.released_at is not None
-            togo = st.tool_rotation.T @ (rg.released_at - st.tool_position)  # tool frame
+            target = regrasp_target(rg.released_at, rg.released_on, states)
+            togo = st.tool_rotation.T @ (target - st.tool_position)  # tool frame
             togo[2] -= self.options.regrasp_higher
             dist = float(np.linalg.norm(togo))
             # proportional approach: the lagging arm must not overshoot onto the part
             lift = togo * min(0.3, step_lift / dist) if dist > 0.0 else lift
-            if dist < 3e-4 or rg.cycles >= 6 * settle:
+            if dist < 1e-4 or rg.cycles >= 6 * settle:
                 rg.mode, rg.cycles = "close", 0
                 cell.close_gripper(arm)
             return lift, rot
@@ -813,6 +818,28 @@ def over_limit(value: float, limit: float, digits: int) -> tuple[str, str]:
         if got != bound:
             break
     return got, bound
+
+
+def point_on_counterpart(arm: str, states: dict[str, ArmState]
+                         ) -> tuple[str, np.ndarray] | None:
+    """`arm`'s tool position in the tool frame of the other hand that holds a part (its name
+    with it), or None when no other hand holds one."""
+    for other, st in states.items():
+        if other != arm and st.holding:
+            offset = np.asarray(states[arm].tool_position, dtype=float) - st.tool_position
+            return other, np.asarray(st.tool_rotation, dtype=float).T @ offset
+    return None
+
+
+def regrasp_target(released_at: np.ndarray, released_on: tuple[str, np.ndarray] | None,
+                   states: dict[str, ArmState]) -> np.ndarray:
+    """The base-frame point a re-grasping hand returns to: where it let go, moved with the hand
+    that held the other part then, if that hand still holds it."""
+    if released_on is not None:
+        st = states.get(released_on[0])
+        if st is not None and st.holding:
+            return np.asarray(st.tool_position, dtype=float) + st.tool_rotation @ released_on[1]
+    return released_at
 
 
 def counterpart_hand(arm: str, states: dict[str, ArmState]) -> ArmState | None:
