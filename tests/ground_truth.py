@@ -82,17 +82,32 @@ class Truth:
         object.__setattr__(self, "done", bool(self.done))  # a numpy bool does not serialise
 
 
+# into_thread's bar: turns past the one at which the thread engaged. The skill turns the hand
+# 360 deg; a bolt the hand lost half a turn in (grip 4 N: 0.5-0.6 turns) must not pass.
+INTO_THREAD_TURNS = 0.8
+
+
 def _screw_truth(task: str, d: dict[str, float]) -> Truth:
     state = d.get("thread_state", -1.0)
     names = {v: k for k, v in THREAD.items()}
-    what = (f"thread {names.get(state, state)}, {d.get('thread.turns', 0.0):.2f} turns, "
-            f"depth {1e3 * d.get('thread.depth', 0.0):.1f} mm")
+    in_thread = state in (THREAD["engaged"], THREAD["jammed"], THREAD["seated"])
+    # engaged_turns counts from the angle at which the helix stands at the thread top, one
+    # turn before the one at which the bolt engages (docs/thread.md): it reads 1 on engaging,
+    # and a bolt turned back under 1 is on the start flank again
+    advanced = d.get("thread.engaged_turns", 0.0) - 1.0 if in_thread else 0.0
+    held = d.get("bolt_hand.holding", 0.0) == 1.0
+    what = (f"thread {names.get(state, state)}, "
+            + (f"{advanced:.2f} turns in since it engaged, " if in_thread else "")
+            + f"{d.get('thread.turns', 0.0):.2f} turns since the reset, "
+            f"depth {1e3 * d.get('thread.depth', 0.0):.1f} mm, "
+            f"bolt {'held' if held else 'not held'} by the bolt-hand")
     if task in ("screw", "screw_both"):
         return Truth(state == THREAD["seated"], what)
-    if task == "into_thread":  # one turn into the thread
-        return Truth(state == THREAD["engaged"] and d["thread.engaged_turns"] > 0.8, what)
-    # thread_hold, small_turns: the bolt found the hole and sits in its mouth
-    return Truth(state in (THREAD["on_start"], THREAD["engaged"]), what)
+    if task == "into_thread":  # the bolt a turn into the thread, the hand still holding it
+        return Truth(state == THREAD["engaged"] and advanced > INTO_THREAD_TURNS and held, what)
+    # thread_hold, small_turns: the bolt found the hole, its tip sits in the hole's mouth (on
+    # the start flank, or further in), and the hand still holds it for the next stage
+    return Truth(state in (THREAD["on_start"], THREAD["engaged"]) and held, what)
 
 
 def _transport_truth(trace: StepTrace, d: dict[str, float]) -> Truth:
