@@ -269,3 +269,17 @@ def test_an_unknown_version_or_a_progress_that_is_no_object_is_refused(tmp_path,
     with pytest.raises(VertexFileError) as info:
         load_vertices(path, HASH)
     assert str(info.value) == f"{path}: {says}"
+
+
+def test_a_directory_or_a_binary_file_is_refused_in_plain_words(tmp_path):
+    """Not Python's `[Errno 21] Is a directory: '...'` or the codec's message: what `run
+    --load` and `export --vertices` print is the message itself."""
+    with pytest.raises(VertexFileError) as err:
+        load_vertices(tmp_path, HASH)
+    assert str(err.value) == f"{tmp_path}: is a directory, not a vertex file"
+    binary = tmp_path / "binary.json"
+    binary.write_bytes(b'{"a": 1}\xff')
+    with pytest.raises(VertexFileError) as err:
+        load_vertices(binary, HASH)
+    assert str(err.value) == (f"{binary}: not a skilllang vertex file (not UTF-8 text: byte "
+                              "0xff at offset 8)")

@@ -125,8 +125,14 @@ def read_vertex_file(path: str | os.PathLike[str]) -> dict:
         text = target.read_text(encoding="utf-8-sig")  # a hand-edited file may have a BOM
     except FileNotFoundError:
         raise VertexFileError(f"{target}: no such vertex file") from None
-    except (OSError, UnicodeDecodeError) as err:
-        raise VertexFileError(f"{target}: cannot read vertex file ({err})") from None
+    except IsADirectoryError:
+        raise VertexFileError(f"{target}: is a directory, not a vertex file") from None
+    except UnicodeDecodeError as err:  # a vertex file is JSON text, so this is no vertex file
+        raise VertexFileError(f"{target}: not a skilllang vertex file (not UTF-8 text: byte "
+                              f"0x{err.object[err.start]:02x} at offset {err.start})") from None
+    except OSError as err:
+        raise VertexFileError(f"{target}: cannot read vertex file "
+                              f"({err.strerror or err})") from None
     try:
         doc = json.loads(text)
     except json.JSONDecodeError as err:
