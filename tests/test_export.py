@@ -231,3 +231,16 @@ def test_a_skill_exported_again_has_one_header_line(tmp_path: Path) -> None:
         f"# Exported by skilllang from {once} with the vertices learned in {again}."]
     assert lines[0].startswith("# Exported by skilllang")
     compile_file(twice)
+
+
+def test_export_into_a_directory_is_a_usage_error_before_anything_is_read(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """As `run --save DIR` is (exit 2, with a file to give instead), not a failed write."""
+    src, _, vfile = grind_with_learned_vertices(tmp_path)
+    out = tmp_path / "out"
+    out.mkdir()
+    assert main(["export", str(src), "--vertices", str(vfile), "-o", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err == (f"skilllang export: -o {out} is a directory; give a file, e.g. "
+                   f"{out / (src.stem + '_learned.skill')}\n")
+    assert list(out.iterdir()) == []

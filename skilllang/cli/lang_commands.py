@@ -286,6 +286,11 @@ def cmd_export(args: argparse.Namespace) -> int:
     if not args.tolerance >= 0:
         print("skilllang export: --tolerance must be a number >= 0", file=sys.stderr)
         return EXIT_USAGE
+    if args.output and Path(args.output).is_dir():  # as run's --save and --record refuse one
+        example = Path(args.output) / f"{Path(args.file).stem}_learned.skill"
+        print(f"skilllang export: -o {args.output} is a directory; give a file, e.g. "
+              f"{example}", file=sys.stderr)
+        return EXIT_USAGE
     if args.output:
         # the file it reads would be lost: the skill's rules, or the vertices learned
         for what, other in (("the skill it exports", args.file),
