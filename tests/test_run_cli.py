@@ -63,6 +63,20 @@ def test_unknown_scenario_is_a_usage_error(capsys) -> None:
     assert "no_such_scenario_xyz" in err and "Traceback" not in err
 
 
+def test_a_mistyped_scenario_gets_a_guess_and_is_named_once(tmp_path, capsys) -> None:
+    """As a skill's `scenario offset_2m` gets one; not `scenario 'offset_2m': unknown scenario
+    'offset_2m'`, nor `scenario 'x.toml': scenario file not found: x.toml`."""
+    for command in (["run", "skills/screw.skill"], ["scenarios"]):
+        assert main([*command, "--scenario", "offset_2m"] if command[0] == "run"
+                    else [*command, "offset_2m"]) == 2
+        err = capsys.readouterr().err
+        assert err.startswith(f"skilllang {command[0]}: unknown scenario 'offset_2m' (did you "
+                              "mean 'offset_2mm'?); known: both_hands, "), err
+    missing = tmp_path / "x.toml"
+    assert main(["run", "skills/screw.skill", "--scenario", str(missing)]) == 2
+    assert capsys.readouterr().err == f"skilllang run: scenario file not found: {missing}\n"
+
+
 def test_vertices_of_another_skill_are_refused(tmp_path, capsys) -> None:
     from skilllang.fuzzy import save_vertices
 

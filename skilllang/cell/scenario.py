@@ -298,8 +298,11 @@ def named_scenario(name: str) -> Scenario:
     directory: the `scenario grind` a skill names is the shipped one, whatever lies in `.`."""
     named = data_dir() / "scenarios" / f"{name}.toml"
     if not named.is_file():
+        known = scenario_names()
+        near = difflib.get_close_matches(name.lower(), known, n=1, cutoff=0.7)
+        guess = f" (did you mean {near[0]!r}?)" if near else ""
         raise CellConfigError(
-            f"unknown scenario {name!r}; known: {', '.join(scenario_names())} "
+            f"unknown scenario {name!r}{guess}; known: {', '.join(known)} "
             "(or give a path to a .toml file)"
         )
     return _from_toml(named)

@@ -293,8 +293,9 @@ def load_scene(name: str | None, program: Any,
         scenario = load_scenario(chosen) if name else named_scenario(chosen)
     except (KeyError, ValueError, OSError) as exc:
         msg = str(exc.args[0] if exc.args else exc)
-        # a message about the file names it already
-        named = msg.startswith((f"{chosen}:", f"{Path(chosen)}:"))
+        # a message about the file, or about the name it did not find, names it already
+        named = msg.startswith((f"{chosen}:", f"{Path(chosen)}:", "unknown scenario ",
+                                "scenario file not found: "))
         if not named:  # said once: `scenario 'x.toml': ...`, not also by the name inside it
             msg = f"scenario {chosen!r}: " + re.sub(r"^scenario '[^']*': ", "", msg)
         raise CommandError(msg, EXIT_USAGE) from None
