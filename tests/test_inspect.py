@@ -7,6 +7,7 @@ import csv
 import io
 import json
 import math
+import os
 from pathlib import Path
 
 import pytest
@@ -195,6 +196,10 @@ def test_a_file_that_is_no_recording_is_an_error(tmp_path, capsys) -> None:
     assert f"skilllang inspect: {text}: not a readable recording" in err
     code, _, err = inspect([str(tmp_path / "missing.rrd")], capsys)
     assert code == 1 and "no recording at" in err
+    # not `cannot read /dev/null as a Rerun recording: no recording at /dev/null`
+    code, _, err = inspect([os.devnull], capsys)
+    assert (code, err) == (1, f"skilllang inspect: {os.devnull} is not a regular file, not a "
+                              "recording\n")
 
 
 def test_a_recording_cut_off_mid_frame_is_read_up_to_the_cut(recorded, tmp_path,

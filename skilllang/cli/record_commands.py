@@ -54,6 +54,8 @@ def open_recording(path: Path) -> Any:
         raise CommandError(f"{path} is a directory, not a recording")
     if not path.exists():
         raise CommandError(f"no recording at {path}")
+    if not path.is_file():  # /dev/null, a pipe: a recording is read with seeks, from a file
+        raise CommandError(f"{path} is not a regular file, not a recording")
     try:
         rec = load_recording(path)
     except ValueError as exc:  # names the file: "x.rrd: not a readable recording (...)"
