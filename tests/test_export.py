@@ -103,7 +103,13 @@ def test_export_to_stdout_and_a_coarse_tolerance_reuses_singletons(
     captured = capsys.readouterr()
     assert "_L1" not in captured.out  # every vertex is within 0.005 mm of its old singleton
     assert "0 new singletons" in captured.err
-    assert main(["export", str(src), "--vertices", str(vfile), "--tolerance", "-1"]) == 2
+    capsys.readouterr()
+    for bad in ("-1", "nan", "abc"):  # one message for all, with the usage line, as elsewhere
+        assert main(["export", str(src), "--vertices", str(vfile), "--tolerance", bad]) == 2
+        err = capsys.readouterr().err
+        assert err.startswith("usage: skilllang export")
+        assert f"skilllang export: error: argument --tolerance: expected a number >= 0, got " \
+               f"'{bad}'" in err
 
 
 def test_name_vertex_picks_the_nearest_within_tolerance() -> None:

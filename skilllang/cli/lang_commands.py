@@ -66,7 +66,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--vertices", required=True, metavar="FILE",
                    help="vertex file saved by a practice run of this skill")
     p.add_argument("-o", "--output", metavar="OUT", help="where to write (default: stdout)")
-    p.add_argument("--tolerance", type=float, default=0.5 * 10.0**-DECIMALS,
+    p.add_argument("--tolerance", type=tolerance, default=0.5 * 10.0**-DECIMALS, metavar="T",
                    help="reuse a singleton when a vertex is this close to it, in the output's "
                    "unit (default: half the printed precision, so nothing is lost)")
     p.set_defaults(func=cmd_export)
@@ -282,10 +282,18 @@ def same_file(a: Path, b: Path) -> bool:
 EXPORT_HEADER = "# Exported by skilllang from"  # the first line export writes
 
 
+def tolerance(text: str) -> float:
+    """`--tolerance`: a number >= 0 (NaN is none), refused by argparse as other options are."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not value >= 0:
+        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}")
+    return value
+
+
 def cmd_export(args: argparse.Namespace) -> int:
-    if not args.tolerance >= 0:
-        print("skilllang export: --tolerance must be a number >= 0", file=sys.stderr)
-        return EXIT_USAGE
     if args.output and Path(args.output).is_dir():  # as run's --save and --record refuse one
         example = Path(args.output) / f"{Path(args.file).stem}_learned.skill"
         print(f"skilllang export: -o {args.output} is a directory; give a file, e.g. "
