@@ -82,8 +82,9 @@ class Truth:
         object.__setattr__(self, "done", bool(self.done))  # a numpy bool does not serialise
 
 
-# into_thread's bar: turns past the one at which the thread engaged. The skill turns the hand
-# 360 deg; a bolt the hand lost half a turn in (grip 4 N: 0.5-0.6 turns) must not pass.
+# into_thread's bar: the bolt's turns since the thread engaged. The skill turns the hand 360 deg
+# (the bolt 1.00 turn on the default seeds); a bolt the hand lost half a turn in (grip 4 N:
+# 0.5-0.6 turns) must not pass.
 INTO_THREAD_TURNS = 0.8
 
 
@@ -105,8 +106,9 @@ def _screw_truth(task: str, d: dict[str, float]) -> Truth:
         return Truth(state == THREAD["seated"], what)
     if task == "into_thread":  # the bolt a turn into the thread, the hand still holding it
         return Truth(state == THREAD["engaged"] and advanced > INTO_THREAD_TURNS and held, what)
-    # thread_hold, small_turns: the bolt found the hole, its tip sits in the hole's mouth (on
-    # the start flank, or further in), and the hand still holds it for the next stage
+    # thread_hold, small_turns: the bolt found the hole, its tip sits in the hole's mouth
+    # (on_start is exactly that: below the face, within the chamfer; or further in, engaged),
+    # and the hand still holds it for the next stage
     return Truth(state in (THREAD["on_start"], THREAD["engaged"]) and held, what)
 
 
