@@ -39,10 +39,12 @@ def test_into_thread_and_the_stages_need_the_bolt_still_in_the_hand() -> None:
 
 
 def test_a_bolt_lost_half_a_turn_into_the_thread_is_not_one_turn_in() -> None:
-    """Grip 4 N, seed 1: the screw-in's push slips the bolt out of the hand half a turn after
-    it engaged (the step fails, lost part); the thread keeps it engaged, so engaged_turns
-    read 1.55, which the old bar (> 0.8) took for a turn in: a false failure."""
-    result, truths = run_with_truth("screw", 1, {"grip_force_n": 4.0}, practice=1)
+    """Grip 3.95 N, seed 1: the screw-in's push slips the bolt out of the hand half a turn
+    after it engaged (the step fails, lost part); the thread keeps it engaged, so
+    engaged_turns read 1.55, which the old bar (> 0.8) took for a turn in: a false failure.
+    (At 4 N the bolt lost after the first re-grasp falls out of the thread on every seed since
+    the jaws close on the same place of the head; at 3.95 N it stays engaged on seeds 0-7.)"""
+    result, truths = run_with_truth("screw", 1, {"grip_force_n": 3.95}, practice=1)
     (step,), (judgement,) = result.practice, truths
     d = step.diagnostics
     assert not step.success and "lost part" in str(step.cause)
