@@ -142,6 +142,26 @@ def test_a_recording_path_that_cannot_be_written_is_refused_before_the_run(
     assert f"--record {blocked / 't.rrd'}: cannot write there" in err and "Traceback" not in err
 
 
+@pytest.mark.skipif(not Path("/dev/full").exists(), reason="needs Linux's /dev/full")
+def test_a_full_disk_for_the_recording_gets_our_message_and_no_log_line_of_rerun(
+        tmp_path) -> None:
+    """Writing the recording's header to a full disk: the one line saying so, exit 1. Rerun's
+    Rust side also logged `WARN re_sdk::log_sink: Dropping data in MemorySink` after it, with
+    colour codes in a pipe (the CLI now sets RUST_LOG=error unless one is given)."""
+    import os
+    import subprocess
+
+    skill = tmp_path / "tiny.skill"
+    skill.write_text(TINY)
+    env = {k: v for k, v in os.environ.items() if k != "RUST_LOG"}
+    done = subprocess.run([sys.executable, "-m", "skilllang", "run", str(skill), "--record",
+                           "/dev/full"], capture_output=True, text=True, env=env, timeout=300)
+    assert done.returncode == 1, done.stderr
+    assert done.stderr.startswith("skilllang run: cannot write the recording /dev/full:")
+    assert "No space left on device" in done.stderr
+    assert len(done.stderr.splitlines()) == 1, done.stderr  # no WARN line, no colour codes
+
+
 def test_an_existing_writable_recording_target_is_accepted(tmp_path) -> None:
     from skilllang.cli.run_commands import writable_file
 

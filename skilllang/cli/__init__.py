@@ -50,6 +50,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    # Rerun's Rust side logs warnings of its own, coloured, after the message that already says
+    # what went wrong (a full disk: "Dropping data in MemorySink"); a RUST_LOG given is kept
+    os.environ.setdefault("RUST_LOG", "error")
     try:
         return _main(argv)
     except KeyboardInterrupt:  # run and compare close out their own runs; this is the rest
