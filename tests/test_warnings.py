@@ -353,6 +353,7 @@ def test_check_with_only_warnings_exits_0_and_with_strict_1(tmp_path: Path, caps
     assert main(["check", "--strict", str(path)]) == 1
     out, err = capsys.readouterr()
     assert out == "" and "warning: sequence idle is never done" in err
+    assert err.endswith(f"{path}: not ok, 1 warning under --strict\n"), err
     assert main(["check", "-q", str(path)]) == 0
     out, err = capsys.readouterr()
     assert out == "" and "warning: sequence idle is never done" in err

@@ -138,7 +138,11 @@ def check_files(paths: list[str], out: TextIO, err: TextIO, quiet: bool = False,
         _warnings(program, err)
         if strict and program.warnings:
             status = EXIT_FAILED
-            continue  # not ok: --strict counts its warnings as errors
+            # not ok: --strict counts its warnings as errors, and says so (the exit code alone
+            # does not tell which file of several failed)
+            print(f"{path}: not ok, {count(len(program.warnings), 'warning')} under --strict",
+                  file=err)
+            continue
         if not quiet:
             n_rules = sum(len(c.written) for c in program.controllers.values())
             counts = [count(len(program.controllers), "controller"),
