@@ -250,3 +250,14 @@ def test_export_into_a_directory_is_a_usage_error_before_anything_is_read(
     assert err == (f"skilllang export: -o {out} is a directory; give a file, e.g. "
                    f"{out / (src.stem + '_learned.skill')}\n")
     assert list(out.iterdir()) == []
+
+
+def test_export_makes_the_missing_directories_of_its_output_as_run_save_does(
+        tmp_path: Path) -> None:
+    """`-o new/dir/x.skill` failed (exit 1, no such directory) where `run --save` and
+    `--record` make them."""
+    src, _, vfile = grind_with_learned_vertices(tmp_path)
+    out = tmp_path / "new" / "dir" / "learned.skill"
+    assert main(["export", str(src), "--vertices", str(vfile), "-o", str(out)]) == 0
+    assert out.read_text().startswith("# Exported by skilllang")
+    compile_file(out)

@@ -340,6 +340,7 @@ def cmd_export(args: argparse.Namespace) -> int:
         body = body.split("\n", 1)[1] if "\n" in body else ""
     if args.output:
         try:
+            Path(args.output).parent.mkdir(parents=True, exist_ok=True)  # as --save makes them
             write_atomic(Path(args.output), header + body)
         except OSError as exc:
             print(f"skilllang export: cannot write {args.output}: {exc.strerror or exc}",
