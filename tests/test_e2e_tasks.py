@@ -40,10 +40,11 @@ def run_skill(name: str, practice: int | None, scenario: str | Path | None = Non
 
 
 # seed 5 puts the bolt where the hole's corner rides over its edge: the search used to take
-# that for the hole, with the bolt 4 mm off and the ledge still on its top. On seed 21 the
-# ledge fell into the hole in the main step with one hand reading the closed chain's shear
-# (-0.26 N, under the -0.2 N the first guard asks of both): missed, the spiral dragged the
-# hole's rim across the bolt to the bolt-hand's torque limit.
+# that for the hole, with the bolt 4 mm off and the ledge still on its top (now the rim's drag
+# across the bolt's edge ends the first search as `caught`, and the second finds the hole). On
+# seed 21 the ledge fell into the hole in the main step with one hand reading the closed
+# chain's shear (-0.26 N, under the -0.2 N the first guard asks of both): missed, the spiral
+# dragged the hole's rim across the bolt to the bolt-hand's torque limit.
 @pytest.mark.parametrize("seed", [0, 5, 21])
 def test_hole_search_puts_the_hole_over_the_bolt_in_every_practice_step(tmp_path, seed) -> None:
     rrd = tmp_path / "hole.rrd"
@@ -52,10 +53,18 @@ def test_hole_search_puts_the_hole_over_the_bolt_in_every_practice_step(tmp_path
     bolt = load_recording(rrd).transforms("parts/peg")[0].values[0]  # a static body
     for step in result.practice:
         labels = [e.label for e in step.events]
-        assert labels[-2:] == ["contact", "hole_found"], labels
-        t_contact, t_found = (e.time for e in step.events[-2:])
+        # the first search ends at the hole or caught on the bolt's edge; after the lift (at
+        # once if free) and the way down again (to a contact, or 4 mm on in the hole) the
+        # second search finds the hole
+        assert labels[0] == "contact" and labels[1] in ("hole_found", "caught"), labels
+        assert labels[2:] in (["free", "contact", "hole_found"], ["free", "in_hole", "hole_found"],
+                              ["contact", "hole_found"], ["in_hole", "hole_found"]), labels
+        t_contact, t_first = (e.time for e in step.events[:2])
         # the ledge starts ~5 mm off the bolt: the spiral needs a while, not a contact bounce
-        assert t_found - t_contact > 0.5
+        # (a catch can come at once: seed 5's ledge sinks onto the bolt's edge 0.3 s after it)
+        assert step.events[-1].time - t_contact > 0.5
+        if labels[1] == "hole_found":
+            assert t_first - t_contact > 0.5
         # cell ground truth: the hole (the ledge's middle) round the bolt, within the clearance,
         # and the ledge 5 mm down over it (resting on the bolt's top it would be 10 mm above it)
         truth = step.diagnostics
@@ -63,6 +72,28 @@ def test_hole_search_puts_the_hole_over_the_bolt_in_every_practice_step(tmp_path
         assert abs(truth["ledge.x"] - bolt[0]) < clearance + 1e-4
         assert abs(truth["ledge.y"] - bolt[1]) < clearance + 1e-4
         assert truth["ledge.z"] - truth["scene.peg_top"] < 0.006
+
+
+# Seed 15 (and 24, 27 of the held-out seeds) passes the hole's corner over the bolt 2 mm off
+# on both axes, 0.5 mm outside the clearance: the ledge sank onto the bolt's rounded edge, the
+# spiral dragged it up that edge (16 N across) until it slipped and was thrown up off the bolt,
+# both hands unloaded for a cycle, and the search took that for the hole: step 1 failed its
+# check going down (`not_over_bolt`, the ledge on the bolt's top, 5.8/4.4 mm off). Now the
+# force across ends the search as caught; lifted off and down again, the ledge goes onto the
+# bolt in the second search.
+@pytest.mark.parametrize("seed", [15])
+def test_hole_search_lifts_a_hole_caught_on_the_bolts_edge_and_searches_again(seed) -> None:
+    result, truths = run_with_truth("hole_search", seed)
+    assert result.success, result.cause
+    assert len(result.practice) == 4
+    # cell ground truth of every step: the hole round the bolt and the ledge down over it
+    assert all(t.done for t in truths), [t.why for t in truths]
+    for step in result.practice:
+        labels = [e.label for e in step.events]
+        assert labels[:3] == ["contact", "caught", "free"], labels
+        assert labels[-1] == "hole_found", labels
+        # the search let go of the catch at 4 N across (the drag had reached 16 N)
+        assert max(step.phases["spiral_search"].peaks()[a] for a in "xy") < 5.0
 
 
 def slot_start(seed: int) -> dict[str, float]:
