@@ -55,14 +55,16 @@ def test_hole_search_puts_the_hole_over_the_bolt_in_every_practice_step(tmp_path
         labels = [e.label for e in step.events]
         # the first search ends at the hole or caught on the bolt's edge; after the lift (at
         # once if free) and the way down again (to a contact, or 4 mm on in the hole) the
-        # second search finds the hole
+        # second search finds the hole; the check across meets a wall on either side
         assert labels[0] == "contact" and labels[1] in ("hole_found", "caught"), labels
-        assert labels[2:] in (["free", "contact", "hole_found"], ["free", "in_hole", "hole_found"],
-                              ["contact", "hole_found"], ["in_hole", "hole_found"]), labels
+        assert labels[2:-2] in (["free", "contact", "hole_found"],
+                                ["free", "in_hole", "hole_found"], ["contact", "hole_found"],
+                                ["in_hole", "hole_found"]), labels
+        assert labels[-2:] == ["at_bolt", "at_bolt"], labels
         t_contact, t_first = (e.time for e in step.events[:2])
         # the ledge starts ~5 mm off the bolt: the spiral needs a while, not a contact bounce
         # (a catch can come at once: seed 5's ledge sinks onto the bolt's edge 0.3 s after it)
-        assert step.events[-1].time - t_contact > 0.5
+        assert step.events[-3].time - t_contact > 0.5  # the hole found
         if labels[1] == "hole_found":
             assert t_first - t_contact > 0.5
         # cell ground truth: the hole (the ledge's middle) round the bolt, within the clearance,
@@ -91,7 +93,7 @@ def test_hole_search_lifts_a_hole_caught_on_the_bolts_edge_and_searches_again(se
     for step in result.practice:
         labels = [e.label for e in step.events]
         assert labels[:3] == ["contact", "caught", "free"], labels
-        assert labels[-1] == "hole_found", labels
+        assert labels[-3:] == ["hole_found", "at_bolt", "at_bolt"], labels
         # the search let go of the catch at 4 N across (the drag had reached 16 N)
         assert max(step.phases["spiral_search"].peaks()[a] for a in "xy") < 5.0
 

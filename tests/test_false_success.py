@@ -78,6 +78,22 @@ def test_hole_search_does_not_find_the_hole_in_free_air(setting: dict[str, float
     assert contact > 4.0  # the move across (1.1 s), then 20 mm down at 5 mm/s
 
 
+def test_a_ledge_dragged_off_the_bolt_fails_the_check_across_it_instead_of_reading_as_on_it(
+        ) -> None:
+    """The bolt 8 mm off its place (seed 4): the spiral dragged the ledge off the bolt's top
+    along world x, the ledge (30 mm wide there) fell beside the bolt, both hands unloaded
+    ("hole found") and it went 5 mm down freely, a success with the hole 22 mm off the bolt.
+    Round the bolt the hole's walls stop the ledge within the clearance on either side; here
+    nothing does on one side."""
+    step, truth = only_step("hole_search", 4, block_position_error_mm=8.0)
+    assert not truth.done, truth.why
+    assert not step.success
+    # the check going down (move_3) passed it, and so did the first wall (move_4): the bolt
+    # touches the ledge's side
+    assert step.phase == "move_5"
+    assert "fail guard 'not_round_bolt' fired (travel(bolt_hand) > 3.5 mm)" in str(step.cause)
+
+
 @pytest.mark.slow
 def test_a_bolt_hand_closes_on_the_same_place_of_the_bolt_at_every_regrasp() -> None:
     """`screw` with tracking error 0.3 deg, seed 0, reported seated with the head 0.33 mm off

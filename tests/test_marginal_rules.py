@@ -53,8 +53,9 @@ SHIPPED_DIGESTS = {
     # grind: since its contact guard holds for 0.1 s (the start-up jolt of a closed chain)
     "grind.skill": "cddb07fdb632a722b4682dad20eba8ffeea1a44752702e3e46993c904f5a6d75",
     # hole_search: since a search caught on the bolt's edge (4 N across) lifts the ledge off,
-    # comes down again and searches once more (the hole's corner thrown off the bolt: seed 15)
-    "hole_search.skill": "526aeb486243f3829ef450206bdd60ff5ca7562956ea5e8c81849d07cb1a8492",
+    # comes down again and searches once more (the hole's corner thrown off the bolt: seed 15),
+    # and its check meets the hole's walls across the bolt (a ledge beside the bolt passed)
+    "hole_search.skill": "59380c30d4a06813593d6e4c94988a61dbf5175a281b4602d60b7a889daf3725",
     # screw: since its spiral reaches 7 mm (5 mm missed the hole on `uncertain` seeds 14, 17)
     "screw.skill": "8ba3ba24615e6cb1fdeb141203b0cb5e4a4b81d5b7cc9d305a6aa76c64053fa7",
     "screw_both.skill": "3cfbfa486c918a43da40514999615cfdf382fdc23bdccc99b205359fc3832f50",
