@@ -349,3 +349,24 @@ def test_python_dash_m_runs_the_command(module: str) -> None:
                           capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
     assert done.stdout.startswith("skills/screw.skill: ok")
+
+
+def test_check_reads_standard_input_for_a_dash(monkeypatch: pytest.MonkeyPatch,
+                                               capsys: pytest.CaptureFixture[str]) -> None:
+    """`check -` read a file named '-' (`-:1:1: cannot read the file`); an editor's buffer or
+    a script's pipe is checked as linters check it, named <stdin>."""
+    import io
+
+    root = Path(__file__).resolve().parent.parent
+    text = (root / "skills" / "screw.skill").read_bytes()
+    monkeypatch.setattr(sys, "stdin", io.TextIOWrapper(io.BytesIO(text)))
+    assert main(["check", "-"]) == 0
+    assert capsys.readouterr().out.startswith("<stdin>: ok (4 controllers, ")
+    bad = text.replace(b"force_error(bolt_hand, x)", b"force_error(bolt_hand, q)", 1)
+    monkeypatch.setattr(sys, "stdin", io.TextIOWrapper(io.BytesIO(bad)))
+    assert main(["check", "-"]) == 1
+    err = capsys.readouterr().err
+    line = bad.decode().splitlines().index(next(ln for ln in bad.decode().splitlines()
+                                                if "bolt_hand, q)" in ln)) + 1
+    assert err.startswith(f"<stdin>:{line}:"), err
+    assert "unknown axis 'q'" in err and "Traceback" not in err

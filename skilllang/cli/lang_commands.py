@@ -31,7 +31,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                        "fine (warnings alone do not fail a file), 1 when any has errors (or, "
                        "with --strict, warnings), 2 for usage errors.")
     p.add_argument("files", nargs="+", metavar="FILE",
-                   help="a .skill file, or a directory: every .skill file below it")
+                   help="a .skill file, a directory (every .skill file below it), or - for "
+                   "standard input (named <stdin> in the messages)")
     p.add_argument("-q", "--quiet", action="store_true",
                    help="print errors and warnings only")
     p.add_argument("--strict", action="store_true",
@@ -114,14 +115,20 @@ def _warnings(program: Program, stream: TextIO) -> None:
         print(program.warnings.render(), file=stream)
 
 
+STDIN = "<stdin>"  # the name `check -` gives standard input in its messages
+
+
 def check_files(paths: list[str], out: TextIO, err: TextIO, quiet: bool = False,
                 strict: bool = False) -> int:
     """Compile every file; print its errors and warnings (and `path: ok`); 0 if all are fine
     (warnings alone are fine unless `strict`), else 1."""
     status = EXIT_OK
     for path in paths:
+        if path == "-":  # an editor's or a script's buffer, as linters take it
+            path = STDIN
         try:
-            program = compile_file(path)
+            program = (compile_source(sys.stdin.buffer.read(), path) if path == STDIN
+                       else compile_file(path))
         except SkillErrors as exc:
             scenario = unknown_scenario(exc.source, path) if exc.source else None
             if scenario is not None:  # with the compiler's errors, in the order of the file
