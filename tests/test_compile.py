@@ -601,3 +601,36 @@ def test_every_part_of_an_and_guard_is_checked() -> None:
     found = errors(text)
     assert any("unknown axis 'w'" in e for e in found), found
     assert any("time-out: mm is a length" in e for e in found), found
+
+
+def test_a_mean_guard_compiles_with_its_window_and_reads_as_written() -> None:
+    text = BASE.replace("until impulse force(bolt_hand, z) > 1.5 N within 0.1 s as notch",
+                        "until impulse force(bolt_hand, z) > 1.5 N within 0.1 s\n"
+                        "            and mean force(bolt_hand, z) > -2 N within 0.12 s as notch")
+    text = text.replace("until |force(bolt_hand, z)| < 0.5 N as hole",
+                        "until mean |force(bolt_hand, z)| < 0.5 N within 0.1 s")
+    phases = {p.name: p for p in compile_source(text, "t.skill").tasks["screw"].phases}
+    notch = phases["notch_find"].guards[0]
+    _, mean = notch.parts()
+    assert (mean.kind, mean.op, mean.value, mean.window, mean.label) == \
+        ("mean", ">", -2.0, pytest.approx(0.12), "notch")
+    hole = phases["spiral_search"].guards[0]
+    assert (hole.kind, hole.op, hole.label) == ("mean", "abs<", "mean")  # the default label
+    assert describe_guard(notch) == ("impulse force(bolt_hand, z) > 1.5 N within 0.1 s and "
+                                     "mean force(bolt_hand, z) > -2 N within 0.12 s")
+    assert describe_guard(hole) == "mean |force(bolt_hand, z)| < 0.5 N within 0.1 s"
+    # a different condition from a sustained threshold or an impulse: a different digest
+    sustained = compile_source(text.replace("mean |force(bolt_hand, z)| < 0.5 N within 0.1 s",
+                                            "|force(bolt_hand, z)| < 0.5 N for 0.1 s"), "t.skill")
+    assert digest(sustained.tasks["screw"].phases[1].guards[0]) != digest(hole)
+
+
+@pytest.mark.parametrize(("window", "message"), [
+    ("0.1 mm", r"mean window: mm is a length"),
+    ("0 s", r"the mean window must be longer than zero"),
+    ("1e6 s", r"the mean window .* at most 3600 s"),
+])
+def test_a_mean_window_must_be_a_time_in_range(window: str, message: str) -> None:
+    text = BASE.replace("until |force(bolt_hand, z)| < 0.5 N as hole",
+                        f"until mean force(bolt_hand, z) > -1 N within {window} as hole")
+    assert one_error(text, message)

@@ -221,3 +221,13 @@ def test_a_long_from_list_and_a_long_stage_learn_list_wrap_too() -> None:
     assert "\n        ControllerOfAxisNumber" in once  # and so does the stage's learn list
     assert format_skill(parse(once, "w.skill")) == once
     same_program(compile_source(text, "w.skill"), compile_source(once, "w.skill"))
+
+
+def test_a_mean_guard_is_printed_as_written_and_compiles_the_same() -> None:
+    src = ("task t\n    hold bolt_hand for 1 s\n"
+           "        until mean   |force(bolt_hand,x)|>2 N within  0.12 s AND mean "
+           "force(bolt_hand,z) > -1 N within 0.1 s as hole\n")
+    once = format_skill(parse(src, "m.skill"))
+    assert ("        until mean |force(bolt_hand, x)| > 2 N within 0.12 s\n"
+            "            and mean force(bolt_hand, z) > -1 N within 0.1 s as hole\n") in once
+    assert format_skill(parse(once, "m.skill")) == once

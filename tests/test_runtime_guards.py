@@ -10,6 +10,7 @@ from skilllang.runtime.guards import (
     compare,
     impulse_fires,
     impulse_jump,
+    mean_fires,
     stalled,
     window_cycles,
 )
@@ -64,6 +65,39 @@ def test_a_sustained_threshold_ignores_a_spike_shorter_than_its_duration() -> No
     once = GuardMonitor((Guard("threshold", FZ, "abs>", 2.0),), 0.02)
     assert [once.check(lambda ref, v=v: v, 0.0) is not None for v in spike[:3]] == [
         False, False, True]
+
+
+def test_a_mean_needs_a_full_window_and_compares_the_average() -> None:
+    assert not mean_fires([0.0, 0.0], 3, ">", -1.0)  # 2 of 3 cycles yet
+    assert mean_fires([-3.0, 0.0, 0.0], 3, ">", -1.5)  # mean -1
+    assert not mean_fires([-3.0, -3.0, 0.0], 3, ">", -1.5)  # mean -2
+    assert mean_fires([-3.0, -3.0, 0.0], 3, "abs>", 1.5)  # |mean| 2
+    assert not mean_fires([3.0, -3.0, 0.0], 3, "abs>", 0.5)  # |mean| 0: a swing averages out
+
+
+def test_a_mean_ignores_noise_and_a_swing_of_its_window_but_fires_on_a_lasting_change() -> None:
+    """`mean force(bolt_hand, z) > -2 N within 0.12 s`: 6 cycles of 20 ms. A contact pressed at
+    -3 N that swings by 2.5 N each way with a period of 6 cycles goes above -2 N for two cycles
+    in every period (a plain threshold would fire on it), and so do single noisy reads; the
+    contact unloading to -0.5 N for good fires it within the window."""
+    g = Guard("mean", FZ, ">", -2.0, window=0.12, label="notch")
+    mon = GuardMonitor((g,), 0.02)
+    swing = [-3.0 + 2.5 * s for s in (0.0, 0.87, 0.87, 0.0, -0.87, -0.87)] * 10
+    assert sum(v > -2.0 for v in swing) == 20
+    assert all(mon.check(lambda ref, v=v: v, 0.0) is None for v in swing)
+    noisy = [-3.0, -1.2, -3.4, -2.9, -3.3, -3.1, -1.6, -3.5, -3.2, -2.8]  # reads above -2 N
+    assert all(mon.check(lambda ref, v=v: v, 0.0) is None for v in noisy)
+    fired = [mon.check(lambda ref: -0.5, 0.0) for _ in range(6)]
+    # the third unloaded cycle: (-3.5 - 3.2 - 2.8 - 3 * 0.5) / 6 = -1.83 N, the first above -2 N
+    assert fired[:2] == [None, None] and fired[2] is g
+
+
+def test_a_mean_restarts_with_the_monitor() -> None:
+    g = Guard("mean", FZ, ">", -1.0, window=0.06, label="in_hole")  # 3 cycles
+    mon = GuardMonitor((g,), 0.02)
+    assert [mon.check(lambda ref: 0.0, 0.0) for _ in range(3)] == [None, None, g]
+    mon.reset()
+    assert [mon.check(lambda ref: 0.0, 0.0) for _ in range(3)] == [None, None, g]
 
 
 def test_monitor_reset_clears_the_window() -> None:

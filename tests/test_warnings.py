@@ -500,3 +500,16 @@ def test_a_warning_where_an_error_is_is_left_out() -> None:
     assert {(line_of(text, "        until"), 15), (line_of(text, "task x"), 6)} <= errors
     assert [(w.line, w.message) for w in info.value.warnings] == [
         (2, "input Unused is read by no controller")]
+
+
+def test_a_mean_of_a_value_never_negative_warns_as_the_value_does() -> None:
+    guard = "until mean |force(bolt_hand, x)| < -1 N within 0.1 s"
+    text = with_guard(guard)
+    ((line, column, message, note),) = warned(text)
+    assert line == line_of(text, "        until mean") and column == 9 + guard.index("mean")
+    assert message == ("mean |force(bolt_hand, x)| < -1 N never holds, so this guard never "
+                       "fires") and "never negative" in note
+    always = with_guard("until mean travel(bolt_hand) >= 0 mm within 0.1 s")
+    assert messages(always) == ["mean travel(bolt_hand) >= 0 mm always holds, so this guard "
+                                "fires as soon as its window is full"]
+    assert warned(with_guard("until mean force(bolt_hand, z) < -1 N within 0.1 s")) == []

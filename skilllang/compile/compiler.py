@@ -753,16 +753,17 @@ class Compiler:
         op = cond.op
         if cond.absolute:
             op = "abs>" if ">" in op else "abs<"
-        if isinstance(cond, ast.Impulse):
-            window = self.si(cond.window, [TIME], "impulse window")
+        if isinstance(cond, ast.Impulse | ast.Mean):
+            kind = "impulse" if isinstance(cond, ast.Impulse) else "mean"
+            window = self.si(cond.window, [TIME], f"{kind} window")
             if value is None or window is None:
                 return None
             if not 0.0 < window <= MAX_WINDOW:
-                self.error(cond.window.span, "the impulse window must be longer than zero and "
+                self.error(cond.window.span, f"the {kind} window must be longer than zero and "
                            f"at most {MAX_WINDOW:g} s")
                 return None
-            return P.Guard("impulse", ref, op, value, window, outcome,  # type: ignore[arg-type]
-                           label.text if label else "impulse", where)
+            return P.Guard(kind, ref, op, value, window, outcome,  # type: ignore[arg-type]
+                           label.text if label else kind, where)
         held = 0.0
         if cond.held is not None:
             h = self.si(cond.held, [TIME], "guard duration")

@@ -164,8 +164,8 @@ class Linter:
         for cond in conds:
             parts = cond.conds if isinstance(cond, ast.AllOf) else (cond,)
             for part in parts:
-                if not isinstance(part, ast.Threshold):
-                    continue
+                if not isinstance(part, ast.Threshold | ast.Mean):
+                    continue  # the mean of a value never negative is never negative either
                 truth = constant_truth(part)
                 if truth is False:
                     self.warn_at(part.span, f"{written(part)} never holds, so this guard never "
@@ -174,6 +174,8 @@ class Linter:
                 elif truth is True:
                     self.warn_at(part.span, f"{written(part)} always holds, so "
                                  + ("it adds nothing to this guard" if len(parts) > 1 else
+                                    "this guard fires as soon as its window is full"
+                                    if isinstance(part, ast.Mean) else
                                     "this guard fires as soon as its 'for' has passed"
                                     if part.held is not None else "this guard fires at once"),
                                  "the value is never negative: check the sign and the comparison")
@@ -271,7 +273,7 @@ UNTIL_ENDS: dict[str, str] = {
 NONNEGATIVE_SIGNALS = frozenset({"travel", "time", "distance"})
 
 
-def constant_truth(cond: ast.Threshold) -> bool | None:
+def constant_truth(cond: ast.Threshold | ast.Mean) -> bool | None:
     """True if `cond` holds whatever the signal, False if it never does, else None: a value
     that is never negative (`|signal|`, travel, time, distance) against a bound at or below
     zero. The unit cannot change the sign: no unit of the language has an offset."""
@@ -283,10 +285,13 @@ def constant_truth(cond: ast.Threshold) -> bool | None:
     return True if v < 0 or (v == 0 and cond.op == ">=") else None
 
 
-def written(cond: ast.Threshold) -> str:
-    """The condition as written, without its `for`: `|force(bolt_hand, x)| < -2 N`."""
+def written(cond: ast.Threshold | ast.Mean) -> str:
+    """The condition as written, without its `for` or window: `|force(bolt_hand, x)| < -2 N`,
+    `mean travel(bolt_hand) < -1 mm`."""
     text = signal(cond.signal)
-    return f"{'|' + text + '|' if cond.absolute else text} {cond.op} {quantity(cond.value)}"
+    word = "mean " if isinstance(cond, ast.Mean) else ""
+    return (f"{word}{'|' + text + '|' if cond.absolute else text} {cond.op} "
+            f"{quantity(cond.value)}")
 
 
 def conditions(steps: Iterable[ast.Step]) -> Iterator[ast.Cond]:

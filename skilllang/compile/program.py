@@ -105,7 +105,7 @@ class ControllerSpec:
         return self.core_rules | self.marginal_rules
 
 
-GuardKind = Literal["threshold", "impulse", "timeout"]
+GuardKind = Literal["threshold", "impulse", "mean", "timeout"]
 Comparison = Literal["<", "<=", ">", ">=", "abs>", "abs<"]
 
 
@@ -115,7 +115,9 @@ class Guard:
 
     threshold: signal `op` value, in every cycle of the last `window` s if window > 0 (a
     sustained condition: a spike shorter than that does not fire it).  impulse: |signal(t) -
-    signal(t - window)| > value (or the signed jump with op ">" / "<").  timeout: phase time
+    signal(t - window)| > value (or the signed jump with op ">" / "<").  mean: the signal's mean
+    over the cycles of the last `window` s, `op` value (|mean| with "abs>" / "abs<"), once the
+    window is full.  timeout: phase time
     >= value (signal is None).  `also`: further conditions (`... and ...`), each watched with its
     own window; the guard fires in a cycle in which this one and all of them hold.
     """
@@ -124,7 +126,7 @@ class Guard:
     signal: SignalRef | None
     op: Comparison
     value: float
-    window: float = 0.0  # s: the impulse's window, or how long a threshold must hold
+    window: float = 0.0  # s: the impulse's or mean's window, or how long a threshold must hold
     outcome: Literal["done", "fail"] = "done"
     label: str = ""  # event name shown in the recording: "contact", "hole_found", "notch", ...
     span: SourceSpan | None = None

@@ -44,6 +44,15 @@ def impulse_fires(history: Sequence[float], size: int, op: Comparison, value: fl
     return compare(impulse_jump(history), op, value)
 
 
+def mean_fires(history: Sequence[float], size: int, op: Comparison, value: float) -> bool:
+    """A mean guard fires once the window holds `size` cycles and their mean passes `op value`
+    (with "abs>" / "abs<" the size of the mean): noise and a vibration of about the window's
+    period average out, a lasting change does not."""
+    if len(history) < size:
+        return False
+    return compare(math.fsum(history) / len(history), op, value)
+
+
 def stalled(commanded: Sequence[float], achieved: Sequence[float], min_ratio: float) -> bool:
     """A jam: over a full window the joint achieved less than `min_ratio` of the commanded turn."""
     want = abs(math.fsum(commanded))
@@ -67,10 +76,8 @@ class GuardMonitor:
 
     def reset(self) -> None:
         # one history per condition: a guard's `and` parts keep their own windows
-        self._history = [
-            [deque(maxlen=window_cycles(part.window, self.period) + 1) for part in parts]
-            for parts in self._parts
-        ]
+        self._history = [[deque(maxlen=history_length(part, self.period)) for part in parts]
+                         for parts in self._parts]
 
     def check(self, read: Callable[[SignalRef], float], phase_time: float) -> Guard | None:
         """Feed this cycle's signals; return the guard that fires, if any: the first fail
@@ -87,9 +94,18 @@ class GuardMonitor:
         return fired
 
 
+def history_length(part: Guard, period: float) -> int:
+    """Values a condition keeps: an impulse compares s(t) with s(t - window), so one more than
+    the window's cycles; a mean averages the window's cycles; a sustained threshold counts
+    the cycles of its window and the one that closes it."""
+    n = window_cycles(part.window, period)
+    return n if part.kind == "mean" else n + 1
+
+
 def part_holds(part: Guard, hist: deque[float], read: Callable[[SignalRef], float],
                phase_time: float) -> bool:
-    """One condition this cycle; `hist` is its own history (sustained threshold, impulse)."""
+    """One condition this cycle; `hist` is its own history (sustained threshold, impulse,
+    mean)."""
     if part.kind == "timeout":
         return phase_time >= part.value
     assert part.signal is not None
@@ -101,4 +117,6 @@ def part_holds(part: Guard, hist: deque[float], read: Callable[[SignalRef], floa
             hit = len(hist) == hist.maxlen and all(hist)
         return hit
     hist.append(value)
+    if part.kind == "mean":
+        return mean_fires(hist, hist.maxlen, part.op, part.value)
     return impulse_fires(hist, hist.maxlen - 1, part.op, part.value)

@@ -872,8 +872,8 @@ def _describe_condition(g: Guard) -> str:
     op = g.op
     if op.startswith("abs"):  # `|force(bolt_hand, x)| > 2 N`, as it is written
         sig, op = f"|{sig}|", op[3:]
-    if g.kind == "impulse":
-        return f"impulse {sig} {op} {value} within {g.window:g} s"
+    if g.kind in ("impulse", "mean"):
+        return f"{g.kind} {sig} {op} {value} within {g.window:g} s"
     held = f" for {g.window:g} s" if g.window > 0.0 else ""
     return f"{sig} {op} {value}{held}"
 

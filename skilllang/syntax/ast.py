@@ -194,6 +194,18 @@ class Impulse:
 
 
 @dataclass(frozen=True)
+class Mean:
+    """`mean SIGNAL OP VALUE within W`: the signal's mean over the last W compared."""
+
+    signal: Signal
+    op: str
+    value: Quantity
+    window: Quantity
+    absolute: bool  # written |signal|: the size of the mean
+    span: Span
+
+
+@dataclass(frozen=True)
 class Timeout:
     duration: Quantity
     span: Span
@@ -207,7 +219,7 @@ class AllOf:
     span: Span
 
 
-Cond = Threshold | Impulse | Timeout | AllOf
+Cond = Threshold | Impulse | Mean | Timeout | AllOf
 
 
 @dataclass(frozen=True)

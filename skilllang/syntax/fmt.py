@@ -32,6 +32,9 @@ def cond(c: ast.Cond) -> str:
         case ast.Impulse():
             sig = f"|{signal(c.signal)}|" if c.absolute else signal(c.signal)
             return f"impulse {sig} {c.op} {quantity(c.value)} within {quantity(c.window)}"
+        case ast.Mean():
+            sig = f"|{signal(c.signal)}|" if c.absolute else signal(c.signal)
+            return f"mean {sig} {c.op} {quantity(c.value)} within {quantity(c.window)}"
         case ast.AllOf():
             return " and ".join(cond(part) for part in c.conds)
     raise TypeError(c)  # pragma: no cover

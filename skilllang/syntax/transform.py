@@ -166,6 +166,12 @@ class ToAst(Transformer):
     def abs_impulse(self, meta, signal, op, value, window):
         return ast.Impulse(signal, str(op), value, window, True, span_of(meta))
 
+    def mean(self, meta, signal, op, value, window):
+        return ast.Mean(signal, str(op), value, window, False, span_of(meta))
+
+    def abs_mean(self, meta, signal, op, value, window):
+        return ast.Mean(signal, str(op), value, window, True, span_of(meta))
+
     def timeout(self, meta, duration):
         return ast.Timeout(duration, span_of(meta))
 
