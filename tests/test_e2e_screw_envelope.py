@@ -1,0 +1,52 @@
+"""End-to-end: screw.skill's guards against sensor noise and joint vibration, on the real
+PyBullet cell, judged by the cell's ground truth (tests/ground_truth.py).
+
+Each case ran the first curriculum step (into_thread) to a failure before the skill's
+contact, in_hole and notch guards were made to hold over time or over a mean: the notch guard
+fired on a noisy reading or on the contact's swing with the tip still on the start flank, so
+the screw-in turned a bolt that was not in its thread (docs/running.md, "Operating envelope of
+screw.skill").
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import pytest
+from ground_truth import run_with_truth
+
+pytestmark = pytest.mark.slow  # end-to-end runs on the real cell: -m 'not slow' skips them
+
+
+@dataclass
+class TipTrace:
+    """The bolt tip's height over the hole's mouth (m) in every cycle of notch_find."""
+
+    heights: list[float] = field(default_factory=list)
+
+    def __call__(self, cell, progress) -> None:
+        if progress.phase == "notch_find":
+            d = cell.diagnostics()
+            self.heights.append(d["bolt.tip_z"] - d["hole.z"])
+
+
+@pytest.mark.parametrize(("seed", "settings"), [
+    # before: the notch 0.2 s into notch_find, on noise; the bolt dropped at the first re-grasp
+    (2, {"sensor_noise_n": 1.5}),
+    # before: the contact on noise at 0.62 s, 14 mm above the block; not advancing
+    (5, {"sensor_noise_n": 1.5}),
+    # before: in_hole 0.1 s after the contact and the notch 0.48 s later, on the contact's
+    # swing, the tip on the block face (thread free); not advancing
+    (7, {"vibration_deg": 0.075}),
+])
+def test_into_thread_under_noise_or_vibration_finds_the_real_notch(seed, settings) -> None:
+    tip = TipTrace()
+    result, truths = run_with_truth("screw", seed, settings, practice=1, watch=tip)
+    (step,), (truth,) = result.practice, truths
+    assert truth.done, truth.why
+    assert step.success, step.cause
+    labels = [e.label for e in step.events]
+    assert labels[:3] == ["contact", "in_hole", "notch"], labels
+    # the notch fired once the tip had dropped onto the thread start: more than 0.5 mm below
+    # where notch_find began (a notch drops it about 2 mm; on the flank it stays within 0.3 mm)
+    assert tip.heights[0] - tip.heights[-1] > 0.5e-3, (tip.heights[0], tip.heights[-1])
