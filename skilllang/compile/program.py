@@ -116,10 +116,10 @@ class Guard:
     threshold: signal `op` value, in every cycle of the last `window` s if window > 0 (a
     sustained condition: a spike shorter than that does not fire it).  impulse: |signal(t) -
     signal(t - window)| > value (or the signed jump with op ">" / "<").  mean: the signal's mean
-    over the cycles of the last `window` s, `op` value (|mean| with "abs>" / "abs<"), once the
-    window is full.  timeout: phase time
-    >= value (signal is None).  `also`: further conditions (`... and ...`), each watched with its
-    own window; the guard fires in a cycle in which this one and all of them hold.
+    over the cycles of the last `window` s `op` value (|mean| with "abs>" / "abs<"), once the
+    window is full.  timeout: phase time >= value (signal is None).  `also`: further
+    conditions (`... and ...`), each watched with its own window; the guard fires in a cycle
+    in which this one and all of them hold.
     """
 
     kind: GuardKind
