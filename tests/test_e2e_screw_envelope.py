@@ -1,11 +1,11 @@
 """End-to-end: screw.skill's guards against sensor noise and joint vibration, on the real
 PyBullet cell, judged by the cell's ground truth (tests/ground_truth.py).
 
-Each case ran the first curriculum step (into_thread) to a failure before the skill's
-contact, in_hole and notch guards were made to hold over time or over a mean: the notch guard
-fired on a noisy reading or on the contact's swing with the tip still on the start flank, so
-the screw-in turned a bolt that was not in its thread (docs/running.md, "Operating envelope of
-screw.skill").
+The first three cases ran the first curriculum step (into_thread) to a failure before the
+skill's contact, in_hole and notch guards were made to hold over time or over a mean: the notch
+guard fired on a noisy reading or on the contact's swing with the tip still on the start
+flank, so the screw-in turned a bolt that was not in its thread (docs/running.md, "Operating
+envelope of screw.skill").
 """
 
 from __future__ import annotations
@@ -38,6 +38,9 @@ class TipTrace:
     # before: in_hole 0.1 s after the contact and the notch 0.48 s later, on the contact's
     # swing, the tip on the block face (thread free); not advancing
     (7, {"vibration_deg": 0.075}),
+    # a weak notch (the readings rise to -1 to -2 N only): passed before and must still pass;
+    # with the impulse over 1.5 N instead of 1.4 N it was missed (the wrist limit)
+    (4, {"sensor_noise_n": 1.0}),
 ])
 def test_into_thread_under_noise_or_vibration_finds_the_real_notch(seed, settings) -> None:
     tip = TipTrace()

@@ -56,10 +56,10 @@ SHIPPED_DIGESTS = {
     # comes down again and searches once more (the hole's corner thrown off the bolt: seed 15),
     # and its check meets the hole's walls across the bolt (a ledge beside the bolt passed)
     "hole_search.skill": "59380c30d4a06813593d6e4c94988a61dbf5175a281b4602d60b7a889daf3725",
-    # screw: since its contact holds for 0.06 s and its in_hole and notch guards take the mean
-    # axial force over 0.12 s (noise 1.5 N: 2/8 seeds before, 8/8 after; vibration 0.075 deg
-    # 7/8, 8/8)
-    "screw.skill": "9e1919e73b2491335557537ff8b3280205b965435ce18a719cb3a04a714e1c74",
+    # screw: since its contact holds for 0.06 s, its in_hole and notch guards take the mean
+    # axial force over 0.12 s and the notch's impulse is 1.4 N (noise 1.5 N: 2/8 seeds before,
+    # 8/8 after; vibration 0.075 deg 7/8, 8/8)
+    "screw.skill": "c12a1accd3fa4c4d77e16f3e391a55e3d607998959ee1c42afc620c1355a638a",
     "screw_both.skill": "3cfbfa486c918a43da40514999615cfdf382fdc23bdccc99b205359fc3832f50",
     # slot: since its search ends at a wall's push across the slot, then backs off, comes down
     # again and searches once more (seeds 9 and 21 drove the block into a wall, 3 N*m limit)
