@@ -82,7 +82,6 @@ class RunOptions:
     advance_ratio: float = 0.5  # screw_in with a pitch: advance per turn >= this * pitch
     gripper_time: float = 0.2  # s to wait for a gripper to open or close
     regrasp_lift: float = 0.006  # m the open hand backs off along -Z while it turns back
-    regrasp_higher: float = 0.0  # m the jaws close above where they let go
     progress_every: int = 10  # cycles between progress callbacks
     learn: bool = True  # False: never update vertices (baselines, replays)
     # polled at the start of every control cycle: True ends the step as an interruption there,
@@ -631,7 +630,6 @@ class PracticeStep:
             assert rg.released_at is not None
             target = regrasp_target(rg.released_at, rg.released_on, states)
             togo = st.tool_rotation.T @ (target - st.tool_position)  # tool frame
-            togo[2] -= self.options.regrasp_higher
             dist = float(np.linalg.norm(togo))
             # proportional approach: the lagging arm must not overshoot onto the part
             lift = togo * min(0.3, step_lift / dist) if dist > 0.0 else lift
@@ -824,11 +822,12 @@ def point_on_counterpart(arm: str, states: dict[str, ArmState]
                          ) -> tuple[str, np.ndarray] | None:
     """`arm`'s tool position in the tool frame of the other hand that holds a part (its name
     with it), or None when no other hand holds one."""
-    for other, st in states.items():
-        if other != arm and st.holding:
-            offset = np.asarray(states[arm].tool_position, dtype=float) - st.tool_position
-            return other, np.asarray(st.tool_rotation, dtype=float).T @ offset
-    return None
+    other = counterpart_name(arm, states)
+    if other is None:
+        return None
+    st = states[other]
+    offset = np.asarray(states[arm].tool_position, dtype=float) - st.tool_position
+    return other, np.asarray(st.tool_rotation, dtype=float).T @ offset
 
 
 def regrasp_target(released_at: np.ndarray, released_on: tuple[str, np.ndarray] | None,
@@ -842,10 +841,16 @@ def regrasp_target(released_at: np.ndarray, released_on: tuple[str, np.ndarray] 
     return released_at
 
 
+def counterpart_name(arm: str, states: dict[str, ArmState]) -> str | None:
+    """Another hand that holds a part (the block a bolt is screwed into), if any: the first in
+    the cell's order."""
+    return next((other for other, st in states.items() if other != arm and st.holding), None)
+
+
 def counterpart_hand(arm: str, states: dict[str, ArmState]) -> ArmState | None:
-    """The state of another hand that holds a part (the block a bolt is screwed into), if any:
-    the first in the cell's order."""
-    return next((st for other, st in states.items() if other != arm and st.holding), None)
+    """The state of `counterpart_name`'s hand, if any."""
+    other = counterpart_name(arm, states)
+    return None if other is None else states[other]
 
 
 def describe_guard(g: Guard) -> str:
