@@ -666,9 +666,8 @@ class PracticeStep:
         if partner is not None:
             # the advance into the part the other hand holds, in that hand's tool frame: the
             # compliant hand and its part may move and tilt to meet the bolt
-            frame = np.asarray(partner.tool_rotation, dtype=float)
-            position = frame.T @ (position - np.asarray(partner.tool_position, dtype=float))
-            approach = frame.T @ approach
+            position = in_tool_frame(partner, position)
+            approach = np.asarray(partner.tool_rotation, dtype=float).T @ approach
         short = rg.advance.update(position, approach, turn)
         self._advance_short(phase, arm, short, pitch)
 
@@ -825,9 +824,13 @@ def point_on_counterpart(arm: str, states: dict[str, ArmState]
     other = counterpart_name(arm, states)
     if other is None:
         return None
-    st = states[other]
-    offset = np.asarray(states[arm].tool_position, dtype=float) - st.tool_position
-    return other, np.asarray(st.tool_rotation, dtype=float).T @ offset
+    return other, in_tool_frame(states[other], states[arm].tool_position)
+
+
+def in_tool_frame(hand: ArmState, point: np.ndarray) -> np.ndarray:
+    """A base-frame point in `hand`'s tool frame."""
+    offset = np.asarray(point, dtype=float) - np.asarray(hand.tool_position, dtype=float)
+    return np.asarray(hand.tool_rotation, dtype=float).T @ offset
 
 
 def regrasp_target(released_at: np.ndarray, released_on: tuple[str, np.ndarray] | None,

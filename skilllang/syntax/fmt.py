@@ -29,12 +29,10 @@ def cond(c: ast.Cond) -> str:
             sig = f"|{signal(c.signal)}|" if c.absolute else signal(c.signal)
             held = f" for {quantity(c.held)}" if c.held is not None else ""
             return f"{sig} {c.op} {quantity(c.value)}{held}"
-        case ast.Impulse():
+        case ast.Impulse() | ast.Mean():
+            word = "impulse" if isinstance(c, ast.Impulse) else "mean"
             sig = f"|{signal(c.signal)}|" if c.absolute else signal(c.signal)
-            return f"impulse {sig} {c.op} {quantity(c.value)} within {quantity(c.window)}"
-        case ast.Mean():
-            sig = f"|{signal(c.signal)}|" if c.absolute else signal(c.signal)
-            return f"mean {sig} {c.op} {quantity(c.value)} within {quantity(c.window)}"
+            return f"{word} {sig} {c.op} {quantity(c.value)} within {quantity(c.window)}"
         case ast.AllOf():
             return " and ".join(cond(part) for part in c.conds)
     raise TypeError(c)  # pragma: no cover
