@@ -56,6 +56,20 @@ def test_usage_errors_exit_2(argv, capsys) -> None:
     assert "Traceback" not in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("argv", [["run", "x.skill", "--seed", "1_0"],
+                                  ["run", "x.skill", "--practice", "1_0"],
+                                  ["sweep", "x.skill", "--seeds", "0-1_0"],
+                                  ["sweep", "x.skill", "--jobs", "1_0"],
+                                  ["export", "x.skill", "--vertices", "v.json",
+                                   "--tolerance", "1_0"],
+                                  ["inspect", "x.rrd", "--step", "1_0"]])
+def test_numbers_with_a_digit_separator_are_refused(argv, capsys) -> None:
+    # Python reads `1_0` as 10: a typo for 1.0 or 10 must not run as either
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert "'1_0'" in err or "'0-1_0'" in err
+
+
 def test_unknown_scenario_is_a_usage_error(capsys) -> None:
     code = main(["run", "skills/screw.skill", "--scenario", "no_such_scenario_xyz"])
     err = capsys.readouterr().err
@@ -669,6 +683,7 @@ def test_set_changes_a_scenario_parameter_as_a_scenario_file_would(tmp_path, cap
     ("grasp_tilt_deg=nan", "grasp_tilt_deg = nan is not finite"),
     ("grasp_tilt_deg", "argument --set: expected key=value"),
     ("grasp_tilt_deg=abc", "argument --set: grasp_tilt_deg: expected a number, got 'abc'"),
+    ("grasp_tilt_deg=1_0", "argument --set: grasp_tilt_deg: expected a number, got '1_0'"),
 ])
 def test_bad_settings_are_usage_errors(setting, message, tmp_path, capsys) -> None:
     skill = tmp_path / "tiny.skill"

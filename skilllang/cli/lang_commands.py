@@ -11,6 +11,7 @@ import sys
 from pathlib import Path
 from typing import TextIO
 
+from skilllang.cli.run_commands import plain_number
 from skilllang.compile import Program, SkillErrors, compile_file, compile_source, read_source
 from skilllang.compile.compiler import did_you_mean
 from skilllang.compile.export import DECIMALS, export_skill
@@ -296,7 +297,7 @@ EXPORT_HEADER = "# Exported by skilllang from"  # the first line export writes
 def tolerance(text: str) -> float:
     """`--tolerance`: a number >= 0 (NaN is none), refused by argparse as other options are."""
     try:
-        value = float(text)
+        value = plain_number(text, float)
     except ValueError:
         value = float("nan")
     if not value >= 0:

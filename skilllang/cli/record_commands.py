@@ -11,7 +11,21 @@ from collections import Counter
 from pathlib import Path
 from typing import Any
 
-from skilllang.cli.run_commands import EXIT_OK, EXIT_USAGE, CommandError, run_guarded
+from skilllang.cli.run_commands import (
+    EXIT_OK,
+    EXIT_USAGE,
+    CommandError,
+    plain_number,
+    run_guarded,
+)
+
+
+def step_number(text: str) -> int:
+    """`--step K`: any whole number; one the recording lacks is refused with its range."""
+    try:
+        return plain_number(text, int)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -34,7 +48,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                      "phase, or a controller's name for its output (force.bolt_hand: all "
                      "three axes); in SI units (N, N*m, m, rad; a controller's output in m or "
                      "rad per cycle)")
-    ins.add_argument("--step", type=int, metavar="K",
+    ins.add_argument("--step", type=step_number, metavar="K",
                      help="only practice step K (0-based) in the events and signals")
     ins.add_argument("--json", action="store_true",
                      help="print the parameters, the summary, the events and the learning "

@@ -16,12 +16,13 @@ import sys
 from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 DEFAULT_TRIALS = 8  # compare's PID search budget
 EXIT_INTERRUPTED = 130  # 128 + SIGINT, what shells report for a Ctrl-C
 EXIT_TERMINATED = 143  # 128 + SIGTERM
+N = TypeVar("N", int, float)
 
 
 class CommandError(Exception):
@@ -37,9 +38,16 @@ MAX_PRACTICE = 10_000  # practice steps: far more than any curriculum, and the p
 MAX_SEED = 2**63 - 1  # numpy's seeding takes any non-negative integer; keep it printable
 
 
+def plain_number(text: str, kind: type[N]) -> N:
+    """`int(text)` or `float(text)`, but without Python's digit separator: `1_0` is not 10."""
+    if "_" in text:
+        raise ValueError(f"not a number: {text!r}")
+    return kind(text)
+
+
 def whole_number(text: str, lo: int, hi: int) -> int:
     try:
-        value = int(text)
+        value = plain_number(text, int)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
     if not lo <= value <= hi:
@@ -259,7 +267,7 @@ def param_setting(text: str) -> tuple[str, float]:
         raise argparse.ArgumentTypeError(f"expected key=value, e.g. grasp_tilt_deg=3, got "
                                          f"{text!r}")
     try:
-        number = float(value)
+        number = plain_number(value, float)
     except ValueError:
         raise argparse.ArgumentTypeError(f"{key.strip()}: expected a number, got "
                                          f"{value!r}") from None

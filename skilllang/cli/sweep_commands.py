@@ -25,6 +25,7 @@ from skilllang.cli.run_commands import (
     guarded,
     load_program,
     load_scene,
+    plain_number,
     positive_int,
     scenario_file,
     start_vertices,
@@ -44,8 +45,8 @@ def seed_list(text: str) -> list[int]:
         part = part.strip()
         lo, dash, hi = part.partition("-")
         try:
-            a = int(lo)
-            b = int(hi) if dash else a
+            a = plain_number(lo, int)
+            b = plain_number(hi, int) if dash else a
         except ValueError:
             raise argparse.ArgumentTypeError(
                 f"expected seeds such as 0-7 or 0,3,5, got {text!r}") from None
