@@ -98,6 +98,19 @@ def test_hole_search_lifts_a_hole_caught_on_the_bolts_edge_and_searches_again(se
         assert max(step.phases["spiral_search"].peaks()[a] for a in "xy") < 5.0
 
 
+# Sensor noise 0.3 N, seed 4: in the main step's last search the ledge fell 3 mm into the hole
+# with the nut-hand reading -0.3 to -0.8 N (the closed chain's shear and the noise), so the
+# guard asking both hands over -0.45 N for 0.2 s missed it; the spiral dragged the hole's rim
+# to the bolt-hand's torque limit with the ledge 11 mm down in the hole: a false failure. On the
+# bolt's top the ledge cannot go down: both z loops' corrections 2 mm down now end the search.
+def test_hole_search_takes_the_ledge_going_down_for_the_hole_under_sensor_noise() -> None:
+    result, truths = run_with_truth("hole_search", 4, {"sensor_noise_n": 0.3})
+    assert all(t.done for t in truths), [t.why for t in truths]
+    assert result.success, result.cause
+    found = [e for e in result.practice[-1].events if e.label == "hole_found"]
+    assert "impulse drift(bolt_hand, z) > 2 mm" in found[-1].message, found[-1].message
+
+
 def slot_start(seed: int) -> dict[str, float]:
     """The slot scene's ground truth at reset (the ledge's start pose)."""
     cell = new_cell()

@@ -52,10 +52,10 @@ VIRTUAL_RULES = ("    IF FzErr IS <hi> THEN MoveZ Big  # every core term of Dist
 SHIPPED_DIGESTS = {
     # grind: since its contact guard holds for 0.1 s (the start-up jolt of a closed chain)
     "grind.skill": "cddb07fdb632a722b4682dad20eba8ffeea1a44752702e3e46993c904f5a6d75",
-    # hole_search: since a search caught on the bolt's edge (4 N across) lifts the ledge off,
-    # comes down again and searches once more (the hole's corner thrown off the bolt: seed 15),
-    # and its check meets the hole's walls across the bolt (a ledge beside the bolt passed)
-    "hole_search.skill": "59380c30d4a06813593d6e4c94988a61dbf5175a281b4602d60b7a889daf3725",
+    # hole_search: since its last search also ends when both z loops have gone 2 mm down within
+    # 0.5 s (sensor noise 0.3 N: the hole missed under the shear, seeds 4 and 7 dragged to the
+    # torque limit), after the catch's lift and second search and the check across the bolt
+    "hole_search.skill": "5499a27355aff21f9efe26be6959f6b65784936f64684102d706586d20945755",
     # screw: since its contact holds for 0.06 s, its in_hole and notch guards take the mean
     # axial force over 0.12 s and the notch's impulse is 1.4 N (noise 1.5 N: 2/8 seeds before,
     # 8/8 after; vibration 0.075 deg 7/8, 8/8)
