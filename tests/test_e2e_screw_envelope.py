@@ -1,11 +1,12 @@
-"""End-to-end: screw.skill's guards against sensor noise and joint vibration, on the real
-PyBullet cell, judged by the cell's ground truth (tests/ground_truth.py).
+"""End-to-end: screw.skill's and screw_both.skill's guards against sensor noise and joint
+vibration, on the real PyBullet cell, judged by the cell's ground truth (tests/ground_truth.py).
 
 The first three cases ran the first curriculum step (into_thread) to a failure before the
 skill's contact, in_hole and notch guards were made to hold over time or over a mean: the notch
 guard fired on a noisy reading or on the contact's swing with the tip still on the start
 flank, so the screw-in turned a bolt that was not in its thread (docs/running.md, "Operating
-envelope of screw.skill").
+envelope of screw.skill"). screw_both's first step (its one screwing) did the same before it
+took these guards, its notch's impulse over 0.12 s (docs/running.md, "screw_both's guards").
 """
 
 from __future__ import annotations
@@ -53,3 +54,38 @@ def test_into_thread_under_noise_or_vibration_finds_the_real_notch(seed, setting
     # the notch fired once the tip had dropped onto the thread start: more than 0.5 mm below
     # where notch_find began (a notch drops it about 2 mm; on the flank it stays within 0.3 mm)
     assert tip.heights[0] - tip.heights[-1] > 0.5e-3, (tip.heights[0], tip.heights[-1])
+
+
+@dataclass
+class DepthTrace:
+    """The bolt tip's depth below the hole's entrance (m) in every cycle of notch_find: in
+    screw_both the thread's axis is world y, so the depth, not the height, is the drop."""
+
+    depths: list[float] = field(default_factory=list)
+
+    def __call__(self, cell, progress) -> None:
+        if progress.phase == "notch_find":
+            self.depths.append(cell.diagnostics()["thread.depth"])
+
+
+@pytest.mark.parametrize(("seed", "settings"), [
+    # before (single readings): in_hole on z 0.16 s after the contact and the notch 0.12 s
+    # later, both on noise; the bolt dropped at the first re-grasp
+    (0, {"sensor_noise_n": 1.5}),
+    # before: in_hole on z 0.1 s after the contact, the notch 0.34 s later on the swing; the
+    # bolt dropped
+    (1, {"vibration_deg": 0.075}),
+    # a weak notch: passed before; with screw.skill's impulse within 0.1 s it was missed (the
+    # jump had fallen under 1.4 N when the mean passed -2 N: the wrist limit)
+    (4, {"sensor_noise_n": 1.0}),
+])
+def test_screw_both_under_noise_or_vibration_finds_the_real_notch(seed, settings) -> None:
+    depth = DepthTrace()
+    result, truths = run_with_truth("screw_both", seed, settings, practice=1, watch=depth)
+    (step,), (truth,) = result.practice, truths
+    assert truth.done, truth.why
+    assert step.success, step.cause
+    labels = [e.label for e in step.events]
+    assert labels[:3] == ["contact", "in_hole", "notch"], labels
+    # the notch fired once the tip had dropped onto the thread start (about 2 mm)
+    assert depth.depths[-1] - depth.depths[0] > 0.5e-3, (depth.depths[0], depth.depths[-1])

@@ -60,7 +60,9 @@ SHIPPED_DIGESTS = {
     # axial force over 0.12 s and the notch's impulse is 1.4 N (noise 1.5 N: 2/8 seeds before,
     # 8/8 after; vibration 0.075 deg 7/8, 8/8)
     "screw.skill": "c12a1accd3fa4c4d77e16f3e391a55e3d607998959ee1c42afc620c1355a638a",
-    "screw_both.skill": "3cfbfa486c918a43da40514999615cfdf382fdc23bdccc99b205359fc3832f50",
+    # screw_both: since it takes screw.skill's averaged axial guards, its notch's impulse over
+    # 0.12 s (noise 1.5 N: 1/8 seeds before, 8/8 after; vibration 0.1 deg 4/8, 6/8)
+    "screw_both.skill": "7ba222ba81fd0147cb000d19d5ca0aa89999e972bb3912c1aed1dcfe0c04f6dd",
     # slot: since its search ends at a wall's push across the slot, then backs off, comes down
     # again and searches once more (seeds 9 and 21 drove the block into a wall, 3 N*m limit)
     "slot.skill": "16d2b208025b1613e21252e9a2b52b08ec2b89d312a2d0c0c7daf627b7147565",
