@@ -65,6 +65,14 @@ def test_screw_turns_the_bolt_to_seating_with_regrasps(screw_run) -> None:
     assert step["diagnostics"]["thread.state_code"] == STATE_CODE["seated"]
 
 
+def test_small_turns_ends_on_its_check_of_the_tip_in_the_mouth(screw_run) -> None:
+    _, doc, _, _ = screw_run
+    step = next(s for s in doc["practice"] if s["task"] == "small_turns")
+    assert step["success"], step["cause"]
+    assert [e["label"] for e in step["events"]][-1] == "in_mouth"
+    assert step["diagnostics"]["thread.state_code"] == STATE_CODE["on_start"]
+
+
 def test_screw_run_ends_on_the_seating_impulse(screw_run) -> None:
     code, doc, _, _ = screw_run
     assert code == 0, doc["cause"]

@@ -7,11 +7,13 @@ guard fired on a noisy reading or on the contact's swing with the tip still on t
 flank, so the screw-in turned a bolt that was not in its thread (docs/running.md, "Operating
 envelope of screw.skill"). screw_both's first step (its one screwing) did the same before it
 took these guards, its notch's impulse over 0.12 s (docs/running.md, "screw_both's guards").
+The last ones are small_turns' end check, the tip in the hole's mouth.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import pytest
 from ground_truth import run_with_truth
@@ -89,3 +91,38 @@ def test_screw_both_under_noise_or_vibration_finds_the_real_notch(seed, settings
     assert labels[:3] == ["contact", "in_hole", "notch"], labels
     # the notch fired once the tip had dropped onto the thread start (about 2 mm)
     assert depth.depths[-1] - depth.depths[0] > 0.5e-3, (depth.depths[0], depth.depths[-1])
+
+
+SCREW = Path(__file__).resolve().parent.parent / "skills" / "screw.skill"
+
+
+def test_small_turns_reports_the_tip_out_of_the_mouth_as_its_failure() -> None:
+    """Vibration 0.1 deg, seed 4: small_turns' spiral stopped with the tip 3.7 mm off the hole
+    on the block's face and the turns walked it 7 mm off; the stage reported done (truth: free)."""
+    result, truths = run_with_truth("screw", 4, {"vibration_deg": 0.1}, practice=3)
+    assert [p.task for p in result.practice] == ["into_thread", "thread_hold", "small_turns"]
+    for step, truth in zip(result.practice, truths, strict=True):
+        assert step.success == truth.done, (step.task, step.cause, truth.why)
+    assert not result.practice[-1].success
+
+
+def test_small_turns_end_check_fails_a_tip_left_on_the_face(tmp_path) -> None:
+    """The check itself: a small_turns whose spiral is cut short after 1 s leaves the tip on
+    the face, 2-3 mm off the hole; the check moves it across, nothing stops it, it fails as
+    out_of_mouth. The stages before it, unchanged, pass it as before."""
+    text = SCREW.read_text(encoding="utf-8")
+    old = "task small_turns\n    do find_hole\n"
+    assert old in text
+    short = ("task small_turns\n    move bolt_hand by x 2 mm speed 5 mm/s\n"
+             "    approach bolt_hand speed 5 mm/s\n"
+             "        until force(bolt_hand, z) < -1.8 N for 0.06 s as contact\n"
+             "    spiral_search bolt_hand radius 7 mm pitch 1 mm speed 3 mm/s force z = -3 N"
+             " using ZCtl\n        until after 1 s as cut_short\n")
+    path = tmp_path / "screw_short.skill"
+    path.write_text(text.replace(old, short), encoding="utf-8")
+    result, truths = run_with_truth(path, 0, practice=3)
+    steps = result.practice
+    assert [s.success for s in steps] == [True, True, False], [s.cause for s in steps]
+    assert [t.done for t in truths] == [True, True, False], [t.why for t in truths]
+    assert "out_of_mouth" in (steps[-1].cause or ""), steps[-1].cause
+    assert steps[-1].phase == "move_2"

@@ -56,10 +56,9 @@ SHIPPED_DIGESTS = {
     # 0.5 s (sensor noise 0.3 N: the hole missed under the shear, seeds 4 and 7 dragged to the
     # torque limit), after the catch's lift and second search and the check across the bolt
     "hole_search.skill": "5499a27355aff21f9efe26be6959f6b65784936f64684102d706586d20945755",
-    # screw: since its contact holds for 0.06 s, its in_hole and notch guards take the mean
-    # axial force over 0.12 s and the notch's impulse is 1.4 N (noise 1.5 N: 2/8 seeds before,
-    # 8/8 after; vibration 0.075 deg 7/8, 8/8)
-    "screw.skill": "c12a1accd3fa4c4d77e16f3e391a55e3d607998959ee1c42afc620c1355a638a",
+    # screw: since small_turns ends by checking that the tip is still in the hole's mouth (it
+    # reported done with the tip on the block's face: vibration 0.1 deg, seed 4)
+    "screw.skill": "a7caa7d7d7f121c5f6ec4a2a7c9ac45307974c72f425f415181c640b72472b54",
     # screw_both: since it takes screw.skill's averaged axial guards, its notch's impulse over
     # 0.12 s (noise 1.5 N: 1/8 seeds before, 8/8 after; vibration 0.1 deg 4/8, 6/8)
     "screw_both.skill": "7ba222ba81fd0147cb000d19d5ca0aa89999e972bb3912c1aed1dcfe0c04f6dd",

@@ -251,7 +251,8 @@ def test_screw_skill_is_written_with_sequences_and_compiles_as_written_out() -> 
     assert digest(program) == digest(written)
     assert program.source_hash == written.source_hash
     assert phase_names(program, "small_turns") == [
-        "move", "approach", "spiral_search", "rotate", "rotate_2", "rotate_3", "rotate_4"]
+        "move", "approach", "spiral_search", "rotate", "rotate_2", "rotate_3", "rotate_4",
+        "move_2"]  # the end check: the tip still in the hole's mouth
 
 
 def test_sequences_nest_and_one_may_be_done_by_several_sequences() -> None:
