@@ -96,9 +96,37 @@ def test_screw_both_under_noise_or_vibration_finds_the_real_notch(seed, settings
 SCREW = Path(__file__).resolve().parent.parent / "skills" / "screw.skill"
 
 
+@dataclass
+class StateAtNotchStart:
+    """The thread state in the first cycle of notch_find: where the spiral left the tip."""
+
+    state: float | None = None
+
+    def __call__(self, cell, progress) -> None:
+        if progress.phase == "notch_find" and self.state is None:
+            self.state = cell.diagnostics()["thread_state"]
+
+
+@pytest.mark.parametrize("seed", [1, 7])
+def test_the_spiral_stops_only_with_the_tip_in_the_mouth_under_vibration(seed) -> None:
+    """Vibration 0.1 deg, stage 1: the spiral's in_hole fired on the mean axial force with the
+    tip on the block's face, 4.2-4.7 mm off the hole (thread free), the notch on the face
+    after it, and the screw-in dropped the bolt at the first re-grasp."""
+    at_notch = StateAtNotchStart()
+    result, (truth,) = run_with_truth("screw", seed, {"vibration_deg": 0.1}, practice=1,
+                                      watch=at_notch)
+    (step,) = result.practice
+    assert "in_hole" in [e.label for e in step.events]
+    assert at_notch.state in (1.0, 2.0), at_notch.state  # on_start or engaged, not free
+    assert step.success == truth.done, (step.cause, truth.why)
+
+
 def test_small_turns_reports_the_tip_out_of_the_mouth_as_its_failure() -> None:
-    """Vibration 0.1 deg, seed 4: small_turns' spiral stopped with the tip 3.7 mm off the hole
-    on the block's face and the turns walked it 7 mm off; the stage reported done (truth: free)."""
+    """Vibration 0.1 deg, seed 4: small_turns' spiral stopped with the tip 4.2 mm off the hole
+    on the block's face and the turns walked it 7 mm off; the stage reported done (truth: free).
+    Now the spiral goes on, misses the hole (the contact too light to drop the tip into the
+    mouth) and the stage fails there (with the spiral's old guard, the end check failed it as
+    out_of_mouth)."""
     result, truths = run_with_truth("screw", 4, {"vibration_deg": 0.1}, practice=3)
     assert [p.task for p in result.practice] == ["into_thread", "thread_hold", "small_turns"]
     for step, truth in zip(result.practice, truths, strict=True):

@@ -57,8 +57,9 @@ SHIPPED_DIGESTS = {
     # torque limit), after the catch's lift and second search and the check across the bolt
     "hole_search.skill": "5499a27355aff21f9efe26be6959f6b65784936f64684102d706586d20945755",
     # screw: since small_turns ends by checking that the tip is still in the hole's mouth (it
-    # reported done with the tip on the block's face: vibration 0.1 deg, seed 4)
-    "screw.skill": "a7caa7d7d7f121c5f6ec4a2a7c9ac45307974c72f425f415181c640b72472b54",
+    # reported done with the tip on the block's face: vibration 0.1 deg, seed 4) and the spiral
+    # stops on the bore's cross force only (the mean axial force fired on the face)
+    "screw.skill": "0a10be472e6745ab3f60711cde32a6e3dee9fd215920f9398358e91697c813cd",
     # screw_both: since it takes screw.skill's averaged axial guards, its notch's impulse over
     # 0.12 s (noise 1.5 N: 1/8 seeds before, 8/8 after; vibration 0.1 deg 4/8, 6/8)
     "screw_both.skill": "7ba222ba81fd0147cb000d19d5ca0aa89999e972bb3912c1aed1dcfe0c04f6dd",
