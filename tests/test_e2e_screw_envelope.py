@@ -1,12 +1,14 @@
 """End-to-end: screw.skill's and screw_both.skill's guards against sensor noise and joint
 vibration, on the real PyBullet cell, judged by the cell's ground truth (tests/ground_truth.py).
 
-The first three cases ran the first curriculum step (into_thread) to a failure before the
+The first cases ran the first curriculum step (into_thread) to a failure before the
 skill's contact, in_hole and notch guards were made to hold over time or over a mean: the notch
 guard fired on a noisy reading or on the contact's swing with the tip still on the start
 flank, so the screw-in turned a bolt that was not in its thread (docs/running.md, "Operating
 envelope of screw.skill"). screw_both's first step (its one screwing) did the same before it
-took these guards, its notch's impulse over 0.12 s (docs/running.md, "screw_both's guards").
+took these guards, its notch's impulse over 0.12 s (docs/running.md, "screw_both's guards"),
+as screw.skill's since ("The notch's impulse over a period"); under vibration the spiral's
+in_hole on the mean axial force stopped it on the block's face.
 The last ones are small_turns' end check, the tip in the hole's mouth.
 """
 
@@ -56,6 +58,19 @@ def test_into_thread_under_noise_or_vibration_finds_the_real_notch(seed, setting
     # the notch fired once the tip had dropped onto the thread start: more than 0.5 mm below
     # where notch_find began (a notch drops it about 2 mm; on the flank it stays within 0.3 mm)
     assert tip.heights[0] - tip.heights[-1] > 0.5e-3, (tip.heights[0], tip.heights[-1])
+
+
+def test_into_thread_under_vibration_waits_out_the_swing() -> None:
+    """Vibration 0.1 deg, seed 5: with the notch's impulse within 0.1 s the guard fired 2.1 s
+    into notch_find on the contact's swing, the tip on the start flank; the screw-in turned a
+    bolt not in its thread and dropped it at the first re-grasp (truth: free). Within 0.12 s,
+    a period, the swing cancels and the real notch fires 0.4 s later. (The tip's drop is no
+    test here: it was 3.2 mm below the mouth as notch_find began, 2.7 mm at the notch.)"""
+    result, (truth,) = run_with_truth("screw", 5, {"vibration_deg": 0.1}, practice=1)
+    (step,) = result.practice
+    assert truth.done, truth.why
+    assert step.success, step.cause
+    assert [e.label for e in step.events][:3] == ["contact", "in_hole", "notch"]
 
 
 @dataclass
@@ -119,6 +134,20 @@ def test_the_spiral_stops_only_with_the_tip_in_the_mouth_under_vibration(seed) -
     assert "in_hole" in [e.label for e in step.events]
     assert at_notch.state in (1.0, 2.0), at_notch.state  # on_start or engaged, not free
     assert step.success == truth.done, (step.cause, truth.why)
+
+
+def test_screw_both_spiral_stops_only_with_the_tip_in_the_mouth_under_vibration() -> None:
+    """Vibration 0.1 deg, seed 3: the spiral's in_hole on the mean axial force fired 4.1 s into
+    the spiral with the tip on the block's face, 3.9 mm off the hole (thread free), and the
+    notch search ran to the wrist limit. On the cross force only, the spiral goes on to the
+    mouth and the screwing seats."""
+    at_notch = StateAtNotchStart()
+    result, (truth,) = run_with_truth("screw_both", 3, {"vibration_deg": 0.1}, practice=1,
+                                      watch=at_notch)
+    (step,) = result.practice
+    assert at_notch.state in (1.0, 2.0), at_notch.state  # on_start or engaged, not free
+    assert truth.done, truth.why
+    assert step.success, step.cause
 
 
 def test_small_turns_reports_the_tip_out_of_the_mouth_as_its_failure() -> None:

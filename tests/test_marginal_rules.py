@@ -56,13 +56,12 @@ SHIPPED_DIGESTS = {
     # 0.5 s (sensor noise 0.3 N: the hole missed under the shear, seeds 4 and 7 dragged to the
     # torque limit), after the catch's lift and second search and the check across the bolt
     "hole_search.skill": "5499a27355aff21f9efe26be6959f6b65784936f64684102d706586d20945755",
-    # screw: since small_turns ends by checking that the tip is still in the hole's mouth (it
-    # reported done with the tip on the block's face: vibration 0.1 deg, seed 4) and the spiral
-    # stops on the bore's cross force only (the mean axial force fired on the face)
-    "screw.skill": "0a10be472e6745ab3f60711cde32a6e3dee9fd215920f9398358e91697c813cd",
-    # screw_both: since it takes screw.skill's averaged axial guards, its notch's impulse over
-    # 0.12 s (noise 1.5 N: 1/8 seeds before, 8/8 after; vibration 0.1 deg 4/8, 6/8)
-    "screw_both.skill": "7ba222ba81fd0147cb000d19d5ca0aa89999e972bb3912c1aed1dcfe0c04f6dd",
+    # screw: since its notch's impulse is taken over 0.12 s, a vibration period (over 0.1 s it
+    # fired on the swing with the tip on the start flank: vibration 0.1 deg 4/8 -> 6/8 seeds)
+    "screw.skill": "faf336f0df1ace87a2f53783d0e27d33662e2413472a06fbaea09582ff69da2a",
+    # screw_both: since its spiral stops on the bore's cross force only, as screw.skill's (the
+    # mean axial force fired on the block's face: vibration 0.1 deg seed 3, 6/8 -> 7/8 seeds)
+    "screw_both.skill": "38fb97937300ac2b8a910e856e347269da350e1deeff5b721e99aac436fe66e1",
     # slot: since its search ends at a wall's push across the slot, then backs off, comes down
     # again and searches once more (seeds 9 and 21 drove the block into a wall, 3 N*m limit)
     "slot.skill": "16d2b208025b1613e21252e9a2b52b08ec2b89d312a2d0c0c7daf627b7147565",
