@@ -335,3 +335,60 @@ def test_rule_b_keeps_the_drift_bounded_with_a_sensor_offset():
     bound = (offset / gamma) ** (1.0 / 3.0)
     assert b_long == pytest.approx(b_short, rel=0.02)
     assert b_long < 1.2 * bound
+
+
+# -- an oscillation the loop did not make ---------------------------------------------------
+
+ZCTL_KNOTS = (-10.0, -4.0, -1.5, -0.5, 0.5, 1.5, 4.0, 10.0)  # screw.skill's FzErr
+
+
+def slope_learned_from_vibration(rule: LearningRule, hz: float, cycles: int = 2000) -> float:
+    """Mean slope (mm/N) between -1 and +1 N that `rule` learns, from zero vertices, when the
+    error is a +-2 N vibration at `hz` (50 Hz control) that no correction changes: a hand
+    whose joints shake, the contact bouncing whatever the map does."""
+    c = Controller.zeros("z", [Partition.from_knots(ZCTL_KNOTS, 3)])
+    learner = Learner(c, rule)
+    for t in range(cycles):
+        e = 2.0 * float(np.sin(2.0 * np.pi * hz * t / 50.0 + 0.3))
+        c.evaluate([e])
+        learner.update([e], e)
+    return (c.evaluate([1.0]) - c.evaluate([-1.0])) / 2.0
+
+
+def test_rule_c_learns_a_slope_of_the_wrong_sign_from_a_fast_outside_vibration():
+    """Rule (c) reads every sign change of the error as an oscillation its own updates made.
+    A vibration of 8 Hz changes the sign every 3.1 cycles, so each half-wave has about two
+    plain steps and the sign change at its end takes both back at 2 eps: what the half-wave
+    taught is removed twice over, and the map's slope near zero goes negative (the hand draws
+    back from an underloaded contact; docs/fuzzy.md, "Rule (c) under an outside vibration").
+    (a) learns the right sign from the same errors, and so does (c) at 2 Hz, where the
+    half-waves are long. At a constant rate none of the (T, eps_O) measured that damp the
+    two-delay plant keeps the sign at 8 Hz: T = 1 diverges there, and so does eps_O = eps with
+    T = 2 (docs/fuzzy.md)."""
+    shipped = LearningRule("c", rate=0.01, rate_osc=0.02, window=2)  # screw.skill's ZCtl
+    assert slope_learned_from_vibration(LearningRule("a", rate=0.01), 8.0) == pytest.approx(
+        3.442, abs=1e-3)
+    assert slope_learned_from_vibration(shipped, 8.0) == pytest.approx(-4.570, abs=1e-3)
+    assert slope_learned_from_vibration(shipped, 2.0) == pytest.approx(5.185, abs=1e-3)
+    one_back = LearningRule("c", rate=0.01, rate_osc=0.02, window=1)
+    assert slope_learned_from_vibration(one_back, 8.0) == pytest.approx(2.101, abs=1e-3)
+    rms, _ = press_practice(PressPlant(delay=2), one_back, 50, learner_delay=1)
+    assert rms[-1] == float("inf") and len(rms) < 10, rms  # ... but T = 1 does not damp
+
+
+def test_rule_c_taking_back_once_learns_nothing_from_the_vibration_and_still_damps():
+    """eps_O = eps (tried for screw.skill's ZCtl, not kept: docs/fuzzy.md): a short half-wave's
+    plain steps come off exactly once, so the 8 Hz vibration leaves the map almost flat while
+    a slow one still teaches the right sign. On the two-delay plant it diverges at a constant
+    rate, but with the skill's schedule (halving every step, never below eps / 50) it settles
+    as 2 eps does."""
+    once = LearningRule("c", rate=0.01, rate_osc=0.01, window=2)
+    assert slope_learned_from_vibration(once, 8.0) == pytest.approx(0.063, abs=1e-3)
+    assert slope_learned_from_vibration(once, 2.0) == pytest.approx(5.716, abs=1e-3)
+    constant, _ = press_practice(PressPlant(delay=2), once, 50, learner_delay=1)
+    assert constant[-1] == float("inf") and len(constant) < 25, constant
+    for osc in (0.01, 0.02):
+        scheduled = LearningRule("c", rate=0.01, rate_osc=osc, window=2, halve_every=1,
+                                 rate_min=0.0002)
+        rms, _ = press_practice(PressPlant(delay=2), scheduled, 50, learner_delay=1)
+        assert len(rms) == 50 and max(rms[1:]) < 0.4, (osc, rms)
