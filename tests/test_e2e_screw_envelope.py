@@ -14,6 +14,7 @@ The last ones are small_turns' end check, the tip in the hole's mouth.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -24,15 +25,41 @@ pytestmark = pytest.mark.slow  # end-to-end runs on the real cell: -m 'not slow'
 
 
 @dataclass
-class TipTrace:
-    """The bolt tip's height over the hole's mouth (m) in every cycle of notch_find."""
+class DepthTrace:
+    """How deep the bolt's tip is (m, larger is deeper) in every cycle of notch_find, as
+    `depth_of(diagnostics)` reads it: in screw the tip's height over the hole's mouth, in
+    screw_both (the thread's axis world y) the thread's own depth."""
 
-    heights: list[float] = field(default_factory=list)
+    depth_of: Callable[[dict[str, float]], float]
+    depths: list[float] = field(default_factory=list)
 
     def __call__(self, cell, progress) -> None:
         if progress.phase == "notch_find":
-            d = cell.diagnostics()
-            self.heights.append(d["bolt.tip_z"] - d["hole.z"])
+            self.depths.append(self.depth_of(cell.diagnostics()))
+
+
+def below_mouth(d: dict[str, float]) -> float:
+    return d["hole.z"] - d["bolt.tip_z"]
+
+
+def thread_depth(d: dict[str, float]) -> float:
+    return d["thread.depth"]
+
+
+def assert_first_step_finds_the_real_notch(skill: str, seed: int, settings: dict[str, float],
+                                           depth_of: Callable[[dict[str, float]], float]
+                                           ) -> None:
+    depth = DepthTrace(depth_of)
+    result, truths = run_with_truth(skill, seed, settings, practice=1, watch=depth)
+    (step,), (truth,) = result.practice, truths
+    assert truth.done, truth.why
+    assert step.success, step.cause
+    labels = [e.label for e in step.events]
+    assert labels[:3] == ["contact", "in_hole", "notch"], labels
+    # the notch fired once the tip had dropped onto the thread start: more than 0.5 mm deeper
+    # than where notch_find began (a notch drops it about 2 mm; on the flank it stays within
+    # 0.3 mm)
+    assert depth.depths[-1] - depth.depths[0] > 0.5e-3, (depth.depths[0], depth.depths[-1])
 
 
 @pytest.mark.parametrize(("seed", "settings"), [
@@ -48,16 +75,7 @@ class TipTrace:
     (4, {"sensor_noise_n": 1.0}),
 ])
 def test_into_thread_under_noise_or_vibration_finds_the_real_notch(seed, settings) -> None:
-    tip = TipTrace()
-    result, truths = run_with_truth("screw", seed, settings, practice=1, watch=tip)
-    (step,), (truth,) = result.practice, truths
-    assert truth.done, truth.why
-    assert step.success, step.cause
-    labels = [e.label for e in step.events]
-    assert labels[:3] == ["contact", "in_hole", "notch"], labels
-    # the notch fired once the tip had dropped onto the thread start: more than 0.5 mm below
-    # where notch_find began (a notch drops it about 2 mm; on the flank it stays within 0.3 mm)
-    assert tip.heights[0] - tip.heights[-1] > 0.5e-3, (tip.heights[0], tip.heights[-1])
+    assert_first_step_finds_the_real_notch("screw", seed, settings, below_mouth)
 
 
 def test_into_thread_under_vibration_waits_out_the_swing() -> None:
@@ -73,18 +91,6 @@ def test_into_thread_under_vibration_waits_out_the_swing() -> None:
     assert [e.label for e in step.events][:3] == ["contact", "in_hole", "notch"]
 
 
-@dataclass
-class DepthTrace:
-    """The bolt tip's depth below the hole's entrance (m) in every cycle of notch_find: in
-    screw_both the thread's axis is world y, so the depth, not the height, is the drop."""
-
-    depths: list[float] = field(default_factory=list)
-
-    def __call__(self, cell, progress) -> None:
-        if progress.phase == "notch_find":
-            self.depths.append(cell.diagnostics()["thread.depth"])
-
-
 @pytest.mark.parametrize(("seed", "settings"), [
     # before (single readings): in_hole on z 0.16 s after the contact and the notch 0.12 s
     # later, both on noise; the bolt dropped at the first re-grasp
@@ -97,15 +103,7 @@ class DepthTrace:
     (4, {"sensor_noise_n": 1.0}),
 ])
 def test_screw_both_under_noise_or_vibration_finds_the_real_notch(seed, settings) -> None:
-    depth = DepthTrace()
-    result, truths = run_with_truth("screw_both", seed, settings, practice=1, watch=depth)
-    (step,), (truth,) = result.practice, truths
-    assert truth.done, truth.why
-    assert step.success, step.cause
-    labels = [e.label for e in step.events]
-    assert labels[:3] == ["contact", "in_hole", "notch"], labels
-    # the notch fired once the tip had dropped onto the thread start (about 2 mm)
-    assert depth.depths[-1] - depth.depths[0] > 0.5e-3, (depth.depths[0], depth.depths[-1])
+    assert_first_step_finds_the_real_notch("screw_both", seed, settings, thread_depth)
 
 
 SCREW = Path(__file__).resolve().parent.parent / "skills" / "screw.skill"
