@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -39,10 +40,55 @@ def test_trials_without_the_pid_baseline_is_a_usage_error(capsys) -> None:
     assert "--trials is the PID search's budget: it needs --baseline pid" in capsys.readouterr().err
 
 
-def test_missing_skill_file_exits_1(tmp_path, capsys) -> None:
-    code = main(["run", str(tmp_path / "nope.skill")])
-    assert code == 1
-    assert "no such skill file" in capsys.readouterr().err
+@pytest.mark.parametrize("command", ["run", "compare", "sweep"])
+def test_a_missing_skill_file_is_reported_as_check_reports_it(command, tmp_path, capsys) -> None:
+    """run said `skilllang run: x: no such skill file`, check `x:1:1: cannot read the file:
+    ...`: one message in the compiler's format, exit 1, for every command."""
+    missing = str(tmp_path / "nope.skill")
+    assert main(["check", missing]) == 1
+    checked = capsys.readouterr().err
+    assert checked == f"{missing}:1:1: cannot read the file: No such file or directory\n"
+    assert main([command, missing]) == 1
+    assert capsys.readouterr().err == checked
+    assert main([command, str(tmp_path)]) == 1  # a directory: the compiler's message too
+    assert capsys.readouterr().err == f"{tmp_path}:1:1: cannot read the file: Is a directory\n"
+
+
+def test_a_skill_read_through_a_pipe_runs(tmp_path, capsys) -> None:
+    """`run <(make_skill)` was refused, `no such skill file`, as the pipe is not a regular file;
+    check read it. A sweep's workers read the file again: --jobs refuses a pipe up front."""
+    import threading
+
+    pipe = tmp_path / "skill.pipe"
+    os.mkfifo(pipe)
+    text = "skill piped\ntask t\n    wait for 0.04 s\nmain t\n"
+
+    def feed() -> None:
+        with pipe.open("w") as fh:
+            fh.write(text)
+
+    writer = threading.Thread(target=feed, daemon=True)
+    writer.start()
+    code = main(["run", str(pipe), "--record", str(tmp_path / "p.rrd")])
+    if writer.is_alive():  # the run never opened the pipe: let the writer's open return
+        os.close(os.open(pipe, os.O_RDONLY | os.O_NONBLOCK))
+    writer.join(timeout=10)
+    out, err = capsys.readouterr()
+    assert code == 0, err
+    assert out.startswith("piped on default")
+    code = main(["sweep", str(pipe), "--seeds", "0-1", "--jobs", "2"])  # nothing reads it
+    assert code == 2
+    assert "--jobs 2: each worker reads" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("argv", [["run", "-"], ["compare", "-"], ["sweep", "-"],
+                                  ["export", "-", "--vertices", "v.json"]])
+def test_standard_input_as_the_skill_of_a_run_is_a_usage_error(argv, capsys) -> None:
+    """It read a file named '-': `-:1:1: cannot read the file: No such file or directory`."""
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"skilllang {argv[0]}: - (standard input) cannot be ")
+    assert "check, show and fmt read standard input" in err
 
 
 @pytest.mark.parametrize("argv", [["run"], ["run", "x.skill", "--practice", "0"],

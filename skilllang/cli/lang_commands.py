@@ -306,6 +306,10 @@ def tolerance(text: str) -> float:
 
 
 def cmd_export(args: argparse.Namespace) -> int:
+    if args.file == "-":  # its header names the skill's file, and `run --load` needs one
+        print("skilllang export: - (standard input) cannot be exported: give the skill's file "
+              "(check, show and fmt read standard input)", file=sys.stderr)
+        return EXIT_USAGE
     if args.output and Path(args.output).is_dir():  # as run's --save and --record refuse one
         example = Path(args.output) / f"{Path(args.file).stem}_learned.skill"
         print(f"skilllang export: -o {args.output} is a directory; give a file, e.g. "

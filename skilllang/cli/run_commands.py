@@ -134,16 +134,13 @@ def load_program(path: Path) -> Any:
     from skilllang.compile import compile_file
     from skilllang.syntax.diagnostics import SkillErrors
 
-    if path.is_dir():
-        raise CommandError(f"{path}: is a directory, not a skill file")
-    if not path.is_file():
-        raise CommandError(f"{path}: no such skill file")
-    try:
+    if str(path) == "-":  # else `-:1:1: cannot read the file`, as if a file '-' were meant
+        raise CommandError("- (standard input) cannot be run: give the skill's file (check, "
+                           "show and fmt read standard input)", EXIT_USAGE)
+    try:  # a missing or unreadable file, a directory: the compiler's message, as check's
         program = compile_file(path)
     except SkillErrors as exc:
         raise CommandError(exc.render(), prefixed=False) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise CommandError(f"{path}: cannot read: {exc}") from None
     if program.warnings:
         print(program.warnings.render(), file=sys.stderr)
     return program

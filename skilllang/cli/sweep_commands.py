@@ -113,6 +113,13 @@ def _sweep(args: argparse.Namespace) -> int:
     from skilllang.runtime import fuzzy_laws, step_summaries
 
     check_load_options(args)
+    special = args.skill.exists() and not (args.skill.is_file() or args.skill.is_dir())
+    if args.jobs > 1 and len(args.seeds) > 1 and special:
+        # each worker compiles the skill from its path again (a Program does not pickle): a
+        # pipe such as bash's <(...) has nothing left to read, and every seed would fail
+        raise CommandError(f"--jobs {args.jobs}: each worker reads {args.skill} again, and it "
+                           "is not a regular file (a pipe?): give a file, or --jobs 1",
+                           EXIT_USAGE)
     program = load_program(args.skill)
     scenario = load_scene(args.scenario, program, args.settings)
     vertices, history = start_vertices(args.load, program, args.vertices_only)
