@@ -370,3 +370,57 @@ def test_check_reads_standard_input_for_a_dash(monkeypatch: pytest.MonkeyPatch,
                                                 if "bolt_hand, q)" in ln)) + 1
     assert err.startswith(f"<stdin>:{line}:"), err
     assert "unknown axis 'q'" in err and "Traceback" not in err
+
+
+def test_standard_input_named_twice_is_refused_before_anything_is_read(
+        monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
+    """`check - -` checked the buffer, then an empty second read: `<stdin>:1:1: the skill has
+    no task`, exit 1, for a file that was fine."""
+    import io
+
+    text = (REPO / "skills" / "screw.skill").read_bytes()
+    stdin = io.TextIOWrapper(io.BytesIO(text))
+    monkeypatch.setattr(sys, "stdin", stdin)
+    for command in ("check", "fmt"):
+        assert main([command, "-", SKILLS[0], "-"]) == 2
+        out, err = capsys.readouterr()
+        assert out == ""
+        assert err == ("skilllang: - (standard input) is named 2 times; it can be read only "
+                       "once: name it once\n")
+    assert stdin.buffer.tell() == 0  # nothing was read
+    assert main(["check", "-"]) == 0
+
+
+def test_show_and_fmt_read_standard_input_for_a_dash(monkeypatch: pytest.MonkeyPatch,
+                                                     capsys: pytest.CaptureFixture[str]) -> None:
+    """They read a file named '-' (`-:1:1: cannot read the file`), as check did once; fmt
+    writes the formatted text to stdout, as gofmt and black do with standard input."""
+    import io
+
+    path = REPO / "skills" / "screw.skill"
+    text = path.read_text()
+
+    def stdin(data: str) -> None:
+        monkeypatch.setattr(sys, "stdin", io.TextIOWrapper(io.BytesIO(data.encode())))
+
+    stdin(text)
+    assert main(["show", "-"]) == 0
+    shown = capsys.readouterr().out
+    assert main(["show", str(path)]) == 0
+    assert shown == capsys.readouterr().out.replace(f"({path})", "(<stdin>)", 1)
+    untidy = text.replace("\n    IF ", "\n  IF ")
+    assert untidy != text
+    stdin(untidy)
+    assert main(["fmt", "-"]) == 0
+    assert capsys.readouterr().out == text
+    stdin(untidy)
+    assert main(["fmt", "--check", "-"]) == 1
+    assert capsys.readouterr().out == ("<stdin>: not in canonical layout (skilllang fmt - "
+                                       "prints it so)\n")
+    stdin(text)
+    assert main(["fmt", "--check", "-"]) == 0
+    assert capsys.readouterr().out == ""
+    stdin("skill x\ntask t\n    wait for\n")
+    assert main(["fmt", "-"]) == 1  # nothing on stdout: an editor keeps its buffer
+    out, err = capsys.readouterr()
+    assert out == "" and err.startswith("<stdin>:3:")

@@ -20,6 +20,7 @@ from skilllang.fuzzy import VertexFileError, load_vertex_file
 from skilllang.syntax import ast, parse
 from skilllang.syntax.diagnostics import Diagnostic
 from skilllang.syntax.fmt import format_skill
+from skilllang.syntax.parser import decode
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 
@@ -46,16 +47,20 @@ def register(sub: argparse._SubParsersAction) -> None:
                        "table (written, core and generated marginal rules) with the initial "
                        "vertices; then each task's phases, those a sequence gave grouped under "
                        "its `do`.")
-    p.add_argument("file", metavar="FILE")
+    p.add_argument("file", metavar="FILE",
+                   help="a .skill file, or - for standard input (named <stdin> in the messages)")
     p.add_argument("-c", "--controller", action="append", default=[], metavar="NAME",
                    help="show only this controller (repeatable)")
     p.set_defaults(func=cmd_show)
 
     p = sub.add_parser("fmt", help="rewrite skill files in the canonical layout",
                        description="Rewrite skill files in the one canonical layout, keeping "
-                       "every comment; formatting never changes the compiled skill.")
+                       "every comment; formatting never changes the compiled skill. Exit 0 "
+                       "when all are fine, 1 when any has errors (or, with --check, is not "
+                       "in the canonical layout), 2 for usage errors.")
     p.add_argument("files", nargs="+", metavar="FILE",
-                   help="a .skill file, or a directory: every .skill file below it")
+                   help="a .skill file, a directory (every .skill file below it), or - for "
+                   "standard input (the formatted text goes to standard output)")
     p.add_argument("--check", action="store_true",
                    help="change nothing; exit 1 if any file is not in canonical layout")
     p.set_defaults(func=cmd_fmt)
@@ -116,7 +121,7 @@ def _warnings(program: Program, stream: TextIO) -> None:
         print(program.warnings.render(), file=stream)
 
 
-STDIN = "<stdin>"  # the name `check -` gives standard input in its messages
+STDIN = "<stdin>"  # the name `check -`, `show -` and `fmt -` give standard input in messages
 
 
 def check_files(paths: list[str], out: TextIO, err: TextIO, quiet: bool = False,
@@ -128,7 +133,7 @@ def check_files(paths: list[str], out: TextIO, err: TextIO, quiet: bool = False,
         if path == "-":  # an editor's or a script's buffer, as linters take it
             path = STDIN
         try:
-            program = (compile_source(sys.stdin.buffer.read(), path) if path == STDIN
+            program = (compile_source(read_stdin(), path) if path == STDIN
                        else compile_file(path))
         except SkillErrors as exc:
             scenario = unknown_scenario(exc.source, path) if exc.source else None
@@ -170,7 +175,13 @@ def count(n: int, one: str, many: str | None = None) -> str:
 
 def expand_dirs(paths: list[str]) -> list[str] | None:
     """Each directory replaced by the .skill files below it (sorted); files stay as given.
-    None (after saying so on stderr) when a directory holds no .skill file."""
+    None (after saying so on stderr) when a directory holds no .skill file, or when `-`
+    (standard input) is named more than once: it can be read only once, and a second `-`
+    would be reported as an empty skill."""
+    if paths.count("-") > 1:
+        print(f"skilllang: - (standard input) is named {paths.count('-')} times; it can be "
+              "read only once: name it once", file=sys.stderr)
+        return None
     out: list[str] = []
     for path in paths:
         p = Path(path)
@@ -192,9 +203,15 @@ def cmd_check(args: argparse.Namespace) -> int:
     return check_files(files, sys.stdout, sys.stderr, args.quiet, args.strict)
 
 
+def read_stdin() -> bytes:
+    """Standard input, for a FILE of `-`: an editor's buffer or a script's pipe."""
+    return sys.stdin.buffer.read()
+
+
 def cmd_show(args: argparse.Namespace) -> int:
     try:
-        program = compile_file(args.file)
+        program = (compile_source(read_stdin(), STDIN) if args.file == "-"
+                   else compile_file(args.file))
     except SkillErrors as exc:
         _errors(exc, sys.stderr)
         return EXIT_FAILED
@@ -254,19 +271,29 @@ def _new_temp(target: Path) -> tuple[int, Path]:
 
 
 def fmt_files(paths: list[str], check: bool, out: TextIO, err: TextIO) -> int:
+    """Format each file in place (`-`: standard input, formatted to `out`, as gofmt and black
+    do), or with `check` say which are not in the canonical layout; 0, or 1 if any has errors
+    or (with `check`) is not canonical."""
     status = EXIT_OK
     for path in paths:
+        stdin = path == "-"
+        if stdin:
+            path = STDIN
         try:
-            text = read_source(path)
+            text = decode(read_stdin(), path) if stdin else read_source(path)
             formatted = format_skill(parse(text, path))
         except SkillErrors as exc:
             _errors(exc, err)
             status = EXIT_FAILED
             continue
+        if stdin and not check:
+            out.write(formatted)  # the whole text, canonical or not: it replaces the buffer
+            continue
         if formatted == text:
             continue
         if check:
-            print(f"{path}: not in canonical layout (run skilllang fmt {path})", file=out)
+            fix = "skilllang fmt - prints it so" if stdin else f"run skilllang fmt {path}"
+            print(f"{path}: not in canonical layout ({fix})", file=out)
             status = EXIT_FAILED
         else:
             try:
