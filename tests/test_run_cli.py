@@ -855,3 +855,26 @@ def test_a_save_over_a_read_only_file_is_refused_before_the_run(tmp_path, capsys
     assert code == 2
     assert f"skilllang run: --save {old}: the file is read-only" in capsys.readouterr().err
     assert old.read_text() == "old vertices" and not rrd.exists()
+
+
+def test_the_progress_line_fits_the_terminal_so_updates_do_not_scroll(capsys) -> None:
+    """The line was 85-100 characters: on an 80-column terminal it wrapped, and each `\\r`
+    went back to the start of its last row only, so every update left a row behind."""
+    from types import SimpleNamespace
+
+    from skilllang.cli.run_commands import ProgressLine
+
+    at = SimpleNamespace(practice=3, stage="learn_z", phase="screw_in", time=41.2,
+                         force_error=(0.48, 0.19, 0.31))
+    for columns, prefix in ((80, ""), (80, "seed 3 (4/8): "), (40, ""), (200, "")):
+        line = ProgressLine(total=4, enabled=True, prefix=prefix, columns=columns)
+        line(at)
+        line(at)
+        line.done()
+        err = capsys.readouterr().err
+        rows = err.split("\r")
+        assert all(len(r) < columns for r in rows), (columns, rows)
+        if columns == 80 and not prefix:  # all of it still fits, the z error too
+            assert "step 3 (4 of 4) [learn_z] screw_in" in err and "0.48/0.19/0.31 N" in err
+        if columns == 200:  # a wide one gets the padded line docs/running.md shows
+            assert "F err x/y/z =  0.48/ 0.19/ 0.31 N" in err

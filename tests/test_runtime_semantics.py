@@ -293,7 +293,7 @@ def test_progress_reports_the_force_error_per_axis_and_numbers_steps_as_the_tabl
                 RunOptions(practice=1, progress_every=1), fuzzy_laws(program),
                 on_progress=seen.append)
     assert seen and all(p.force_error == pytest.approx((0.3, 0.4, 1.2)) for p in seen)
-    line = ProgressLine(total=2, enabled=True)
+    line = ProgressLine(total=2, enabled=True, columns=120)  # wide enough for all of it
     line(seen[-1])
     sys.stderr.flush()
     err = capsys.readouterr().err

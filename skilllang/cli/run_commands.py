@@ -421,23 +421,40 @@ def check_outputs(skill: Path, record: Path | None, save: Path | None = None,
             raise CommandError(f"--save and --record name the same file {save}", EXIT_USAGE)
 
 
-class ProgressLine:
-    """One updating status line on a terminal's stderr (silent elsewhere)."""
+def stderr_columns() -> int:
+    """The width of the terminal stderr writes to (shutil's asks stdout's, which may be a
+    file); COLUMNS, else 80, when it cannot tell."""
+    try:
+        return os.get_terminal_size(sys.stderr.fileno()).columns or 80
+    except (OSError, ValueError, AttributeError):  # not a terminal, no real fd (tests)
+        return shutil.get_terminal_size((80, 24)).columns
 
-    def __init__(self, total: int, enabled: bool, prefix: str = "") -> None:
+
+class ProgressLine:
+    """One updating status line on a terminal's stderr (silent elsewhere). It is cut to the
+    terminal's width: a longer line wraps, and the next `\r` then goes back to the start of
+    its last row only, so every update would leave a row behind."""
+
+    def __init__(self, total: int, enabled: bool, prefix: str = "",
+                 columns: int | None = None) -> None:
         self.total = total
         self.enabled = enabled
         self.prefix = prefix  # e.g. sweep's "seed 3 (4/8): "
         self.width = 0
+        # one column short of the edge: a character written there wraps some terminals
+        self.columns = max(1, (columns or (stderr_columns() if enabled else 80)) - 1)
 
     def __call__(self, p: Any) -> None:
         if not self.enabled:
             return
         x, y, z = p.force_error
         # step K as the table numbers it (from 0), and how far along the run is
-        text = (f"{self.prefix}step {p.practice} ({p.practice + 1} of {self.total}) "
-                f"[{p.stage}] {p.phase:<14} t = {p.time:6.2f} s  "
+        head = f"{self.prefix}step {p.practice} ({p.practice + 1} of {self.total}) [{p.stage}]"
+        text = (f"{head} {p.phase:<14} t = {p.time:6.2f} s  "
                 f"F err x/y/z = {x:5.2f}/{y:5.2f}/{z:5.2f} N")
+        if len(text) > self.columns:  # the padding goes first, then the end is cut
+            text = (f"{head} {p.phase} t = {p.time:.2f} s  F err {x:.2f}/{y:.2f}/{z:.2f} N"
+                    )[:self.columns]
         self.width = max(self.width, len(text))
         sys.stderr.write("\r" + text.ljust(self.width))
         sys.stderr.flush()
