@@ -424,3 +424,48 @@ def test_show_and_fmt_read_standard_input_for_a_dash(monkeypatch: pytest.MonkeyP
     assert main(["fmt", "-"]) == 1  # nothing on stdout: an editor keeps its buffer
     out, err = capsys.readouterr()
     assert out == "" and err.startswith("<stdin>:3:")
+
+
+def documented_synopses() -> dict[str, str]:
+    """command -> its synopsis in docs/running.md's and docs/language.md's command blocks,
+    continuation lines joined, comments dropped."""
+    found: dict[str, str] = {}
+    running = (REPO / "docs" / "running.md").read_text().split("\n\n")[1]  # the first block
+    language = (REPO / "docs" / "language.md").read_text().split("```\n")[1]
+    for block in (running, language):
+        entry = ""
+        for line in block.splitlines() + ["skilllang end"]:
+            text = line.split("#", 1)[0].strip()
+            if text.startswith("skilllang "):
+                if entry.split()[1:2]:
+                    found[entry.split()[1]] = entry
+                entry = text
+            elif text:
+                entry += " " + text
+    return found
+
+
+def test_every_commands_help_and_documented_synopsis_agree() -> None:
+    """The docs' synopses and `--help` name the same options and the same positionals
+    (`run --help` said `skill`, `inspect --help` `recording`, the docs SKILL and RUN.rrd;
+    export's `--vertices FILE` was `LEARNED.json` in the docs, run's `--load VERTICES`)."""
+    import argparse
+
+    from skilllang.cli import build_parser
+
+    parser = build_parser()
+    commands = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    docs = documented_synopses()
+    assert set(docs) == set(commands.choices) | {"--version"}
+    for name, sub in commands.choices.items():
+        words = set(re.split(r"[\s\[\]]+", docs[name].replace("...", " ")))
+        for action in sub._actions:
+            if isinstance(action, argparse._HelpAction):
+                continue
+            if action.option_strings:
+                assert words & set(action.option_strings), (name, action.option_strings)
+            else:  # a positional: the docs' word for it, in the usage line too
+                assert action.metavar in words, (name, action.metavar, docs[name])
+        options = {w for w in words if w.startswith("-")}
+        known = {o for a in sub._actions for o in a.option_strings}
+        assert options <= known, (name, options - known)

@@ -70,7 +70,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                        "as its rules: each vertex named by its nearest singleton, or by a new "
                        "singleton where none is close.")
     p.add_argument("file", metavar="SKILL", help="the .skill file the vertices were learned for")
-    p.add_argument("--vertices", required=True, metavar="FILE",
+    p.add_argument("--vertices", required=True, metavar="VERTICES",
                    help="vertex file saved by a practice run of this skill")
     p.add_argument("-o", "--output", metavar="OUT", help="where to write (default: stdout)")
     p.add_argument("--tolerance", type=tolerance, default=0.5 * 10.0**-DECIMALS, metavar="T",

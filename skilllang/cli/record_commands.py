@@ -39,7 +39,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         "viewer and no display needed. A recording whose writer was killed is read up to "
         "where it was cut off.",
     )
-    ins.add_argument("recording", type=Path, help="the .rrd file")
+    ins.add_argument("recording", type=Path, metavar="RUN.rrd",
+                     help="the recording, a .rrd file")
     ins.add_argument("--events", action="store_true",
                      help="also list each practice step's phases and guard events, in time order")
     ins.add_argument("--signal", action="append", metavar="NAME", default=[],

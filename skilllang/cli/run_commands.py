@@ -72,7 +72,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "its main task once, on the scenario the skill names (else 'default'), writing a Rerun "
         "recording to runs/<skill>-<time>.rrd.",
     )
-    run.add_argument("skill", type=Path, help="the .skill file")
+    run.add_argument("skill", type=Path, metavar="SKILL", help="the .skill file")
     run.add_argument("--practice", type=positive_int, metavar="N",
                      help="run the first N practice steps: the curriculum's steps in order, "
                      "then the main task again and again (default: the whole curriculum, then "
@@ -100,7 +100,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--trials trials, each a run of the main task on the same scenario and seed) or with no "
         "force control, and print both summaries.",
     )
-    cmp.add_argument("skill", type=Path, help="the .skill file")
+    cmp.add_argument("skill", type=Path, metavar="SKILL", help="the .skill file")
     cmp.add_argument("--baseline", choices=("pid", "none"), default="pid",
                      help="pid: a tuned PID force loop per controller; none: no force control "
                      "(default pid)")
@@ -111,7 +111,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     cmp.add_argument("--seed", type=seed_int, default=0,
                      help="seed of the scenario's draws, 0 or more (default 0)")
     add_scenario_options(cmp)
-    cmp.add_argument("--trials", type=positive_int, default=None,
+    cmp.add_argument("--trials", type=positive_int, default=None, metavar="N",
                      help="trial budget of the PID gain search (default 8; --baseline pid "
                      "only)")
     cmp.add_argument("--record", type=Path, metavar="PATH.rrd",

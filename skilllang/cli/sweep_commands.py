@@ -78,7 +78,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "seed with its last practice step's figures, then the success rate. Exit 0 if every "
         "seed succeeded, 1 if any failed.",
     )
-    sw.add_argument("skill", type=Path, help="the .skill file")
+    sw.add_argument("skill", type=Path, metavar="SKILL", help="the .skill file")
     sw.add_argument("--seeds", type=seed_list, default=seed_list("0-4"), metavar="SEEDS",
                     help="seeds such as 0-7, 0,3,5 or 0-3,9 (default 0-4)")
     add_scenario_options(sw)
