@@ -202,6 +202,33 @@ def test_a_file_that_is_no_recording_is_an_error(tmp_path, capsys) -> None:
                               "recording\n")
 
 
+def test_the_runs_other_files_given_for_a_recording_are_named(recorded, tmp_path,
+                                                               capsys) -> None:
+    """A vertex file or a skill file given to inspect, and a recording given to --load or
+    export --vertices, got the other reader's words: Rerun's `expected FourCC header "RRF2",
+    got "{\\n \\""`, and `not UTF-8 text: byte 0x94 at offset 31`."""
+    rrd, _ = recorded
+    skill = tmp_path / "touch.skill"
+    skill.write_text(CONTACT)
+    vertices = tmp_path / "v.json"
+    assert main(["run", str(skill), "--practice", "1", "--record", str(tmp_path / "a.rrd"),
+                 "--save", str(vertices)]) == 0
+    capsys.readouterr()
+    for path, what in ((vertices, "a skilllang vertex file"), (skill, "a skill file")):
+        code, _, err = inspect([str(path)], capsys)
+        assert (code, err) == (1, f"skilllang inspect: {path}: {what}, not a recording "
+                                  "(inspect reads the .rrd a run writes)\n")
+    for argv in (["run", str(skill), "--load"], ["export", str(skill), "--vertices"]):
+        assert main([*argv, str(rrd)]) == 1
+        assert capsys.readouterr().err == (f"skilllang {argv[0]}: {rrd}: a Rerun recording, "
+                                           "not a vertex file (a run writes its vertices with "
+                                           "--save)\n")
+        assert main([*argv, str(skill)]) == 1
+        assert capsys.readouterr().err == (f"skilllang {argv[0]}: {skill}: a skill file, not a "
+                                           "vertex file (a run writes its vertices with "
+                                           "--save)\n")
+
+
 def test_a_recording_cut_off_mid_frame_is_read_up_to_the_cut(recorded, tmp_path,
                                                              capsys) -> None:
     """What a writer killed with SIGKILL leaves: whole frames, then half of one. The cut is

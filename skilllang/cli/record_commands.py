@@ -74,6 +74,10 @@ def open_recording(path: Path) -> Any:
     try:
         rec = load_recording(path)
     except ValueError as exc:  # names the file: "x.rrd: not a readable recording (...)"
+        other = other_kind(path)
+        if other is not None:  # the run's other files: say which, not Rerun's FourCC
+            raise CommandError(f"{path}: {other}, not a recording (inspect reads the .rrd "
+                               "a run writes)") from None
         raise CommandError(str(exc)) from None
     except (RuntimeError, OSError) as exc:
         raise CommandError(f"cannot read {path} as a Rerun recording: {exc}") from None
@@ -81,6 +85,23 @@ def open_recording(path: Path) -> Any:
         raise CommandError(f"{path} is a Rerun recording of {rec.application_id!r}, not of a "
                            "skilllang run")
     return rec
+
+
+def other_kind(path: Path) -> str | None:
+    """What a file given for a recording is, if it is one of the files skilllang reads or
+    writes besides recordings: a vertex file (`--save`'s) or a skill file."""
+    from skilllang.fuzzy.store import FORMAT
+
+    try:
+        with path.open("rb") as fh:
+            head = fh.read(4096)
+    except OSError:
+        return None
+    if head.lstrip().startswith(b"{") and f'"{FORMAT}"'.encode() in head:
+        return "a skilllang vertex file"
+    if path.suffix == ".skill":
+        return "a skill file"
+    return None
 
 
 def describe_signals(known: dict[str, str]) -> str:

@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 FORMAT = "skilllang-vertices"
+RRD_MAGIC = b"RRF2"  # how a Rerun recording begins: named as such when given for a vertex file
 VERSION = 2
 READABLE = (1, 2)  # version 1: no `progress` (a run loaded from it starts its plan afresh)
 
@@ -128,6 +129,9 @@ def read_vertex_file(path: str | os.PathLike[str]) -> dict:
     except IsADirectoryError:
         raise VertexFileError(f"{target}: is a directory, not a vertex file") from None
     except UnicodeDecodeError as err:  # a vertex file is JSON text, so this is no vertex file
+        if err.object[:4] == RRD_MAGIC:  # `--load runs/x.rrd`: the run's other output
+            raise VertexFileError(f"{target}: a Rerun recording, not a vertex file (a run "
+                                  "writes its vertices with --save)") from None
         raise VertexFileError(f"{target}: not a skilllang vertex file (not UTF-8 text: byte "
                               f"0x{err.object[err.start]:02x} at offset {err.start})") from None
     except OSError as err:
@@ -136,6 +140,9 @@ def read_vertex_file(path: str | os.PathLike[str]) -> dict:
     try:
         doc = json.loads(text)
     except json.JSONDecodeError as err:
+        if target.suffix == ".skill":  # `--load other.skill`: not JSON, and not corrupt
+            raise VertexFileError(f"{target}: a skill file, not a vertex file (a run writes "
+                                  "its vertices with --save)") from None
         raise VertexFileError(f"{target}: corrupt vertex file (invalid JSON at line "
                               f"{err.lineno}, column {err.colno})") from None
     except RecursionError:  # `[[[[...` nested deeper than the parser's stack allows
