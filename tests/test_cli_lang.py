@@ -469,3 +469,17 @@ def test_every_commands_help_and_documented_synopsis_agree() -> None:
         options = {w for w in words if w.startswith("-")}
         known = {o for a in sub._actions for o in a.option_strings}
         assert options <= known, (name, options - known)
+
+
+def test_an_empty_file_is_called_empty(tmp_path: Path,
+                                       capsys: pytest.CaptureFixture[str]) -> None:
+    """`touch x.skill` (or a redirect that wrote nothing) read `the skill has no task`, as if
+    a skill were there without one."""
+    empty = tmp_path / "empty.skill"
+    empty.write_text(" \n\n")
+    assert main(["check", str(empty)]) == 1
+    assert capsys.readouterr().err.splitlines()[0] == f"{empty}:1:1: the file is empty"
+    comments = tmp_path / "comments.skill"
+    comments.write_text("# a skill to come\n")
+    assert main(["check", str(comments)]) == 1
+    assert capsys.readouterr().err.splitlines()[0] == f"{comments}:1:1: the skill has no task"

@@ -1180,8 +1180,13 @@ class Compiler:
             main_task = task_decls[0].name.text  # error is reported where it repeats)
         else:
             at = task_decls[-1].span if task_decls else ast.Span(1, 1, 1, 1)
-            self.error(at, "which task is the main one?" if task_decls else "the skill has no task",
-                       "add 'main TASK_NAME'" if task_decls else "add 'task NAME' with subtasks")
+            if task_decls:
+                self.error(at, "which task is the main one?", "add 'main TASK_NAME'")
+            elif not self.file.source.strip():  # `touch x.skill`, a redirect that failed
+                self.error(at, "the file is empty", "a skill needs at least 'task NAME' "
+                           "with subtasks")
+            else:
+                self.error(at, "the skill has no task", "add 'task NAME' with subtasks")
         if self.diags:
             return None
         skill = heads["skill"][0].name.text if heads["skill"] else _stem(self.file.path)
