@@ -483,3 +483,16 @@ def test_an_empty_file_is_called_empty(tmp_path: Path,
     comments.write_text("# a skill to come\n")
     assert main(["check", str(comments)]) == 1
     assert capsys.readouterr().err.splitlines()[0] == f"{comments}:1:1: the skill has no task"
+
+
+def test_a_mistyped_command_gets_a_guess(capsys: pytest.CaptureFixture[str]) -> None:
+    """argparse said `invalid choice: 'chek' (choose from 'check', 'show', ...)`, no guess."""
+    assert main(["chek", "skills"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("usage: skilllang")
+    assert err.splitlines()[-1] == ("skilllang: error: unknown command 'chek' (did you mean "
+                                    "'check'?); the commands: check, show, fmt, export, run, "
+                                    "compare, sweep, inspect, scenarios")
+    assert main(["xyz"]) == 2
+    assert "unknown command 'xyz'; the commands: check," in capsys.readouterr().err
+    assert main(["--version"]) == 0  # options before a command are argparse's still

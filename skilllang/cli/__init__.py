@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import difflib
 import os
 import sys
 from collections.abc import Sequence
@@ -70,11 +71,17 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def _main(argv: Sequence[str] | None) -> int:
     parser = build_parser()
+    commands = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    words = list(sys.argv[1:] if argv is None else argv)
     try:
-        args, extra = parser.parse_known_args(argv)
+        if words and not words[0].startswith("-") and words[0] not in commands.choices:
+            # argparse (before 3.14) lists the commands with no guess: `chek` for `check`
+            guess = difflib.get_close_matches(words[0], list(commands.choices), n=1)
+            parser.error(f"unknown command {words[0]!r}"
+                         + (f" (did you mean {guess[0]!r}?)" if guess else "")
+                         + f"; the commands: {', '.join(commands.choices)}")
+        args, extra = parser.parse_known_args(words)
         if extra:  # reported by the command's own parser, with its usage line
-            commands = next(a for a in parser._actions
-                            if isinstance(a, argparse._SubParsersAction))
             commands.choices[args.command].error("unrecognized arguments: " + " ".join(extra))
     except SystemExit as exc:  # argparse exits 2 on usage errors and 0 on --help
         return int(exc.code or 0)
