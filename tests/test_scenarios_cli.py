@@ -96,3 +96,17 @@ def test_a_scenario_says_what_its_scene_holds_and_how_the_tools_face(capsys) -> 
         assert rot[:, 1] == pytest.approx([0, -1, 0], abs=1e-3)
     assert main(["scenarios", "default"]) == 0
     assert "The bolt-hand holds a bolt" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("setting", ["grasp_tilt=3", "grasp_tilt_deg=90"])
+def test_a_bad_setting_reads_as_run_says_it(setting, tmp_path, capsys) -> None:
+    """scenarios said `scenario 'default': ...` where run says `--set: scenario 'default':
+    ...`: the option at fault was not named."""
+    skill = tmp_path / "s.skill"
+    skill.write_text("skill s\nscenario default\ntask t\n    wait for 0.1 s\nmain t\n")
+    assert main(["run", str(skill), "--set", setting]) == 2
+    ran = capsys.readouterr().err
+    assert main(["scenarios", "default", "--set", setting]) == 2
+    listed = capsys.readouterr().err
+    assert listed.startswith("skilllang scenarios: --set: scenario 'default': ")
+    assert listed.removeprefix("skilllang scenarios: ") == ran.removeprefix("skilllang run: ")

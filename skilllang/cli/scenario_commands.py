@@ -53,9 +53,13 @@ def _scenarios(args: argparse.Namespace) -> int:
               "sweep take\n--scenario NAME|FILE and --set KEY=VALUE.")
         return EXIT_OK
     try:
-        scenario = with_params(load_scenario(args.scenario), dict(args.settings))
+        scenario = load_scenario(args.scenario)
     except (KeyError, ValueError, OSError) as exc:
         raise CommandError(str(exc.args[0] if exc.args else exc), EXIT_USAGE) from None
+    try:
+        scenario = with_params(scenario, dict(args.settings))
+    except ValueError as exc:  # an unknown name or a value out of range: as run says it
+        raise CommandError(f"--set: {exc}", EXIT_USAGE) from None
     from skilllang.cell.scenario import SCENES
 
     rows = parameter_rows(scenario)
