@@ -878,3 +878,22 @@ def test_the_progress_line_fits_the_terminal_so_updates_do_not_scroll(capsys) ->
             assert "step 3 (4 of 4) [learn_z] screw_in" in err and "0.48/0.19/0.31 N" in err
         if columns == 200:  # a wide one gets the padded line docs/running.md shows
             assert "F err x/y/z =  0.48/ 0.19/ 0.31 N" in err
+
+
+@pytest.mark.parametrize("argv", [
+    ["check", ""], ["check", "skills/screw.skill", ""], ["fmt", "--check", ""], ["show", ""],
+    ["run", ""], ["run", "skills/screw.skill", "--scenario", ""],
+    ["run", "skills/screw.skill", "--record", ""], ["run", "skills/screw.skill", "--save", ""],
+    ["run", "skills/screw.skill", "--load", ""],
+    ["compare", "skills/screw.skill", "--scenario", ""],
+    ["sweep", "skills/screw.skill", "--record-dir", ""], ["inspect", ""], ["scenarios", ""],
+    ["export", "skills/screw.skill", "--vertices", ""],
+    ["export", "skills/screw.skill", "--vertices", "v.json", "-o", ""]])
+def test_an_empty_name_is_a_usage_error(argv, capsys) -> None:
+    """Path('') is '.': `check ""` (an unset shell variable) checked every skill below the
+    current directory, `--record ""` was 'a directory', and `--scenario ""` ran the skill's
+    own scene as if no --scenario had been given."""
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"usage: skilllang {argv[0]}")
+    assert err.endswith(": an empty name (an unset shell variable?)\n")

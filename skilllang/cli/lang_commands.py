@@ -11,7 +11,7 @@ import sys
 from pathlib import Path
 from typing import TextIO
 
-from skilllang.cli.run_commands import plain_number
+from skilllang.cli.run_commands import name_arg, plain_number
 from skilllang.compile import Program, SkillErrors, compile_file, compile_source, read_source
 from skilllang.compile.compiler import did_you_mean
 from skilllang.compile.export import DECIMALS, export_skill
@@ -32,7 +32,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                        "file:line:col with the source line and a caret. Exit 0 when all are "
                        "fine (warnings alone do not fail a file), 1 when any has errors (or, "
                        "with --strict, warnings), 2 for usage errors.")
-    p.add_argument("files", nargs="+", metavar="FILE",
+    p.add_argument("files", nargs="+", type=name_arg, metavar="FILE",
                    help="a .skill file, a directory (every .skill file below it), or - for "
                    "standard input (named <stdin> in the messages)")
     p.add_argument("-q", "--quiet", action="store_true",
@@ -47,7 +47,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                        "table (written, core and generated marginal rules) with the initial "
                        "vertices; then each task's phases, those a sequence gave grouped under "
                        "its `do`.")
-    p.add_argument("file", metavar="FILE",
+    p.add_argument("file", type=name_arg, metavar="FILE",
                    help="a .skill file, or - for standard input (named <stdin> in the messages)")
     p.add_argument("-c", "--controller", action="append", default=[], metavar="NAME",
                    help="show only this controller (repeatable)")
@@ -58,7 +58,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                        "every comment; formatting never changes the compiled skill. Exit 0 "
                        "when all are fine, 1 when any has errors (or, with --check, is not "
                        "in the canonical layout), 2 for usage errors.")
-    p.add_argument("files", nargs="+", metavar="FILE",
+    p.add_argument("files", nargs="+", type=name_arg, metavar="FILE",
                    help="a .skill file, a directory (every .skill file below it), or - for "
                    "standard input (the formatted text goes to standard output)")
     p.add_argument("--check", action="store_true",
@@ -69,10 +69,12 @@ def register(sub: argparse._SubParsersAction) -> None:
                        description="Write the skill with the vertices a practice run learned "
                        "as its rules: each vertex named by its nearest singleton, or by a new "
                        "singleton where none is close.")
-    p.add_argument("file", metavar="SKILL", help="the .skill file the vertices were learned for")
-    p.add_argument("--vertices", required=True, metavar="VERTICES",
+    p.add_argument("file", type=name_arg, metavar="SKILL",
+                   help="the .skill file the vertices were learned for")
+    p.add_argument("--vertices", required=True, type=name_arg, metavar="VERTICES",
                    help="vertex file saved by a practice run of this skill")
-    p.add_argument("-o", "--output", metavar="OUT", help="where to write (default: stdout)")
+    p.add_argument("-o", "--output", type=name_arg, metavar="OUT",
+                   help="where to write (default: stdout)")
     p.add_argument("--tolerance", type=tolerance, default=0.5 * 10.0**-DECIMALS, metavar="T",
                    help="reuse a singleton when a vertex is this close to it, in the output's "
                    "unit (default: half the printed precision, so nothing is lost)")

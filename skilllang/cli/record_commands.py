@@ -15,6 +15,7 @@ from skilllang.cli.run_commands import (
     EXIT_OK,
     EXIT_USAGE,
     CommandError,
+    path_arg,
     plain_number,
     run_guarded,
 )
@@ -39,7 +40,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "viewer and no display needed. A recording whose writer was killed is read up to "
         "where it was cut off.",
     )
-    ins.add_argument("recording", type=Path, metavar="RUN.rrd",
+    ins.add_argument("recording", type=path_arg, metavar="RUN.rrd",
                      help="the recording, a .rrd file")
     ins.add_argument("--events", action="store_true",
                      help="also list each practice step's phases and guard events, in time order")

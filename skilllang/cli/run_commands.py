@@ -63,6 +63,19 @@ def seed_int(text: str) -> int:
     return whole_number(text, 0, MAX_SEED)
 
 
+def name_arg(text: str) -> str:
+    """A file's (or a scenario's) name: not empty. Path('') is '.', so `check ""` checked
+    every skill below the current directory and `--record ""` named it a directory; and
+    `--scenario ""` ran the skill's own scene. An unset shell variable gives one."""
+    if not text:
+        raise argparse.ArgumentTypeError("an empty name (an unset shell variable?)")
+    return text
+
+
+def path_arg(text: str) -> Path:
+    return Path(name_arg(text))
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     """Add this module's subcommands; each sets `func(args) -> exit code`."""
     run = sub.add_parser(
@@ -72,7 +85,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "its main task once, on the scenario the skill names (else 'default'), writing a Rerun "
         "recording to runs/<skill>-<time>.rrd.",
     )
-    run.add_argument("skill", type=Path, metavar="SKILL", help="the .skill file")
+    run.add_argument("skill", type=path_arg, metavar="SKILL", help="the .skill file")
     run.add_argument("--practice", type=positive_int, metavar="N",
                      help="run the first N practice steps: the curriculum's steps in order, "
                      "then the main task again and again (default: the whole curriculum, then "
@@ -82,11 +95,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     run.add_argument("--seed", type=seed_int, default=0,
                      help="seed of the scenario's draws, 0 or more (default 0)")
     add_scenario_options(run)
-    run.add_argument("--record", type=Path, metavar="PATH.rrd",
+    run.add_argument("--record", type=path_arg, metavar="PATH.rrd",
                      help="recording path (default runs/<skill>-<time>.rrd)")
     add_load_options(run, "continue a saved run: its vertices, and its practice plan and "
                      "learning rates where it stopped")
-    run.add_argument("--save", type=Path, metavar="VERTICES",
+    run.add_argument("--save", type=path_arg, metavar="VERTICES",
                      help="save the vertices learned by the completed practice steps")
     run.add_argument("--gui", action="store_true", help="open the PyBullet window")
     run.add_argument("--json", action="store_true", help="print the summary as one JSON object")
@@ -100,7 +113,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--trials trials, each a run of the main task on the same scenario and seed) or with no "
         "force control, and print both summaries.",
     )
-    cmp.add_argument("skill", type=Path, metavar="SKILL", help="the .skill file")
+    cmp.add_argument("skill", type=path_arg, metavar="SKILL", help="the .skill file")
     cmp.add_argument("--baseline", choices=("pid", "none"), default="pid",
                      help="pid: a tuned PID force loop per controller; none: no force control "
                      "(default pid)")
@@ -114,7 +127,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     cmp.add_argument("--trials", type=positive_int, default=None, metavar="N",
                      help="trial budget of the PID gain search (default 8; --baseline pid "
                      "only)")
-    cmp.add_argument("--record", type=Path, metavar="PATH.rrd",
+    cmp.add_argument("--record", type=path_arg, metavar="PATH.rrd",
                      help="record the skill's run here")
     cmp.add_argument("--json", action="store_true",
                      help="print both summaries as one JSON object")
@@ -185,7 +198,7 @@ def start_vertices(path: Path | None, program: Any, vertices_only: bool = False
 
 def add_load_options(parser: argparse.ArgumentParser, load_help: str) -> None:
     """`--load VERTICES` and `--vertices-only` (run, sweep)."""
-    parser.add_argument("--load", type=Path, metavar="VERTICES", help=load_help)
+    parser.add_argument("--load", type=path_arg, metavar="VERTICES", help=load_help)
     parser.add_argument("--vertices-only", action="store_true",
                         help="with --load: take the file's vertices only, and start the "
                         "practice plan (the curriculum's first step) and every learning "
@@ -272,7 +285,8 @@ def param_setting(text: str) -> tuple[str, float]:
 
 
 def add_scenario_options(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--scenario", metavar="NAME|FILE", help="scenario name or TOML file")
+    parser.add_argument("--scenario", type=name_arg, metavar="NAME|FILE",
+                        help="scenario name or TOML file")
     add_set_option(parser, "set a parameter of the scenario (repeatable), e.g. "
                    "--set grasp_tilt_deg=3 --set sensor_noise_n=0.2")
 

@@ -12,6 +12,7 @@ from skilllang.cli.run_commands import (
     EXIT_USAGE,
     CommandError,
     add_set_option,
+    name_arg,
     run_guarded,
 )
 
@@ -26,7 +27,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "every parameter's value in it, its default, its range and what it means; the names "
         "are the keys of a scenario file's [params] and of --set.",
     )
-    sc.add_argument("scenario", nargs="?", metavar="NAME|FILE",
+    sc.add_argument("scenario", nargs="?", type=name_arg, metavar="NAME|FILE",
                     help="a shipped scenario's name or a scenario TOML file")
     add_set_option(sc, "show the scenario with a parameter set, as run --set would run it")
     sc.add_argument("--json", action="store_true", help="print the listing as one JSON object")

@@ -25,6 +25,7 @@ from skilllang.cli.run_commands import (
     guarded,
     load_program,
     load_scene,
+    path_arg,
     plain_number,
     positive_int,
     scenario_file,
@@ -78,7 +79,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "seed with its last practice step's figures, then the success rate. Exit 0 if every "
         "seed succeeded, 1 if any failed.",
     )
-    sw.add_argument("skill", type=Path, metavar="SKILL", help="the .skill file")
+    sw.add_argument("skill", type=path_arg, metavar="SKILL", help="the .skill file")
     sw.add_argument("--seeds", type=seed_list, default=seed_list("0-4"), metavar="SEEDS",
                     help="seeds such as 0-7, 0,3,5 or 0-3,9 (default 0-4)")
     add_scenario_options(sw)
@@ -91,7 +92,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     sw.add_argument("--jobs", type=job_count, default=1, metavar="N",
                     help="run N seeds at a time, each in a process of its own (default 1; "
                     "the results are the same)")
-    sw.add_argument("--record-dir", type=Path, metavar="DIR",
+    sw.add_argument("--record-dir", type=path_arg, metavar="DIR",
                     help="write each seed's recording to DIR/<skill>-seed<S>.rrd (default: "
                     "no recordings)")
     sw.add_argument("--json", action="store_true",
