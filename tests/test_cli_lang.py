@@ -496,3 +496,26 @@ def test_a_mistyped_command_gets_a_guess(capsys: pytest.CaptureFixture[str]) -> 
     assert main(["xyz"]) == 2
     assert "unknown command 'xyz'; the commands: check," in capsys.readouterr().err
     assert main(["--version"]) == 0  # options before a command are argparse's still
+
+
+def test_an_option_before_its_command_is_named_as_such(capsys: pytest.CaptureFixture[str]
+                                                       ) -> None:
+    """`skilllang --json run x` said `skilllang run: error: unrecognized arguments: --json`,
+    as if run had no --json."""
+    assert main(["--json", "run", "x.skill"]) == 2
+    assert capsys.readouterr().err.splitlines()[-1] == (
+        "skilllang: error: --json is an option of the command: put it after 'run' "
+        "(skilllang run ... --json)")
+    assert main(["--strict", "check", SKILLS[0]]) == 2
+    assert "--strict is an option of the command: put it after 'check'" in (
+        capsys.readouterr().err)
+    assert main(["--bogus", "check", SKILLS[0]]) == 2  # an option of no command: argparse's
+    assert "unrecognized arguments: --bogus" in capsys.readouterr().err
+
+
+def test_help_is_a_command_too(capsys: pytest.CaptureFixture[str]) -> None:
+    """`skilllang help run` (git's and pip's way) was `unknown command 'help'`."""
+    assert main(["help"]) == 0
+    assert capsys.readouterr().out.startswith("usage: skilllang [-h] [--version] COMMAND")
+    assert main(["help", "run"]) == 0
+    assert capsys.readouterr().out.startswith("usage: skilllang run ")

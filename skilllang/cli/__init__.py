@@ -73,6 +73,8 @@ def _main(argv: Sequence[str] | None) -> int:
     parser = build_parser()
     commands = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
     words = list(sys.argv[1:] if argv is None else argv)
+    if words[:1] == ["help"]:  # as git and pip take it: `skilllang help run` is `run --help`
+        words = [*words[1:2], "--help"]
     try:
         if words and not words[0].startswith("-") and words[0] not in commands.choices:
             # argparse (before 3.14) lists the commands with no guess: `chek` for `check`
@@ -80,6 +82,13 @@ def _main(argv: Sequence[str] | None) -> int:
             parser.error(f"unknown command {words[0]!r}"
                          + (f" (did you mean {guess[0]!r}?)" if guess else "")
                          + f"; the commands: {', '.join(commands.choices)}")
+        command = next((i for i, w in enumerate(words) if w in commands.choices), None)
+        known = ({o for a in commands.choices[words[command]]._actions
+                  for o in a.option_strings} - {"-h", "--help"} if command else set())
+        early = [w for w in words[:command or 0] if w.split("=", 1)[0] in known]
+        if early:  # `skilllang --json run x`: the command's own parser said "unrecognized"
+            parser.error(f"{early[0]} is an option of the command: put it after "
+                         f"'{words[command]}' (skilllang {words[command]} ... {early[0]})")
         args, extra = parser.parse_known_args(words)
         if extra:  # reported by the command's own parser, with its usage line
             commands.choices[args.command].error("unrecognized arguments: " + " ".join(extra))
