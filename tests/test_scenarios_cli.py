@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import tomllib
 
 import pytest
@@ -110,3 +111,12 @@ def test_a_bad_setting_reads_as_run_says_it(setting, tmp_path, capsys) -> None:
     listed = capsys.readouterr().err
     assert listed.startswith("skilllang scenarios: --set: scenario 'default': ")
     assert listed.removeprefix("skilllang scenarios: ") == ran.removeprefix("skilllang run: ")
+
+
+def test_a_key_set_twice_takes_the_last_value(capsys) -> None:
+    """docs/running.md: a script may append an override to a command that sets the key."""
+    assert main(["scenarios", "default", "--set", "sensor_noise_n=1", "--set",
+                 "sensor_noise_n=2", "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["name"] == "default+sensor_noise_n=2"
+    assert doc["params"]["sensor_noise_n"]["value"] == 2
