@@ -120,3 +120,15 @@ def test_a_key_set_twice_takes_the_last_value(capsys) -> None:
     doc = json.loads(capsys.readouterr().out)
     assert doc["name"] == "default+sensor_noise_n=2"
     assert doc["params"]["sensor_noise_n"]["value"] == 2
+
+
+def test_a_directory_for_a_scenario_is_named_as_one(tmp_path, monkeypatch, capsys) -> None:
+    """It read `unknown scenario '/tmp/...'; known: ...`, as if a name were misspelt; a
+    directory named like a shipped scenario does not hide the scenario."""
+    assert main(["scenarios", str(tmp_path)]) == 2
+    assert capsys.readouterr().err == (f"skilllang scenarios: {tmp_path}: is a directory, "
+                                       "not a scenario file\n")
+    (tmp_path / "default").mkdir()
+    monkeypatch.chdir(tmp_path)
+    assert main(["scenarios", "default"]) == 0
+    assert capsys.readouterr().out.startswith("scenario default: builds the screw scene")

@@ -272,6 +272,9 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
         if not path.exists():
             raise CellConfigError(f"scenario file not found: {path}")
         return _from_toml(path)
+    if path.is_dir() and str(name_or_path) not in scenario_names():
+        # not `unknown scenario 'scenes'; known: ...`: it names something, just not a file
+        raise CellConfigError(f"{path}: is a directory, not a scenario file")
     return named_scenario(str(name_or_path))
 
 
