@@ -437,7 +437,7 @@ def check_outputs(skill: Path, record: Path | None, save: Path | None = None,
 
 def stderr_columns() -> int:
     """The width of the terminal stderr writes to (shutil's asks stdout's, which may be a
-    file); COLUMNS, else 80, when it cannot tell."""
+    file); when it cannot tell, shutil's answer (COLUMNS, stdout's terminal, else 80)."""
     try:
         return os.get_terminal_size(sys.stderr.fileno()).columns or 80
     except (OSError, ValueError, AttributeError):  # not a terminal, no real fd (tests)
