@@ -361,7 +361,7 @@ def test_check_reads_standard_input_for_a_dash(monkeypatch: pytest.MonkeyPatch,
     text = (root / "skills" / "screw.skill").read_bytes()
     monkeypatch.setattr(sys, "stdin", io.TextIOWrapper(io.BytesIO(text)))
     assert main(["check", "-"]) == 0
-    assert capsys.readouterr().out.startswith("<stdin>: ok (4 controllers, ")
+    assert capsys.readouterr().out.startswith("<stdin>: ok (5 controllers, ")
     bad = text.replace(b"force_error(bolt_hand, x)", b"force_error(bolt_hand, q)", 1)
     monkeypatch.setattr(sys, "stdin", io.TextIOWrapper(io.BytesIO(bad)))
     assert main(["check", "-"]) == 1

@@ -18,6 +18,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
 import pytest
 from ground_truth import run_with_truth
 
@@ -148,17 +149,44 @@ def test_screw_both_spiral_stops_only_with_the_tip_in_the_mouth_under_vibration(
     assert step.success, step.cause
 
 
-def test_small_turns_reports_the_tip_out_of_the_mouth_as_its_failure() -> None:
-    """Vibration 0.1 deg, seed 4: small_turns' spiral stopped with the tip 4.2 mm off the hole
-    on the block's face and the turns walked it 7 mm off; the stage reported done (truth: free).
-    Now the spiral goes on, misses the hole (the contact too light to drop the tip into the
-    mouth) and the stage fails there (with the spiral's old guard, the end check failed it as
-    out_of_mouth)."""
-    result, truths = run_with_truth("screw", 4, {"vibration_deg": 0.1}, practice=3)
+@dataclass
+class SpiralContact:
+    """The bolt-hand's axial force (N) and tool height (m, base frame) in every cycle of one
+    practice step's spiral_search."""
+
+    practice: int
+    forces: list[float] = field(default_factory=list)
+    heights: list[float] = field(default_factory=list)
+
+    def __call__(self, cell, progress) -> None:
+        if progress.practice == self.practice and progress.phase == "spiral_search":
+            state = cell.state("bolt_hand")
+            self.forces.append(float(state.wrench[2]))
+            self.heights.append(float(state.tool_position[2]))
+
+
+@pytest.mark.parametrize("seed", [1, 4])
+def test_small_turns_spiral_follows_the_tip_into_the_mouth_under_vibration(seed) -> None:
+    """Vibration 0.1 deg: small_turns' spiral held its contact with the ZCtl learned in stages 1
+    and 2 under the vibration, whose map has the wrong sign between about +0.5 and +2 N of
+    error (seed 1 also at +3 N, an unloaded tip). The hand drew back from the underloaded
+    contact (seed 4: -0.8 N on average over the spiral, the tip only 1 mm into the chamfer on
+    its passes over the mouth, the cross force under in_hole's 2 N) or ran off upward in free
+    air (seed 1: 180 mm), and the spiral reached its radius (truth: free). small_turns holds
+    its contacts with ZSeek, the written map that is never learned: the contact stays loaded,
+    the hand follows the tip down into the mouth and the stage passes with the tip there."""
+    contact = SpiralContact(practice=2)
+    result, truths = run_with_truth("screw", seed, {"vibration_deg": 0.1}, practice=3,
+                                    watch=contact)
     assert [p.task for p in result.practice] == ["into_thread", "thread_hold", "small_turns"]
     for step, truth in zip(result.practice, truths, strict=True):
         assert step.success == truth.done, (step.task, step.cause, truth.why)
-    assert not result.practice[-1].success
+    assert result.practice[-1].success, result.practice[-1].cause
+    forces = np.array(contact.forces)
+    assert forces.mean() < -2.0, forces.mean()  # loaded (before: -0.8 and -0.2 N)
+    # the hand went down after the tip (before: 0.7 mm and 180 mm up)
+    assert contact.heights[-1] - contact.heights[0] < -1.5e-3, (contact.heights[0],
+                                                                contact.heights[-1])
 
 
 def test_small_turns_end_check_fails_a_tip_left_on_the_face(tmp_path) -> None:
@@ -166,13 +194,14 @@ def test_small_turns_end_check_fails_a_tip_left_on_the_face(tmp_path) -> None:
     the face, 2-3 mm off the hole; the check moves it across, nothing stops it, it fails as
     out_of_mouth. The stages before it, unchanged, pass it as before."""
     text = SCREW.read_text(encoding="utf-8")
-    old = "task small_turns\n    do find_hole\n"
-    assert old in text
-    short = ("task small_turns\n    move bolt_hand by x 2 mm speed 5 mm/s\n"
-             "    approach bolt_hand speed 5 mm/s\n"
-             "        until force(bolt_hand, z) < -1.8 N for 0.06 s as contact\n"
-             "    spiral_search bolt_hand radius 7 mm pitch 1 mm speed 3 mm/s force z = -3 N"
-             " using ZCtl\n        until after 1 s as cut_short\n")
+    # small_turns' own spiral (find_hole's holds its contact with ZCtl)
+    spiral = ("    spiral_search bolt_hand radius 7 mm pitch 1 mm speed 3 mm/s force z = -3 N"
+              " using ZSeek\n")
+    old = (spiral + "        until |force(bolt_hand, x)| > 2 N for 0.06 s as in_hole\n"
+           "        until |force(bolt_hand, y)| > 2 N for 0.06 s as in_hole\n"
+           "        fail after 60 s as hole_not_found\n    do turn_and_back\n")
+    assert text.count(old) == 1
+    short = spiral + "        until after 1 s as cut_short\n    do turn_and_back\n"
     path = tmp_path / "screw_short.skill"
     path.write_text(text.replace(old, short), encoding="utf-8")
     result, truths = run_with_truth(path, 0, practice=3)

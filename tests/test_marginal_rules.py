@@ -56,9 +56,10 @@ SHIPPED_DIGESTS = {
     # 0.5 s (sensor noise 0.3 N: the hole missed under the shear, seeds 4 and 7 dragged to the
     # torque limit), after the catch's lift and second search and the check across the bolt
     "hole_search.skill": "5499a27355aff21f9efe26be6959f6b65784936f64684102d706586d20945755",
-    # screw: since its notch's impulse is taken over 0.12 s, a vibration period (over 0.1 s it
-    # fired on the swing with the tip on the start flank: vibration 0.1 deg 4/8 -> 6/8 seeds)
-    "screw.skill": "faf336f0df1ace87a2f53783d0e27d33662e2413472a06fbaea09582ff69da2a",
+    # screw: since small_turns holds its contacts with ZSeek, ZCtl's written map never learned
+    # (with the ZCtl learned under vibration its spiral missed the hole: vibration 0.1 deg
+    # 6/8 -> 8/8 seeds), after the notch's impulse over 0.12 s, a vibration period
+    "screw.skill": "a5af8480a742b0953c3a8cfeb4cdb943df2a1f37ab7ae6e90a99f6ad9a03452b",
     # screw_both: since its spiral stops on the bore's cross force only, as screw.skill's (the
     # mean axial force fired on the block's face: vibration 0.1 deg seed 3, 6/8 -> 7/8 seeds)
     "screw_both.skill": "38fb97937300ac2b8a910e856e347269da350e1deeff5b721e99aac436fe66e1",
@@ -258,7 +259,7 @@ def test_export_writes_learned_marginal_vertices_as_rules(
     y[1:6] = np.array([-0.05, -0.01, 0.0, 0.01, 0.11004]) * 1e-3
     y[0], y[6] = y[1] + 0.3e-7, y[5] + 0.4e-7
     report = export_skill(parse(src.read_text(), str(src)), program, learned)
-    assert report.marginal_rules == {"ZCtl": 0, "XCtl": 2, "YCtl": 1, "RCtl": 0}
+    assert report.marginal_rules == {"ZCtl": 0, "ZSeek": 0, "XCtl": 2, "YCtl": 1, "RCtl": 0}
     assert re.search(r"\n    IF FyErr IS <hi> THEN MoveY MoveY_L\d+\n", report.text)
     text = report.text
     assert re.search(r"\n    IF FxErr IS <lo> THEN MoveX MoveX_L\d+\n", text)
