@@ -9,7 +9,8 @@ envelope of screw.skill"). screw_both's first step (its one screwing) did the sa
 took these guards, its notch's impulse over 0.12 s (docs/running.md, "screw_both's guards"),
 as screw.skill's since ("The notch's impulse over a period"); under vibration the spiral's
 in_hole on the mean axial force stopped it on the block's face.
-The last ones are small_turns' end check, the tip in the hole's mouth.
+The last ones are small_turns' end check, the tip in the hole's mouth, and a known failure of
+screw_both's screw-in after a real notch under vibration (the tip had not followed the drop).
 """
 
 from __future__ import annotations
@@ -210,3 +211,39 @@ def test_small_turns_end_check_fails_a_tip_left_on_the_face(tmp_path) -> None:
     assert [t.done for t in truths] == [True, True, False], [t.why for t in truths]
     assert "out_of_mouth" in (steps[-1].cause or ""), steps[-1].cause
     assert steps[-1].phase == "move_2"
+
+
+@dataclass
+class EngageTrace:
+    """The thread state in every cycle of the first screw_in, and the tip's depth there."""
+
+    states: list[float] = field(default_factory=list)
+    depths: list[float] = field(default_factory=list)
+
+    def __call__(self, cell, progress) -> None:
+        if progress.phase == "screw_in":
+            d = cell.diagnostics()
+            self.states.append(d["thread_state"])
+            self.depths.append(d["thread.depth"])
+
+
+@pytest.mark.xfail(strict=True, reason="known limit (docs/running.md, \"The notch's drop under a "
+                   "map learned in the search\"): BoltZ learned under the vibration does not "
+                   "follow the drop; the changes tried cost other rows")
+def test_screw_both_follows_the_notchs_drop_under_vibration() -> None:
+    """Vibration 0.1 deg, seed 1, the first step: the notch is real (the start flank drops a
+    pitch 2.3 s into notch_find), but BoltZ, learned through the spiral and the search under the
+    vibration, has turned the wrong sign (it draws the hand back from the unloaded contact), so
+    the tip has not followed the drop when the screw-in turns back across the thread start
+    (2.78 mm deep where 2.99 engages): the thread never engages and the first re-grasp drops
+    the bolt (truth: free). With the written map in the notch search the thread engages as the
+    screw-in crosses the start, within its first 0.2 s, and the step seats. Strict: a change
+    that makes this pass must drop the mark and say so in the docs."""
+    engage = EngageTrace()
+    result, (truth,) = run_with_truth("screw_both", 1, {"vibration_deg": 0.1}, practice=1,
+                                      watch=engage)
+    (step,) = result.practice
+    assert [e.label for e in step.events][:3] == ["contact", "in_hole", "notch"]
+    assert 2.0 in engage.states[:10], (engage.states[:10], engage.depths[:10])  # engaged
+    assert truth.done, truth.why
+    assert step.success, step.cause
