@@ -9,8 +9,8 @@ envelope of screw.skill"). screw_both's first step (its one screwing) did the sa
 took these guards, its notch's impulse over 0.12 s (docs/running.md, "screw_both's guards"),
 as screw.skill's since ("The notch's impulse over a period"); under vibration the spiral's
 in_hole on the mean axial force stopped it on the block's face.
-The last ones are small_turns' end check, the tip in the hole's mouth, and a known failure of
-screw_both's screw-in after a real notch under vibration (the tip had not followed the drop).
+The last ones are small_turns' end check, the tip in the hole's mouth, and screw_both's
+screw-in after a real notch under vibration (the tip had not followed the drop).
 """
 
 from __future__ import annotations
@@ -28,16 +28,20 @@ pytestmark = pytest.mark.slow  # end-to-end runs on the real cell: -m 'not slow'
 
 @dataclass
 class DepthTrace:
-    """How deep the bolt's tip is (m, larger is deeper) in every cycle of notch_find, as
-    `depth_of(diagnostics)` reads it: in screw the tip's height over the hole's mouth, in
-    screw_both (the thread's axis world y) the thread's own depth."""
+    """In every cycle of notch_find: how deep the bolt's tip is (m, larger is deeper), as
+    `depth_of(diagnostics)` reads it (in screw the tip's height over the hole's mouth, in
+    screw_both, whose thread's axis is world y, the thread's own depth), and which turn of the
+    start flank is under it (the ground truth's `thread.start_turn`)."""
 
     depth_of: Callable[[dict[str, float]], float]
     depths: list[float] = field(default_factory=list)
+    start_turns: list[float] = field(default_factory=list)
 
     def __call__(self, cell, progress) -> None:
         if progress.phase == "notch_find":
-            self.depths.append(self.depth_of(cell.diagnostics()))
+            d = cell.diagnostics()
+            self.depths.append(self.depth_of(d))
+            self.start_turns.append(d["thread.start_turn"])
 
 
 def below_mouth(d: dict[str, float]) -> float:
@@ -58,10 +62,12 @@ def assert_first_step_finds_the_real_notch(skill: str, seed: int, settings: dict
     assert step.success, step.cause
     labels = [e.label for e in step.events]
     assert labels[:3] == ["contact", "in_hole", "notch"], labels
-    # the notch fired once the tip had dropped onto the thread start: more than 0.5 mm deeper
-    # than where notch_find began (a notch drops it about 2 mm; on the flank it stays within
-    # 0.3 mm)
-    assert depth.depths[-1] - depth.depths[0] > 0.5e-3, (depth.depths[0], depth.depths[-1])
+    # the notch fired once the bolt had turned past the thread start: the start flank under the
+    # tip dropped a pitch (a notch on noise or on the swing fired with the tip still on the
+    # flank it began on); and the tip went down after it (a notch drops it about 2 mm; on the
+    # flank it stays within 0.3 mm)
+    assert depth.start_turns[-1] == depth.start_turns[0] - 1, depth.start_turns
+    assert depth.depths[-1] - depth.depths[0] > 0.3e-3, (depth.depths[0], depth.depths[-1])
 
 
 @pytest.mark.parametrize(("seed", "settings"), [
@@ -227,18 +233,14 @@ class EngageTrace:
             self.depths.append(d["thread.depth"])
 
 
-@pytest.mark.xfail(strict=True, reason="known limit (docs/running.md, \"The notch's drop under a "
-                   "map learned in the search\"): BoltZ learned under the vibration does not "
-                   "follow the drop; the changes tried cost other rows")
 def test_screw_both_follows_the_notchs_drop_under_vibration() -> None:
     """Vibration 0.1 deg, seed 1, the first step: the notch is real (the start flank drops a
-    pitch 2.3 s into notch_find), but BoltZ, learned through the spiral and the search under the
-    vibration, has turned the wrong sign (it draws the hand back from the unloaded contact), so
-    the tip has not followed the drop when the screw-in turns back across the thread start
-    (2.78 mm deep where 2.99 engages): the thread never engages and the first re-grasp drops
-    the bolt (truth: free). With the written map in the notch search the thread engages as the
-    screw-in crosses the start, within its first 0.2 s, and the step seats. Strict: a change
-    that makes this pass must drop the mark and say so in the docs."""
+    pitch 2.3 s into notch_find). With the search on BoltZ, learned through the spiral and the
+    search under the vibration, the map had turned the wrong sign and drew the hand back from
+    the unloaded contact: the screw-in turned back across the thread start with the tip 2.78 mm
+    deep where 2.99 engages, the thread never engaged and the first re-grasp dropped the bolt
+    (truth: free). On BoltZFind, the written map, the tip follows the drop and the thread
+    engages as the screw-in crosses the start, within its first 0.2 s."""
     engage = EngageTrace()
     result, (truth,) = run_with_truth("screw_both", 1, {"vibration_deg": 0.1}, practice=1,
                                       watch=engage)

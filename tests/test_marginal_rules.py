@@ -60,9 +60,10 @@ SHIPPED_DIGESTS = {
     # (with the ZCtl learned under vibration its spiral missed the hole: vibration 0.1 deg
     # 6/8 -> 8/8 seeds), after the notch's impulse over 0.12 s, a vibration period
     "screw.skill": "a5af8480a742b0953c3a8cfeb4cdb943df2a1f37ab7ae6e90a99f6ad9a03452b",
-    # screw_both: since its spiral stops on the bore's cross force only, as screw.skill's (the
-    # mean axial force fired on the block's face: vibration 0.1 deg seed 3, 6/8 -> 7/8 seeds)
-    "screw_both.skill": "38fb97937300ac2b8a910e856e347269da350e1deeff5b721e99aac436fe66e1",
+    # screw_both: since its notch search holds the contact with BoltZFind, BoltZ's written map
+    # never learned (BoltZ learned under vibration drew the hand back from the notch's drop:
+    # vibration 0.1 deg seed 1), after its spiral stopped on the bore's cross force only
+    "screw_both.skill": "a430597f2613d5445f0aae5b11c21051a7b55c04d6fe7ef707a198f3a607cbe6",
     # slot: since its search ends at a wall's push across the slot, then backs off, comes down
     # again and searches once more (seeds 9 and 21 drove the block into a wall, 3 N*m limit)
     "slot.skill": "16d2b208025b1613e21252e9a2b52b08ec2b89d312a2d0c0c7daf627b7147565",

@@ -201,6 +201,11 @@ def test_counterclockwise_on_the_start_gives_one_impulse_per_turn():
         # before each impulse the support fell away: the bolt dropped by about one pitch
         depth = r.series("depth", i0)
         assert depth.max() - depth.min() == pytest.approx(r.bolt_geom.pitch, rel=0.15)
+        # the ground truth counts the thread starts passed: one less per drop, and it steps
+        # down only at the drops (where the impulses rise)
+        start_turn = r.series("start_turn", i0)
+        assert start_turn[0] - start_turn[-1] == 3
+        assert set(np.diff(start_turn)) <= {0.0, -1.0}
     finally:
         r.close()
 

@@ -910,7 +910,8 @@ class ThreadCoupling:
         on the bolt, hole frame), friction_torque and axis_torque (N*m, the friction part and the
         whole torque about the axis on the bolt, clockwise-positive), head_force (N),
         helix_error (m, tip above its helix position; 0 unless engaged/jammed/seated),
-        tilt (rad), radial_offset (m)."""
+        tilt (rad), radial_offset (m), start_turn (which turn of the start flank is under the
+        tip: one less each time a counterclockwise turn passes the thread start, the notch)."""
         pose, f_axial, f_radial, tau_f, f_head, torque, e, theta, state = self._diag_raw
         tip = pose.tip
         return {
@@ -928,4 +929,5 @@ class ThreadCoupling:
             "helix_error": e,
             "tilt": tilt_angle(pose.q_rel),
             "radial_offset": math.hypot(tip[0], tip[1]),
+            "start_turn": float(ramp_turn(theta, self.geometry.start_angle)),
         }
