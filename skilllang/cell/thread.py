@@ -929,5 +929,7 @@ class ThreadCoupling:
             "helix_error": e,
             "tilt": tilt_angle(pose.q_rel),
             "radial_offset": math.hypot(tip[0], tip[1]),
-            "start_turn": float(ramp_turn(theta, self.geometry.start_angle)),
+            # NaN after a non-finite physics step, which the diagnostics must still report
+            "start_turn": (float(ramp_turn(theta, self.geometry.start_angle))
+                           if math.isfinite(theta) else math.nan),
         }
