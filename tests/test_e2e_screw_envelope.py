@@ -249,3 +249,35 @@ def test_screw_both_follows_the_notchs_drop_under_vibration() -> None:
     assert 2.0 in engage.states[:10], (engage.states[:10], engage.depths[:10])  # engaged
     assert truth.done, truth.why
     assert step.success, step.cause
+
+
+@dataclass
+class CheckTrace:
+    """At the first cycle of each screw_in after the first: the phase, the practice step and
+    the cell's `thread_state` (2: engaged)."""
+
+    carried: list[tuple[str, int, float]] = field(default_factory=list)
+    _last: str = ""
+
+    def __call__(self, cell, progress) -> None:
+        if progress.phase != self._last and progress.phase.startswith("screw_in_"):
+            self.carried.append((progress.phase, progress.practice,
+                                 cell.diagnostics()["thread_state"]))
+        self._last = progress.phase
+
+
+def test_screw_both_checks_the_thread_across_its_screw_ins_under_vibration() -> None:
+    """Vibration 0.1 deg, seed 21: BoltZ's map, learned in the first step under the vibration,
+    swings the axial contact (-10 to +4 N) and the hands 1 mm about their mean in the main
+    step. Its second screw-in, the bolt engaged and advancing, began a new thread check from a
+    single reading on a crest of that swing and stopped as not advancing (107 deg turned,
+    0.43 mm of 0.44 advanced; truth: engaged 1.6 turns in, held). The bolt-hand turns on from
+    the first screw-in without letting go, so its check goes on with that one's means: both
+    steps seat."""
+    trace = CheckTrace()
+    result, truths = run_with_truth("screw_both", 21, {"vibration_deg": 0.1}, watch=trace)
+    assert [s.cause for s in result.practice] == [None, None]
+    assert all(t.done for t in truths), [t.why for t in truths]
+    # the bolt was in its thread when the both-hands screw-in began, in both steps
+    assert [(phase, state) for phase, _, state in trace.carried
+            if phase == "screw_in_2"] == [("screw_in_2", 2.0)] * 2

@@ -211,6 +211,10 @@ class PracticeStep:
                                      arms=headline_arms(program, tuple(cell.arms)))
         self.result.force = {a: ForceStats() for a in cell.arms}
         self.track = {a: _ArmTrack() for a in cell.arms}
+        # the thread checks of a screw_in's hands that still held their parts at its end: the
+        # next screw_in (same pitch) goes on with them, as the hand goes on turning the part
+        self._thread_checks: dict[str, AdvanceCheck] = {}
+        self._regrasp: dict[str, _Regrasp] = {}
         self.input_sums: dict[str, np.ndarray] = {}
         self.input_counts: dict[str, int] = {}
         self.experience: dict[str, int] = {}
@@ -360,7 +364,11 @@ class PracticeStep:
                 self.recorder.log_phase(self.cell.time(), self.planned.index, index, phase.name)
             self.result.phase = phase.name
             self.result.phase_source = phase.span.where() if phase.span is not None else None
-            if self._run_phase(index, phase):
+            ended = self._run_phase(index, phase)
+            self._thread_checks = {
+                arm: rg.advance for arm, rg in self._regrasp.items()
+                if phase.kind == "screw_in" and rg.mode == "turn" and rg.advance is not None}
+            if ended:
                 return  # a terminate guard ended the task with success
         self.phase, self.phase_index = None, None
         self.result.phase, self.result.phase_source = "end", None
@@ -384,7 +392,16 @@ class PracticeStep:
                 # rotate to -146 deg re-grasped at once, turning back into the other limit)
                 tr.turn_wrist = None
         self._begin_laws(phase)
-        regrasp = {arm: _Regrasp() for arm in phase.arms}
+        # A hand that goes on turning from one screw_in into the next never let go: its thread
+        # check goes on with the same grasp segment (its 0.5 s means), where a new one would
+        # start from a single reading (at 0.1 deg of vibration the hand swings +-1 mm about its
+        # mean, and a start on a crest read an engaged bolt as not advancing, seeds 21 and 23)
+        checks = self._thread_checks if phase.kind == "screw_in" else {}
+        self._thread_checks = {}
+        pitch = phase.params.get("pitch")
+        regrasp = {arm: _Regrasp(advance=carried_check(checks.get(arm), pitch))
+                   for arm in phase.arms}
+        self._regrasp = regrasp
         jam = {arm: (deque(maxlen=max(2, round(opts.jam_window / dt))),
                      deque(maxlen=max(2, round(opts.jam_window / dt)))) for arm in phase.arms}
         covered = 0.0
@@ -815,6 +832,12 @@ def over_limit(value: float, limit: float, digits: int) -> tuple[str, str]:
         if got != bound:
             break
     return got, bound
+
+
+def carried_check(check: AdvanceCheck | None, pitch: float | None) -> AdvanceCheck | None:
+    """The thread check a screw_in takes over from the screw_in before it: the same one when
+    it checks the same pitch, else none (a new one starts with the phase's first reading)."""
+    return check if check is not None and pitch is not None and check.pitch == pitch else None
 
 
 def point_on_counterpart(arm: str, states: dict[str, ArmState]
