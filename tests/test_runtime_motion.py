@@ -9,6 +9,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+from skilllang.runtime.interpreter import carried_check
 from skilllang.runtime.motion import (
     AdvanceCheck,
     near_wrist_limit,
@@ -210,3 +211,14 @@ def test_a_regrasp_returns_to_where_it_let_go_on_the_other_hands_part() -> None:
     assert point_on_counterpart("bolt_hand", {"bolt_hand": bolt, "nut_hand": gone}) is None
     np.testing.assert_array_equal(regrasp_target(released_at, None, {"bolt_hand": bolt}),
                                   released_at)
+
+
+def test_a_screw_in_goes_on_with_the_thread_check_of_the_same_pitch_only() -> None:
+    """A hand turning on from one screw_in into the next keeps its check (its means, the turn
+    since its last verdict); a screw_in of another pitch, or none, does not take it over."""
+    check = AdvanceCheck(0.003)
+    check.update(np.zeros(3), np.array([0.0, 0.0, 1.0]), 0.0)
+    assert carried_check(check, 0.003) is check
+    assert carried_check(check, 0.002) is None
+    assert carried_check(check, None) is None
+    assert carried_check(None, 0.003) is None
