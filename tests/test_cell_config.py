@@ -19,7 +19,7 @@ from skilllang.cell.frames import (
     rot_zyx,
 )
 from skilllang.cell.scenario import PARAMS, RANGES, draw_uncertainties, scenario_params
-from skilllang.cell.sensor import WristSensor, lowpass_alpha
+from skilllang.cell.sensor import STILL_CYCLES, WristSensor, lowpass_alpha
 
 ARMS = ("bolt_hand", "nut_hand")
 
@@ -199,6 +199,38 @@ def test_sensor_delays_filters_and_tares() -> None:
     s.update(np.full(6, np.nan), 5)
     s.update(np.zeros(6), 5)
     assert np.all(np.isnan(s.reading()))  # a non-finite raw value never silently disappears
+
+
+def test_a_tare_on_still_cycles_averages_the_noise_away() -> None:
+    """Tared on one noisy reading, a sensor keeps that reading's noise as a bias on every later
+    one; `still_reading` averages the noise of the last STILL_CYCLES cycles (the load still),
+    so over many seeds the bias left is about 1/sqrt(STILL_CYCLES) of the one-reading tare's,
+    and without noise it is the reading itself, bit for bit."""
+    load = np.array([0.3, -0.2, 4.0, 0.01, 0.0, 0.002])
+    biases = {"one reading": [], "still cycles": []}
+    for seed in range(200):
+        for how, bias in biases.items():
+            s = WristSensor(alpha=lowpass_alpha(0.02, 0.01), delay=1, noise=1.5,
+                            rng=np.random.default_rng(seed))
+            s.reset(load)
+            for _ in range(15):
+                s.update(load, 5)
+            tare_on = s.filtered() if how == "one reading" else s.still_reading()
+            s.reset(tare_on)
+            s.tare()
+            after = []
+            for _ in range(400):  # the mean of the readings after: the bias the tare left
+                s.update(load, 5)
+                after.append(s.reading()[2])
+            bias.append(float(np.mean(after)))
+    one, still = (float(np.std(biases[k])) for k in ("one reading", "still cycles"))
+    assert 0.45 < one < 0.7  # 1.5 N / sqrt(5 samples), low-passed
+    assert still < one / np.sqrt(STILL_CYCLES) * 1.4
+    quiet = WristSensor(alpha=lowpass_alpha(0.02, 0.01), delay=1)
+    quiet.reset(load)
+    for i in range(15):
+        quiet.update(load * (1.0 + 0.01 * i), 5)  # still settling: no average of the load
+    assert np.array_equal(quiet.still_reading(), quiet.filtered())
 
 
 def test_sensor_gravity_model_removes_the_weight_turned_since_the_tare() -> None:

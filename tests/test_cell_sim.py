@@ -68,6 +68,21 @@ def test_a_still_grasped_bolt_reads_its_weight_before_tare_and_zero_after(
     assert cell.state(B).holding and cell.state(N).holding
 
 
+def test_the_tare_leaves_no_bias_of_one_noisy_reading(cell: PyBulletCell) -> None:
+    """At 1.5 N of sensor noise, seed 15: tared on one reading, the still bolt-hand read
+    +1.96/-0.95/-1.46 N on average in free air, enough to fire screw.skill's contact and
+    in_hole guards 10-12 mm above the block (docs/running.md, "The drops at noise 1.5 N,
+    traced"). The tare averages the noise of its last still cycles."""
+    noisy = load_scenario("default")
+    cell.reset(Scenario("noisy", noisy.task, {**noisy.params, "sensor_noise_n": 1.5}), 15)
+    readings = []
+    for _ in range(100):
+        cell.step()
+        readings.append(cell.state(B).wrench[:3])
+    bias = np.mean(readings, axis=0)
+    assert np.abs(bias).max() < 0.5, bias  # the readings' own scatter is about 0.6 N
+
+
 def test_safety_limits_and_arm_state(cell: PyBulletCell) -> None:
     cell.reset(load_scenario("default"), 1)
     assert cell.safety.max_force > 10.0 and cell.safety.max_torque > 0.5

@@ -103,11 +103,29 @@ def test_hole_search_lifts_a_hole_caught_on_the_bolts_edge_and_searches_again(se
 # guard asking both hands over -0.45 N for 0.2 s missed it; the spiral dragged the hole's rim
 # to the bolt-hand's torque limit with the ledge 11 mm down in the hole: a false failure. On the
 # bolt's top the ledge cannot go down: both z loops' corrections 2 mm down now end the search.
-def test_hole_search_takes_the_ledge_going_down_for_the_hole_under_sensor_noise() -> None:
+# Since the tare averages the noise, the force guards catch seed 4's fall too; with them taken
+# out of the last search, the drift alone must end it in the hole.
+DRIFT_GUARD = "        until impulse drift(bolt_hand, z) > 2 mm within 0.5 s"
+LAST_SEARCH_FORCE_GUARDS = (
+    "        until force(bolt_hand, z) > -0.2 N and force(nut_hand, z) > -0.2 N as hole_found\n"
+    "        until force(bolt_hand, z) > -0.45 N for 0.2 s\n"
+    "            and force(nut_hand, z) > -0.45 N for 0.2 s as hole_found\n" + DRIFT_GUARD)
+
+
+def test_hole_search_takes_the_ledge_going_down_for_the_hole_under_sensor_noise(
+        tmp_path) -> None:
     result, truths = run_with_truth("hole_search", 4, {"sensor_noise_n": 0.3})
     assert all(t.done for t in truths), [t.why for t in truths]
     assert result.success, result.cause
-    found = [e for e in result.practice[-1].events if e.label == "hole_found"]
+    text = (ROOT / "skills" / "hole_search.skill").read_text()
+    assert text.count(LAST_SEARCH_FORCE_GUARDS) == 1
+    drift_only = tmp_path / "hole_search.skill"
+    drift_only.write_text(text.replace(LAST_SEARCH_FORCE_GUARDS, DRIFT_GUARD))
+    result, (truth,) = run_with_truth(drift_only, 4, {"sensor_noise_n": 0.3}, practice=1)
+    (step,) = result.practice
+    assert truth.done, truth.why
+    assert step.success, step.cause
+    found = [e for e in step.events if e.label == "hole_found"]
     assert "impulse drift(bolt_hand, z) > 2 mm" in found[-1].message, found[-1].message
 
 
@@ -177,7 +195,9 @@ def test_slot_insertion_finds_the_slot_and_pushes_the_block_along_it(seed) -> No
 # the hands' z force on (so `in_slot` did not fire), and at 13.5 N across the slot the
 # bolt-hand reached its 3 N*m torque limit. Now the push across ends the search (at_wall), the
 # hands back off until the wall lets the block go, come down again and search from there.
-@pytest.mark.parametrize("seed", [9, 21])
+# Since the tare averages the sensor noise (0.05 N here) seed 9's spiral misses that edge and
+# drops the block straight in; seed 3's meets the wall in its place.
+@pytest.mark.parametrize("seed", [3, 21])
 def test_slot_a_block_at_the_edge_of_the_clearance_is_not_driven_into_the_wall(seed) -> None:
     result, truths = run_with_truth("slot", seed, practice=1)
     (step,) = result.practice

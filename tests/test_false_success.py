@@ -60,22 +60,40 @@ def test_a_block_straight_over_the_slot_is_not_taken_for_one_on_a_wall() -> None
     assert labels[:5] == ["in_slot", "in_slot", "free", "in_slot", "in_slot"], labels
 
 
-@pytest.mark.parametrize("setting", [{"sensor_noise_n": 2.0}, {"tracking_error_deg": 0.3}])
-def test_hole_search_does_not_find_the_hole_in_free_air(setting: dict[str, float]) -> None:
-    """hole_search took the bolt-hand's reading under -1 N for the contact: sensor noise (2 N)
-    or, while the cell switched the arms' tracking offsets on after the tare, their jolt
-    squeezing the ledge (0.3 deg) gave it in free air, 20 mm above the bolt; both hands then
-    read unloaded, "hole found", and the ledge went 5 mm down through the air, a success with
-    the ledge 15 mm over the bolt's top. The contact now needs both hands: a squeeze loads one
-    and unloads the other, and the report agrees with the cell (under the noise the spiral
-    still stops on the bolt's top, and the check going down fails the step as
-    not_over_bolt)."""
-    step, truth = only_step("hole_search", 0, **setting)
+def test_hole_search_does_not_find_the_hole_in_free_air() -> None:
+    """hole_search took the bolt-hand's reading under -1 N for the contact: while the cell
+    switched the arms' tracking offsets on after the tare, their jolt squeezing the ledge (0.3
+    deg) gave it in free air, 20 mm above the bolt; both hands then read unloaded, "hole
+    found", and the ledge went 5 mm down through the air, a success with the ledge 15 mm over
+    the bolt's top. The contact now needs both hands: a squeeze loads one and unloads the
+    other."""
+    step, truth = only_step("hole_search", 0, tracking_error_deg=0.3)
     assert step.success == truth.done, (step.cause, truth.why)
     labels = [e.label for e in step.events]
     assert "contact" in labels
     contact = step.events[labels.index("contact")].time
     assert contact > 4.0  # the move across (1.1 s), then 20 mm down at 5 mm/s
+
+
+@pytest.mark.parametrize("seed", [0, 3])
+def test_hole_search_in_free_air_fails_the_check_across_instead_of_meeting_walls(
+        seed: int) -> None:
+    """Sensor noise 2 N: both hands read under -1 N in the same cycle about once in a hundred,
+    and the contact fires in free air (seed 0 1.6 s in, seed 3 2.1 s, 20 mm over the bolt).
+    Both hands read unloaded ("hole found") and the ledge goes 5 mm down through the air.
+    The check across then met "walls": guards on either hand's force across fired on the
+    closed chain's squeeze (1-2 N in free air, the same force with opposite signs in the two
+    hands) or on the noise, and both seeds reported success once the tare averaged the noise.
+    A wall pushes the ledge back, both hands reading it with the same sign for 0.1 s; in free
+    air the first move goes its 3.5 mm and fails."""
+    step, truth = only_step("hole_search", seed, sensor_noise_n=2.0)
+    assert not truth.done, truth.why
+    assert not step.success
+    labels = [e.label for e in step.events]
+    assert labels[:2] == ["contact", "hole_found"], labels
+    assert step.events[0].time < 4.0  # in free air: the ledge is 20 mm over the bolt then
+    assert step.phase == "move_4"  # the first move across
+    assert "fail guard 'not_round_bolt' fired (travel(bolt_hand) > 3.5 mm)" in str(step.cause)
 
 
 def test_a_ledge_dragged_off_the_bolt_fails_the_check_across_it_instead_of_reading_as_on_it(

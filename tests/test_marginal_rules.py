@@ -52,10 +52,10 @@ VIRTUAL_RULES = ("    IF FzErr IS <hi> THEN MoveZ Big  # every core term of Dist
 SHIPPED_DIGESTS = {
     # grind: since its contact guard holds for 0.1 s (the start-up jolt of a closed chain)
     "grind.skill": "cddb07fdb632a722b4682dad20eba8ffeea1a44752702e3e46993c904f5a6d75",
-    # hole_search: since its last search also ends when both z loops have gone 2 mm down within
-    # 0.5 s (sensor noise 0.3 N: the hole missed under the shear, seeds 4 and 7 dragged to the
-    # torque limit), after the catch's lift and second search and the check across the bolt
-    "hole_search.skill": "5499a27355aff21f9efe26be6959f6b65784936f64684102d706586d20945755",
+    # hole_search: since its check across takes a wall for both hands' force with the same sign
+    # (at 2 N of noise it met "walls" in free air: the squeeze, the noise), after the last
+    # search's drift guard, the catch's lift and second search and the check across the bolt
+    "hole_search.skill": "b6b420a0458d66ffa4099ee75d75fee486ee6c7c2b2998974f8970d437ac189e",
     # screw: since small_turns holds its contacts with ZSeek, ZCtl's written map never learned
     # (with the ZCtl learned under vibration its spiral missed the hole: vibration 0.1 deg
     # 6/8 -> 8/8 seeds), after the notch's impulse over 0.12 s, a vibration period

@@ -162,12 +162,13 @@ class PyBulletCell:
         for _ in range(SETTLE_CYCLES):
             self.step()
         for name, arm in self._arms.items():
-            # the filter and the delay line settled on the reading: reset applies the gain,
+            # the filter and the delay line settled on the reading, its noise averaged over the
+            # last still cycles (a real tare averages too): reset applies the gain,
             # so it gets the reading without it (given the reading itself, a sensor whose gain
             # is not 1 drifted from its tare by gain * (1 - gain) times its load)
             sensor = arm.sensor
             assert sensor is not None
-            sensor.reset(sensor.filtered() / sensor.gain)
+            sensor.reset(sensor.still_reading() / sensor.gain)
             self.tare(name)
             self._rest_force[name] = self._world_force(arm)
             arm.vibration_amplitude = unc.vibration_amplitude

@@ -7,6 +7,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+STILL_CYCLES = 15  # cycles a tare averages the noise over: all of the cell's settling cycles
+
 
 def lowpass_alpha(period: float, time_constant: float) -> float:
     """Weight of the new sample in a first-order low-pass sampled every `period`."""
@@ -42,6 +44,12 @@ class WristSensor:
     load_com: np.ndarray = field(default_factory=lambda: np.zeros(3))  # m, sensor frame
     rotation: np.ndarray = field(default_factory=lambda: np.eye(3))  # world from sensor, now
     _tare_weight: np.ndarray = field(default_factory=lambda: np.zeros(6))
+    # the noise's own part of the reading (the filter and the delay are linear), and its last
+    # few values: what a tare averaged over still cycles keeps of it (`still_reading`)
+    _noise_state: np.ndarray = field(default_factory=lambda: np.zeros(6))
+    _noise_queue: deque = field(default_factory=deque)
+    _noise_reported: np.ndarray = field(default_factory=lambda: np.zeros(6))
+    _recent_noise: deque = field(default_factory=lambda: deque(maxlen=STILL_CYCLES))
 
     def reset(self, raw: np.ndarray) -> None:
         """Start with the filter settled on `raw` and the delay line full of it."""
@@ -49,6 +57,10 @@ class WristSensor:
         self._state = measured.copy()
         self._queue = deque([measured.copy() for _ in range(self.delay)])
         self._reported = measured.copy()
+        self._noise_state = np.zeros(6)
+        self._noise_queue = deque([np.zeros(6) for _ in range(self.delay)])
+        self._noise_reported = np.zeros(6)
+        self._recent_noise.clear()
 
     def update(self, raw_mean: np.ndarray, samples: int) -> None:
         """Feed one control cycle's mean raw wrench (averaged over `samples` physics steps)."""
@@ -63,6 +75,22 @@ class WristSensor:
         self._state = self._state + self.alpha * (measured - self._state)
         self._queue.append(self._state.copy())
         self._reported = self._queue.popleft()
+        if self.noise > 0.0:
+            self._noise_state = self._noise_state + self.alpha * (n - self._noise_state)
+            self._noise_queue.append(self._noise_state.copy())
+            self._noise_reported = self._noise_queue.popleft()
+            self._recent_noise.append(self._noise_reported)
+
+    def still_reading(self) -> np.ndarray:
+        """The reading before tare as the mean of the last `STILL_CYCLES` cycles' would give it
+        with the load still: the load as now, the noise averaged over those cycles. (A tare on
+        the one reading kept that reading's noise as a bias on every later one: 1.5-2 N at 1.5
+        N of noise, which fired the contact and cross-force guards in free air.) Exactly the
+        reading when there is no noise."""
+        if not self._recent_noise:
+            return self._reported.copy()
+        mean_noise = np.mean(np.array(self._recent_noise), axis=0)
+        return self._reported - self._noise_reported + mean_noise
 
     def filtered(self) -> np.ndarray:
         """The delayed, filtered reading before tare (still with gravity of gripper and part)."""
