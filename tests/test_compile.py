@@ -233,6 +233,10 @@ def test_rule_b_gamma_in_si() -> None:
         ("learn rule a", "learn rule d", r"unknown learning rule 'd'"),
         ("learn rule a rate 0.5 deg/(N*m)", "learn rule a rate 0.5 deg/(N*m) window 3",
          r"'window' applies to learning rule c only"),
+        ("window 4 sign +", "window 4 sign + bound 0.1 mm",
+         r"controller ZCtl: learning bound is below the written singleton 'Down' of 'MoveZ'"),
+        ("window 4 sign +", "window 4 sign + bound 0 mm", r"learning bound must be positive"),
+        ("window 4 sign +", "window 4 sign + bound 1 deg", r"learning bound: deg is an angle"),
         ("IF FzErr IS Zero AND Dist IS Far THEN MoveZ IS Free",
          "IF FzErr IS Pos AND Dist IS Far THEN MoveZ Stay", r"gives Stay where the rule at line"),
         ("regrasp margin 5 deg", "regrasp margin 5 kg", r"unknown unit 'kg'"),
@@ -634,3 +638,16 @@ def test_a_mean_window_must_be_a_time_in_range(window: str, message: str) -> Non
     text = BASE.replace("until |force(bolt_hand, z)| < 0.5 N as hole",
                         f"until mean force(bolt_hand, z) > -1 N within {window} as hole")
     assert one_error(text, message)
+
+
+def test_a_learning_bound_compiles_in_si_and_changes_the_hash_only_where_written():
+    """`bound Q` compiles to LearningRule.bound in SI; a skill without it keeps its hash (the
+    field is left out of the digest while None), one with it hashes differently."""
+    plain = compile_source(BASE, "t.skill")
+    assert plain.controllers["RCtl"].learning.bound is None
+    bounded = compile_source(BASE.replace("learn rule a rate 0.5 deg/(N*m)",
+                                          "learn rule a rate 0.5 deg/(N*m) bound 1 deg"),
+                             "t.skill")
+    assert bounded.controllers["RCtl"].learning.bound == pytest.approx(math.radians(1.0))
+    assert bounded.source_hash != plain.source_hash
+    assert "bound" not in str(digest(plain.controllers["RCtl"].learning))

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
-from skilllang.fuzzy import Controller, Learner, LearningRule, Partition
+from skilllang.fuzzy import Controller, Learner, LearningRule, Partition, written_bounds
 
 FORCE_KNOTS = (-10.0, -6.0, -3.0, -1.5, -0.5, 0.0, 0.5, 1.5, 3.0, 6.0, 10.0)  # finer near zero
 
@@ -392,3 +392,102 @@ def test_rule_c_taking_back_once_learns_nothing_from_the_vibration_and_still_dam
                                  rate_min=0.0002)
         rms, _ = press_practice(PressPlant(delay=2), scheduled, 50, learner_delay=1)
         assert len(rms) == 50 and max(rms[1:]) < 0.4, (osc, rms)
+
+
+# -- bounded learning -----------------------------------------------------------------------
+
+ZCTL_WRITTEN = (-0.2, -0.2, -0.1, -0.02, 0.0, 0.02, 0.1, 0.2, 0.2)  # mm, virtual terms copied
+
+
+def written_zctl() -> Controller:
+    return Controller("z", [Partition.from_knots(ZCTL_KNOTS, 3)], np.array(ZCTL_WRITTEN))
+
+
+def test_written_bounds_keep_the_magnitude_and_each_written_sign():
+    lo, hi = written_bounds(np.array(ZCTL_WRITTEN), 0.5)
+    assert lo.tolist() == [-0.5, -0.5, -0.5, -0.5, -0.5, 0.0, 0.0, 0.0, 0.0]
+    assert hi.tolist() == [0.0, 0.0, 0.0, 0.0, 0.5, 0.5, 0.5, 0.5, 0.5]
+    lo, hi = written_bounds(np.array([[0.0, -0.3], [0.1, 0.2]]), 1.0)
+    assert lo.tolist() == [-1.0, -1.0, 0.0, 0.0] and hi.tolist() == [1.0, 0.0, 1.0, 1.0]
+
+
+def test_the_bound_must_be_positive():
+    for bad in (0.0, -1.0, float("inf"), float("nan")):
+        with pytest.raises(ValueError, match="learning bound must be finite and > 0"):
+            LearningRule("a", bound=bad)
+
+
+def vibration_map(rule: LearningRule, hz: float, cycles: int = 2000) -> Controller:
+    """ZCtl's written map after learning from a +-2 N vibration no correction changes."""
+    c = written_zctl()
+    learner = Learner(c, rule)
+    for t in range(cycles):
+        e = 2.0 * float(np.sin(2.0 * np.pi * hz * t / 50.0 + 0.3))
+        c.evaluate([e])
+        learner.update([e], e)
+    return c
+
+
+def test_a_bounded_rule_c_keeps_the_slope_of_the_written_map_under_a_fast_vibration():
+    """Unbounded, rule (c) turns the written map's slope near zero the wrong way under an 8 Hz
+    vibration (docs/fuzzy.md); bounded, the vertices written either side of zero cannot cross
+    it, so the map between -1 and +1 N keeps rising, and no vertex leaves the bound."""
+    shipped = dict(kind="c", rate=0.01, rate_osc=0.02, window=2)
+    free = vibration_map(LearningRule(**shipped), 8.0)
+    assert free.evaluate([1.0]) - free.evaluate([-1.0]) < -1.0  # mm: the wrong sign
+    bounded = vibration_map(LearningRule(**shipped, bound=0.5), 8.0)
+    v = bounded.vertices
+    assert v.min() >= -0.5 and v.max() <= 0.5
+    assert np.all(v[:4] <= 0.0) and np.all(v[5:] >= 0.0)
+    assert bounded.evaluate([1.0]) - bounded.evaluate([-1.0]) >= 0.0
+
+
+def test_a_bounded_rule_does_not_steepen_past_its_bound():
+    """A slow vibration teaches (a) and (c) a steep map (the lag-one correlation of an error
+    the loop did not make); bounded, the largest correction stays the bound."""
+    for kind in ("a", "c"):
+        free = vibration_map(LearningRule(kind, rate=0.01), 2.0)
+        assert np.abs(free.vertices).max() > 1.0, kind
+        bounded = vibration_map(LearningRule(kind, rate=0.01, bound=0.5), 2.0)
+        assert 0.45 < np.abs(bounded.vertices).max() <= 0.5, kind
+        assert bounded.evaluate([2.0]) > bounded.evaluate([0.0]) > bounded.evaluate([-2.0])
+
+
+def test_the_bound_is_the_written_map_also_from_other_starting_vertices():
+    """Going on from saved vertices, the signs are still the written map's (`written=`)."""
+    c = written_zctl()
+    c.vertices = np.full(9, 0.7)  # saved vertices outside the bounds
+    learner = Learner(c, LearningRule("a", rate=0.01, bound=0.5), written=np.array(ZCTL_WRITTEN))
+    c.evaluate([1.0])
+    learner.update([1.0], 1.0)
+    learner.update([1.0], 1.0)  # the first move clips every vertex into its bounds
+    assert c.vertices.tolist() == [0.0] * 4 + [0.5] * 5
+    with pytest.raises(ValueError, match="written vertices of shape"):
+        Learner(c, LearningRule("a", bound=0.5), written=np.zeros(3))
+
+
+def test_a_bounded_rule_c_still_damps_the_two_delay_plant():
+    """The bound leaves rule (c)'s damping of a loop with more delay than the learner credits
+    alone: from the written map, on the two-delay plant (the paper's case), bounded it settles
+    too, a little higher (0.48 against 0.37 N at step 50: unbounded, the vertex at +4 N goes
+    to 0.42 mm, over the written 0.2 mm)."""
+    plant = PressPlant(delay=2)
+    out = {}
+    for bound in (False, True):
+        c = written_zctl()
+        learner = Learner(c, LearningRule("c", rate=0.01, rate_osc=0.02, window=2,
+                                          bound=0.2 if bound else None), delay=1)
+        rms = []
+        for step in range(50):
+            learner.begin_practice(step)
+            position, visible, errors = 0.0, deque([0.0] * 2, maxlen=2), []
+            for _ in range(plant.cycles):
+                e = plant.force(visible[0]) - plant.desired
+                position += c.evaluate([e])
+                learner.update([e], e)
+                visible.append(position)
+                errors.append(e)
+            rms.append(float(np.sqrt(np.mean(np.square(errors[2:])))))
+        out[bound] = rms
+    assert max(out[True][1:]) < 0.5 and max(out[False][1:]) < 0.5, out
+    assert out[False][-1] < out[True][-1] < out[False][-1] + 0.15, out

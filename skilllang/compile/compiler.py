@@ -526,6 +526,16 @@ class Compiler:
         names = declared
         motion = out_var.motion if out_var is not None else names.motions.get(out_name)
         learning = self.learning(decl.learn, motion) if decl.learn else None
+        if learning is not None and learning.bound is not None and out_var is not None:
+            over = [(k, v) for k, v in out_var.singletons.items()
+                    if v is not None and abs(v) > learning.bound * (1 + 1e-12)]
+            if over:
+                bound = next(o for o in decl.learn.options if o.key == "bound")
+                self.error(bound.span, f"{what}: learning bound is below the written "
+                           f"singleton {over[0][0]!r} of {out_name!r}",
+                           "the bound is the largest correction a learned vertex may make; "
+                           "the written map must lie within it")
+                learning = None
         # The rules are checked by name even when a variable they use has errors (its own
         # are reported where it is declared); names the compiler does not know are skipped.
         terms_of = [TermNames(names.terms[n.text], names.n_virtual.get(n.text))
@@ -683,6 +693,16 @@ class Compiler:
                     ok = False
                 else:
                     values[key] = v
+        if "bound" in opts:  # in the output's unit: the largest learned correction a cycle
+            out_dims = [out_dim for out_dim, _ in kinds]
+            v = self.si(opts["bound"].value, out_dims, "learning bound",  # type: ignore[arg-type]
+                        "the bound is a correction per cycle, in the output's unit")
+            if v is None or not v > 0:
+                if v is not None:
+                    self.error(opts["bound"].span, "learning bound must be positive")
+                ok = False
+            else:
+                values["bound"] = v
         if "rate" not in opts:
             self.error(clause.span, "the learn clause needs a rate",
                        "e.g. 'rate 0.01 mm/N'" if not rotate else "e.g. 'rate 0.01 deg/(N*m)'")
@@ -718,7 +738,8 @@ class Compiler:
                                 halve_every=ints.get("halve_every"),
                                 gamma=values.get("gamma", 0.0),
                                 rate_osc=values.get("oscillation"),
-                                window=ints.get("window", 2), sign=sign)
+                                window=ints.get("window", 2), sign=sign,
+                                bound=values.get("bound"))
         except ValueError as err:
             self.error(clause.span, str(err))
             return None

@@ -14,7 +14,7 @@ from skilllang.fuzzy import Controller
 IGNORED = frozenset({"span", "unit_span", "source_path", "source_hash", "via", "warnings"})
 # Left out while empty, so that a skill written before they existed keeps its hash (and the
 # vertex files saved from it stay loadable).
-OMITTED_WHEN_EMPTY = frozenset({"also", "marginal_rules", "settle"})
+OMITTED_WHEN_EMPTY = frozenset({"also", "marginal_rules", "settle", "bound"})
 
 
 def digest(value: object) -> object:

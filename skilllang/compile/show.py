@@ -61,6 +61,8 @@ def describe_learning(r: LearningRule, unit: str, rotate: bool) -> str:
         parts.append(f"oscillation rate {num(osc / oscale)} {per}")
         parts.append(f"window {r.window}")
     parts.append(f"sign {'+' if r.sign > 0 else '-'}")
+    if r.bound is not None:
+        parts.append(f"bound {num(r.bound / oscale)} {unit}")
     return ", ".join(parts)
 
 

@@ -1,7 +1,7 @@
 """skilllang.fuzzy: B-spline fuzzy controllers, learning rules and vertex files (numpy only)."""
 
 from skilllang.fuzzy.controller import Controller, Firing, expand_marginal, vertices_from_rules
-from skilllang.fuzzy.learning import Learner, LearningRule
+from skilllang.fuzzy.learning import Learner, LearningRule, written_bounds
 from skilllang.fuzzy.partition import Partition
 from skilllang.fuzzy.store import (
     VertexFile,
@@ -24,4 +24,5 @@ __all__ = [
     "load_vertices",
     "save_vertices",
     "vertices_from_rules",
+    "written_bounds",
 ]

@@ -9,6 +9,11 @@ because the correction made then caused the force measured now:
     (c) dd_i = sign * eps * e(t) * N_i(x(t - delay))                  if e(t) * e(t-1) >= 0
         dd_i = -sign * eps_O * sum_{tau=1..T} e(t - tau) * N_i(x(t - tau - delay))  otherwise
 
+With a `bound` B every learned vertex stays within [-B, B] and on the side of zero its written
+value is on (`written_bounds`): the rules cannot tell a force error the loop caused from one an
+outside vibration made, and under one they steepened a map to 1.7 mm a cycle or turned its
+slope near zero the wrong way (docs/fuzzy.md, "Bounded learning").
+
 Rule (b)'s cubic drift term always pulls the drift z back towards zero. Rule (c) reads a sign
 change of the error as an oscillation: the last T cycles' plain steps overshot, so they are
 taken back, each at its own firing, at the larger rate eps_O (> eps), and the current error
@@ -41,7 +46,8 @@ class LearningRule:
     every `halve_every` practice steps (counted from 0), never below `rate_min`. rate_osc is
     eps_O of rule (c) (default: 2 eps, "a bigger learning rate"); it follows the same schedule.
     window is T of rule (c), how many past cycles' plain steps a sign change takes back.
-    gamma weighs rule (b)'s cubic drift term.
+    gamma weighs rule (b)'s cubic drift term. bound (output units, or None) keeps every learned
+    vertex within [-bound, bound] and on its written value's side of zero (`written_bounds`).
     """
 
     kind: RuleKind = "a"
@@ -52,6 +58,7 @@ class LearningRule:
     rate_osc: float | None = None
     window: int = 2
     sign: float = +1.0
+    bound: float | None = None
 
     def __post_init__(self) -> None:
         if self.kind not in ("a", "b", "c"):
@@ -68,6 +75,8 @@ class LearningRule:
             raise ValueError(f"rule (c) window must be >= 0 cycles, got {self.window}")
         if not (np.isfinite(self.gamma) and self.gamma >= 0.0):
             raise ValueError(f"anti-drift gamma must be finite and >= 0, got {self.gamma}")
+        if self.bound is not None and not (np.isfinite(self.bound) and self.bound > 0.0):
+            raise ValueError(f"learning bound must be finite and > 0, got {self.bound}")
         if self.sign not in (1.0, -1.0):
             raise ValueError(f"learning sign must be +1 or -1, got {self.sign}")
 
@@ -89,19 +98,47 @@ class LearningRule:
         return max(base * self.schedule_factor(practice_step), self.rate_min)
 
 
+def written_bounds(written: np.ndarray, bound: float) -> tuple[np.ndarray, np.ndarray]:
+    """Flat per-vertex bounds (lo, hi) for a learned map: within [-bound, bound], and a vertex
+    written positive stays >= 0, one written negative <= 0 (vertices written 0 take either).
+
+    The magnitude is the author's largest correction a cycle, as an input is clipped to its
+    universe: an error the loop did not cause (an outside vibration's, correlated from one
+    cycle to the next) teaches rule (a)'s step a steeper map whatever the map already is, with
+    nothing to stop it. The sign: a correction of the opposite sign pushes the force further
+    from its set-point, which no error the loop itself caused can teach (the rule's sign
+    right); rule (c) reading a vibration's sign changes as overshoot can.
+    """
+    w = np.asarray(written, dtype=float)
+    lo = np.where(w > 0.0, 0.0, -bound).reshape(-1)
+    hi = np.where(w < 0.0, 0.0, bound).reshape(-1)
+    return lo, hi
+
+
 class Learner:
     """Applies a LearningRule to one controller, cycle by cycle, within practice steps.
 
     A ring buffer holds the firings of the last `delay` inputs, so `update` at cycle t moves
     the vertices fired by x(t - delay); rule (c) keeps T more firings and the last T errors, so
     that a sign change can take back the last T updates. The controller's vertices are changed
-    in place; the next evaluation uses them.
+    in place; the next evaluation uses them. With `rule.bound` the vertices are kept within
+    `written_bounds(written, rule.bound)` after every move (`written`: the map the skill wrote, by
+    default the controller's vertices now; a run going on from saved vertices passes the
+    written ones).
     """
 
-    def __init__(self, controller: Controller, rule: LearningRule, delay: int = 1) -> None:
+    def __init__(self, controller: Controller, rule: LearningRule, delay: int = 1,
+                 written: np.ndarray | None = None) -> None:
         if delay < 1:
             raise ValueError(f"learning delay must be >= 1 cycle, got {delay}")
         self.controller = controller
+        self._bounds: tuple[np.ndarray, np.ndarray] | None = None
+        if rule.bound is not None:
+            w = controller.vertices if written is None else np.asarray(written, dtype=float)
+            if w.shape != controller.shape:
+                raise ValueError(f"written vertices of shape {w.shape}, controller "
+                                 f"{controller.name!r} has {controller.shape}")
+            self._bounds = written_bounds(w, rule.bound)
         self.rule = rule
         self.delay = int(delay)
         self._history = rule.window if rule.kind == "c" else 0  # firings kept for take-backs
@@ -176,6 +213,8 @@ class Learner:
                     self.controller.flat_vertices[old.index] += applied * old.weight
                 else:  # an Active block: its weights are built only now, scaled on the way
                     self.controller.add_to_block(old, applied)
+            if self._bounds is not None:
+                self._clip()
         self._errors.append(e)
         # the cheap Active (memoised by the evaluation of x_now) stands in for its Firing
         buffered.append(firing if firing is not None else self.controller.active(x_now))
@@ -192,6 +231,12 @@ class Learner:
                 break
             if errors[-tau] != 0.0:
                 self._move(buffered[-back], gain * errors[-tau])
+
+    def _clip(self) -> None:
+        """Keep every vertex within its bounds (rule.bound, the written signs), in place."""
+        lo, hi = self._bounds  # type: ignore[misc]
+        flat = self.controller.flat_vertices
+        np.clip(flat, lo, hi, out=flat)
 
     def _move(self, fired: Firing | Active, step: float) -> None:
         """d_i += step * N_i over one buffered firing."""

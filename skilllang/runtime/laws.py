@@ -49,7 +49,10 @@ class FuzzyLaw:
     @classmethod
     def from_spec(cls, spec: ControllerSpec, vertices: np.ndarray | None = None) -> FuzzyLaw:
         c = copy_controller(spec.controller, vertices)
-        learner = Learner(c, spec.learning, delay=1) if spec.learning is not None else None
+        # a bounded rule is bounded by the map the skill wrote, also when going on from saved
+        # vertices (spec.controller holds the written ones)
+        learner = (Learner(c, spec.learning, delay=1, written=spec.controller.vertices)
+                   if spec.learning is not None else None)
         return cls(spec, c, learner)
 
     def correction(self, x: np.ndarray, error: float) -> float:

@@ -143,7 +143,8 @@ class Rule:
     span: Span
 
 
-LearnKey = Literal["rate", "halve_every", "min", "gamma", "oscillation", "window", "sign"]
+LearnKey = Literal["rate", "halve_every", "min", "gamma", "oscillation", "window", "sign",
+                   "bound"]
 
 
 @dataclass(frozen=True)

@@ -107,6 +107,7 @@ def learn_option(o: ast.LearnOption) -> str:
         "oscillation": f"oscillation rate {text}",
         "window": f"window {text}",
         "sign": f"sign {text}",
+        "bound": f"bound {text}",
     }[o.key]
 
 

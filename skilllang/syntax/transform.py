@@ -141,6 +141,9 @@ class ToAst(Transformer):
     def sign_opt(self, meta, tok):
         return self._learn("sign", meta, str(tok))
 
+    def bound_opt(self, meta, q):
+        return self._learn("bound", meta, q)
+
     def learn_clause(self, meta, kind, *options):
         return ast.LearnClause(ident(kind), tuple(options), span_of(meta))
 
