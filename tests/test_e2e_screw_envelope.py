@@ -281,3 +281,19 @@ def test_screw_both_checks_the_thread_across_its_screw_ins_under_vibration() -> 
     # the bolt was in its thread when the both-hands screw-in began, in both steps
     assert [(phase, state) for phase, _, state in trace.carried
             if phase == "screw_in_2"] == [("screw_in_2", 2.0)] * 2
+
+
+def test_screw_both_keeps_boltz_within_its_learning_bound_under_vibration() -> None:
+    """Vibration 0.1 deg, seed 23: unbounded, rule (c) credited the vibration to BoltZ's
+    corrections and steepened its map to -1.69/-0.32/+1.46 mm near zero after the first step
+    (written -0.02/0/+0.02), with its +4 N vertex at -0.53 mm, and the main step's z RMS was
+    2.99 N. With `bound 0.5 mm` every vertex stays within 0.5 mm and on its written side of
+    zero (docs/fuzzy.md, "Bounded learning"), both steps seat, and the z RMS is 2.51 N."""
+    result, truths = run_with_truth("screw_both", 23, {"vibration_deg": 0.1})
+    assert [s.cause for s in result.practice] == [None, None]
+    assert all(t.done for t in truths), [t.why for t in truths]
+    v = result.completed_vertices["BoltZ"]
+    assert np.abs(v).max() <= 0.5e-3 + 1e-12
+    assert np.all(v[:4] <= 0.0) and np.all(v[5:] >= 0.0)
+    assert v[5] - v[3] > 0.0  # rising through zero
+    assert result.practice[-1].pooled().rms()["z"] < 2.75  # the main step, as `sweep` gives it
