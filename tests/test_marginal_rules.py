@@ -58,13 +58,12 @@ SHIPPED_DIGESTS = {
     "hole_search.skill": "b6b420a0458d66ffa4099ee75d75fee486ee6c7c2b2998974f8970d437ac189e",
     # screw: since small_turns holds its contacts with ZSeek, ZCtl's written map never learned
     # (with the ZCtl learned under vibration its spiral missed the hole: vibration 0.1 deg
-    # 6/8 -> 8/8 seeds), after the notch's impulse over 0.12 s, a vibration period, and ZCtl's
-    # learning bound 0.5 mm (was a5af8480...: the old skill still hashes so, tested below)
-    "screw.skill": "cabedb543bb6c816f85df239b62aafacf554ac25c40011921aaf91a8446d5939",
+    # 6/8 -> 8/8 seeds), after the notch's impulse over 0.12 s, a vibration period
+    "screw.skill": "a5af8480a742b0953c3a8cfeb4cdb943df2a1f37ab7ae6e90a99f6ad9a03452b",
     # screw_both: since its notch search holds the contact with BoltZFind, BoltZ's written map
     # never learned (BoltZ learned under vibration drew the hand back from the notch's drop:
     # vibration 0.1 deg seed 1), after its spiral stopped on the bore's cross force only, and
-    # BoltZ's learning bound 0.5 mm (was a430597f...)
+    # BoltZ's learning bound 0.5 mm (was a430597f...: the old skill still hashes so, tested below)
     "screw_both.skill": "64dfa123e3e9dc858ff5c38d95df93c46cfd75c5a3c7668ae264abf4e419d070",
     # slot: since its search ends at a wall's push across the slot, then backs off, comes down
     # again and searches once more (seeds 9 and 21 drove the block into a wall, 3 N*m limit)
@@ -298,13 +297,11 @@ def test_export_round_trip_with_two_virtual_terms_per_side() -> None:
     assert format_skill(parse(report.text, "e.skill")) == report.text
 
 
-def test_the_learning_bound_is_all_that_changed_the_screwing_skills_digests() -> None:
-    """Without their `bound 0.5 mm` the two screwing skills hash as before it existed: the
-    compiler leaves an unset bound out of the digest, so vertex files of other skills load."""
-    for name, old in (("screw.skill",
-                       "a5af8480a742b0953c3a8cfeb4cdb943df2a1f37ab7ae6e90a99f6ad9a03452b"),
-                      ("screw_both.skill",
-                       "a430597f2613d5445f0aae5b11c21051a7b55c04d6fe7ef707a198f3a607cbe6")):
+def test_the_learning_bound_is_all_that_changed_screw_boths_digest() -> None:
+    """Without its `bound 0.5 mm` screw_both hashes as before the bound existed: the compiler
+    leaves an unset bound out of the digest, so vertex files of the other skills load."""
+    for name, old in (("screw_both.skill",
+                       "a430597f2613d5445f0aae5b11c21051a7b55c04d6fe7ef707a198f3a607cbe6"),):
         text = (REPO / "skills" / name).read_text()
         assert text.count(" bound 0.5 mm") == 1
         assert compile_source(text.replace(" bound 0.5 mm", ""), name).source_hash == old
