@@ -38,6 +38,28 @@ def test_default_description_is_the_papers_cell() -> None:
     assert d.urdf.is_file()
 
 
+def test_a_toml_mistake_is_given_as_file_line_col_with_the_line_and_a_caret(
+        tmp_path: Path) -> None:
+    """As a skill file's mistakes are: tomllib hid the position inside its message ("... (at
+    line 2, column 15)"), after the path, where an editor does not find it."""
+    bad = tmp_path / "noisy.toml"
+    bad.write_text('name = "noisy"\n[params\nsensor_noise_n = 1\n')
+    with pytest.raises(CellConfigError) as caught:
+        load_scenario(str(bad))
+    assert str(caught.value).split("\n") == [
+        f"{bad}:2:8: not valid TOML: Expected ']' at the end of a table declaration",
+        "    [params",
+        "           ^"]
+    cell = tmp_path / "cell.toml"
+    cell.write_text("[cell]\ncontrol_period = \n")
+    with pytest.raises(CellConfigError, match=rf"^{cell}:2:18: not valid TOML: Invalid value\n"):
+        load_description(cell)
+    # no position (the end of the document): the path and the message as tomllib gives it
+    bad.write_text('name = "noisy')
+    with pytest.raises(CellConfigError, match=r": not valid TOML: Unterminated string \(at end"):
+        load_scenario(str(bad))
+
+
 def test_bad_description_files_give_clear_errors(tmp_path: Path) -> None:
     bad = tmp_path / "cell.toml"
     bad.write_text("[cell\n")

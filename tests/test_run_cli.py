@@ -653,7 +653,7 @@ def test_a_file_named_like_the_skills_scenario_in_the_current_directory_is_not_r
     # an explicit --scenario may still name a file, whatever its name
     assert main(["run", str(skill), "--scenario", "default",
                  "--record", str(tmp_path / "t.rrd")]) == 2
-    assert "default: not valid TOML" in capsys.readouterr().err
+    assert "default:1:4: not valid TOML" in capsys.readouterr().err
 
 
 def test_save_of_a_skill_without_controllers_writes_an_empty_vertex_file(tmp_path,

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -11,6 +12,26 @@ from skilllang.cell.api import SafetyLimits
 
 class CellConfigError(ValueError):
     """A cell description or scenario file that cannot be used (message says why and where)."""
+
+
+# tomllib (Python 3.11) gives a mistake's position only inside its message
+_TOML_POSITION = re.compile(r"(?P<message>.*) \(at line (?P<line>\d+), column (?P<column>\d+)\)",
+                            re.DOTALL)
+
+
+def toml_error(path: Path, text: str, exc: tomllib.TOMLDecodeError) -> CellConfigError:
+    """`path:line:col: not valid TOML: message`, then the line and a caret under the column, as
+    a skill file's mistakes read (with no position, as at the end of the document: `path: ...`)."""
+    found = _TOML_POSITION.fullmatch(str(exc))
+    if found is None:
+        return CellConfigError(f"{path}: not valid TOML: {exc}")
+    line, column = int(found["line"]), int(found["column"])
+    out = f"{path}:{line}:{column}: not valid TOML: {found['message']}"
+    lines = text.split("\n")
+    if 1 <= line <= len(lines):
+        shown = "".join(c if c.isprintable() else " " for c in lines[line - 1])
+        out += f"\n    {shown}\n    {' ' * (column - 1)}^"
+    return CellConfigError(out)
 
 
 def data_dir() -> Path:
@@ -77,11 +98,13 @@ def load_description(path: Path | None = None) -> CellDescription:
     """Read a cell description TOML (default: robots/cell.toml) into a CellDescription."""
     path = Path(path) if path is not None else data_dir() / "cell.toml"
     try:
-        raw = tomllib.loads(path.read_text())
+        text = path.read_text()
     except FileNotFoundError as exc:
         raise CellConfigError(f"cell description not found: {path}") from exc
+    try:
+        raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise CellConfigError(f"{path}: not valid TOML: {exc}") from exc
+        raise toml_error(path, text, exc) from exc
     w = str(path)
     cell, sensor = _get(raw, "cell", w), _get(raw, "sensor", w)
     safety, control, arms = _get(raw, "safety", w), _get(raw, "control", w), _get(raw, "arms", w)

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from skilllang.cell.api import Scenario
-from skilllang.cell.description import CellConfigError, data_dir
+from skilllang.cell.description import CellConfigError, data_dir, toml_error
 
 TASKS: tuple[str, ...] = ("screw", "screw_both", "transport", "grind", "hole_search", "slot")
 
@@ -231,11 +231,13 @@ def scenario_names() -> list[str]:
 def _from_toml(path: Path) -> Scenario:
     try:
         # utf-8-sig: a byte-order mark (Windows editors) is dropped, as skill files drop it
-        raw = tomllib.loads(path.read_text(encoding="utf-8-sig"))
-    except tomllib.TOMLDecodeError as exc:
-        raise CellConfigError(f"{path}: not valid TOML: {exc}") from exc
+        text = path.read_text(encoding="utf-8-sig")
     except UnicodeDecodeError as exc:
         raise CellConfigError(f"{path}: not a text file (not UTF-8 at byte {exc.start})") from exc
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise toml_error(path, text, exc) from exc
     unknown = sorted(set(raw) - {"name", "task", "params"})
     if unknown:  # e.g. a misspelt [param] table would otherwise be ignored silently
         raise CellConfigError(f"{path}: unknown key {unknown[0]!r}; a scenario has name, task "
