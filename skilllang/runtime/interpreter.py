@@ -397,7 +397,6 @@ class PracticeStep:
         # start from a single reading (at 0.1 deg of vibration the hand swings +-1 mm about its
         # mean, and a start on a crest read an engaged bolt as not advancing, seeds 21 and 23)
         checks = self._thread_checks if phase.kind == "screw_in" else {}
-        self._thread_checks = {}
         pitch = phase.params.get("pitch")
         regrasp = {arm: _Regrasp(advance=carried_check(checks.get(arm), pitch))
                    for arm in phase.arms}
