@@ -128,11 +128,14 @@ def _grind_truth(trace: StepTrace) -> Truth:
         return Truth(False, "never reached the grinding move")
     f = force[in_move][25:]  # the contact settles in the first 0.5 s
     y = np.array(trace.ledge_y)[in_move]
-    touching = f > 0.5
     ground = abs(y[-1] - y[0]) * 1e3
-    ok = f.size > 0 and touching.mean() >= 0.95 and ground > 115.0
+    if f.size == 0:  # the move ended within its first 0.5 s
+        return Truth(False, f"the move ended after {in_move.sum()} cycles, {ground:.0f} of "
+                            f"120 mm")
+    touching = f > 0.5
+    ok = touching.mean() >= 0.95 and ground > 115.0
     return Truth(ok, f"ledge on the bar in {100 * touching.mean():.0f}% of the move's cycles, "
-                     f"{ground:.0f} of 120 mm, true force mean {f.mean() if f.size else 0:.2f} N")
+                     f"{ground:.0f} of 120 mm, true force mean {f.mean():.2f} N")
 
 
 def _hole_truth(trace: StepTrace, d: dict[str, float]) -> Truth:

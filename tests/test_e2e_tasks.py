@@ -339,8 +339,10 @@ def grind_contact_force(rrd: Path, step: int) -> np.ndarray:
 def test_grind_holds_minus_5_newton_after_learning(tmp_path) -> None:
     """-5 N +- 1 N after the curriculum (seeds 0-7 of the shipped scenario all do). The skill's
     map starts close (the same main task run without learning already holds -4.99 to -5.01 N):
-    what learning adds is that the steady offset goes. Seed 3 has the largest of seeds 0-7
-    (-5.014 N); seed 0's is under 0.001 N, which leaves nothing to remove."""
+    what learning adds is that the force stays closer to -5 N. Rule (c) learns from the errors
+    that persist, not from each noisy cycle: on seed 3 it takes the RMS deviation from -5 N
+    from 0.068 to 0.063 N and the mean's offset from 0.044 to 0.030 N (rule (a) took the offset
+    to 0.002 N but the deviation up to 0.087 N, steepening the map near zero)."""
     rrd = tmp_path / "grind.rrd"
     result = run_skill("grind", None, rrd=rrd, seed=3)
     assert result.success, result.cause
@@ -353,8 +355,25 @@ def test_grind_holds_minus_5_newton_after_learning(tmp_path) -> None:
     frozen = run_skill("grind", 1, rrd=frozen_rrd, learn=False, main_only=True, seed=3)
     assert frozen.success, frozen.cause
     untaught = grind_contact_force(frozen_rrd, 0)
-    print(f"the same without learning: mean {untaught.mean():.3f} N")
-    assert abs(total.mean() + 5.0) < 0.3 * abs(untaught.mean() + 5.0)
+    deviation = float(np.sqrt(np.mean((total + 5.0) ** 2)))
+    untaught_deviation = float(np.sqrt(np.mean((untaught + 5.0) ** 2)))
+    print(f"the same without learning: mean {untaught.mean():.3f} N; RMS deviation from -5 N "
+          f"{deviation:.4f} learned, {untaught_deviation:.4f} without")
+    assert deviation < untaught_deviation
+    assert abs(total.mean() + 5.0) < abs(untaught.mean() + 5.0)
+
+
+def test_grind_keeps_its_map_and_the_contact_under_sensor_noise() -> None:
+    """At 0.5 N of sensor noise (the scenario has 0.05 N) every step grinds the whole 120 mm with
+    the ledge on the bar (the cell's contact, every cycle). With rule (a) the noise's own
+    correlation from cycle to cycle steepened the z maps near zero step after step (BoltZ's
+    vertices at -0.5/+0.5 N: -0.02/+0.02 mm written, -0.18/+0.16 mm learned at 1 N) until the
+    ledge chattered and a reading over 0 N ended the move as a lost contact: seeds 0-3 failed
+    from 0.3 N on (this seed in step 1 at 0.5 N)."""
+    result, truths = run_with_truth("grind", 0, {"sensor_noise_n": 0.5})
+    assert result.success, result.cause
+    assert len(result.practice) == 5
+    assert all(t.done for t in truths), [t.why for t in truths]
 
 
 def test_compare_against_a_pid_baseline_tuned_within_its_trial_budget(capsys) -> None:

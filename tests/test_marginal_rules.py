@@ -50,8 +50,10 @@ VIRTUAL_RULES = ("    IF FzErr IS <hi> THEN MoveZ Big  # every core term of Dist
 # computed with that code too): vertex files saved from these skills carry them, so a
 # change of the compiler must never change them.
 SHIPPED_DIGESTS = {
-    # grind: since its contact guard holds for 0.1 s (the start-up jolt of a closed chain)
-    "grind.skill": "cddb07fdb632a722b4682dad20eba8ffeea1a44752702e3e46993c904f5a6d75",
+    # grind: since its z loops learn by rule c and its lost contact is a mean over 0.1 s (under
+    # 0.3 N of noise rule a steepened the maps until the ledge chattered), after its contact
+    # guard's hold of 0.1 s (the start-up jolt of a closed chain)
+    "grind.skill": "41ca21cf6ea104a7df6d9161037d2fad31cb76e3e8e71e8731cc252ca2acf88d",
     # hole_search: since its check across takes a wall for both hands' force with the same sign
     # (at 2 N of noise it met "walls" in free air: the squeeze, the noise), after the last
     # search's drift guard, the catch's lift and second search and the check across the bolt
