@@ -107,9 +107,14 @@ def test_hole_search_lifts_a_hole_caught_on_the_bolts_edge_and_searches_again(se
 # out of the last search, the drift alone must end it in the hole.
 DRIFT_GUARD = "        until impulse drift(bolt_hand, z) > 2 mm within 0.5 s"
 LAST_SEARCH_FORCE_GUARDS = (
-    "        until force(bolt_hand, z) > -0.2 N and force(nut_hand, z) > -0.2 N as hole_found\n"
-    "        until force(bolt_hand, z) > -0.45 N for 0.2 s\n"
-    "            and force(nut_hand, z) > -0.45 N for 0.2 s as hole_found\n" + DRIFT_GUARD)
+    "        until force(bolt_hand, z) > -0.2 N and force(nut_hand, z) > -0.2 N\n"
+    "            and time < 0.01 s as hole_found\n"
+    "        until force(bolt_hand, z) > -0.2 N and force(nut_hand, z) > -0.2 N\n"
+    "            and mean force(bolt_hand, z) > -0.4 N within 0.06 s\n"
+    "            and mean force(nut_hand, z) > -0.4 N within 0.06 s as hole_found\n"
+    "        until mean force(bolt_hand, z) > -0.45 N within 0.2 s\n"
+    "            and mean force(nut_hand, z) > -0.45 N within 0.2 s as hole_found\n"
+    + DRIFT_GUARD)
 
 
 def test_hole_search_takes_the_ledge_going_down_for_the_hole_under_sensor_noise(
@@ -127,6 +132,24 @@ def test_hole_search_takes_the_ledge_going_down_for_the_hole_under_sensor_noise(
     assert step.success, step.cause
     found = [e for e in step.events if e.label == "hole_found"]
     assert "impulse drift(bolt_hand, z) > 2 mm" in found[-1].message, found[-1].message
+
+
+# Sensor noise 1 N, seed 5: the ledge comes down with the hole's corner over the bolt's edge.
+# The contact bounced and the corner slid down that edge, both hands nearly unloaded for a few
+# cycles, and one noisy cycle of both over -0.2 N ended the first search 0.08 s after the
+# contact ("hole found"), the second search 0.12 s in the same way: the check going down met
+# the bolt's top (`not_over_bolt`, the hole 2.1/2.1 mm off). Asking the mean of the last 0.06 s
+# as well, the search goes on as without noise: caught on the edge, lifted, and the second
+# search finds the hole.
+def test_hole_search_does_not_take_the_contacts_bounce_for_the_hole_under_sensor_noise(
+        ) -> None:
+    result, (truth,) = run_with_truth("hole_search", 5, {"sensor_noise_n": 1.0}, practice=1)
+    (step,) = result.practice
+    assert truth.done, truth.why
+    assert step.success, step.cause
+    labels = [e.label for e in step.events]
+    assert labels[:3] == ["contact", "caught", "free"], labels
+    assert step.events[1].time - step.events[0].time > 0.2  # not the bounce
 
 
 def slot_start(seed: int) -> dict[str, float]:

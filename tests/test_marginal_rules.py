@@ -52,10 +52,12 @@ VIRTUAL_RULES = ("    IF FzErr IS <hi> THEN MoveZ Big  # every core term of Dist
 SHIPPED_DIGESTS = {
     # grind: since its contact guard holds for 0.1 s (the start-up jolt of a closed chain)
     "grind.skill": "cddb07fdb632a722b4682dad20eba8ffeea1a44752702e3e46993c904f5a6d75",
-    # hole_search: since its check across takes a wall for both hands' force with the same sign
-    # (at 2 N of noise it met "walls" in free air: the squeeze, the noise), after the last
-    # search's drift guard, the catch's lift and second search and the check across the bolt
-    "hole_search.skill": "b6b420a0458d66ffa4099ee75d75fee486ee6c7c2b2998974f8970d437ac189e",
+    # hole_search: since its contact and hole-found guards ask the mean of the last cycles too
+    # and its check going down both hands (sensor noise 1.5 N: 5/16 -> 16/16 seeds, the searches
+    # had found the hole in a contact's bounce on the bolt's top), after the check across on
+    # both hands' force with the same sign, the last search's drift guard, the catch's lift and
+    # second search and the check across the bolt (was b6b420a0...)
+    "hole_search.skill": "5b14563162fccfa201c7e7520b299a1323cbfd3d533d9db428676132d8d186fa",
     # screw: since small_turns holds its contacts with ZSeek, ZCtl's written map never learned
     # (with the ZCtl learned under vibration its spiral missed the hole: vibration 0.1 deg
     # 6/8 -> 8/8 seeds), after the notch's impulse over 0.12 s, a vibration period
