@@ -79,7 +79,9 @@ def test_hole_search_does_not_find_the_hole_in_free_air() -> None:
 def test_hole_search_in_free_air_fails_the_check_across_instead_of_meeting_walls(
         seed: int) -> None:
     """Sensor noise 2 N: both hands read under -1 N in the same cycle about once in a hundred,
-    and the contact fires in free air (seed 0 1.6 s in, seed 3 2.1 s, 20 mm over the bolt).
+    and the contact fires in free air (seed 0 1.6 s in, seed 3 2.1 s, 20 mm over the bolt;
+    since it asks the last 3 cycles' mean under -0.6 N as well, about once in 450: 2.7 s and
+    2.2 s).
     Both hands read unloaded ("hole found") and the ledge goes 5 mm down through the air.
     The check across then met "walls": guards on either hand's force across fired on the
     closed chain's squeeze (1-2 N in free air, the same force with opposite signs in the two
