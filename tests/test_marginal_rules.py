@@ -60,10 +60,11 @@ SHIPPED_DIGESTS = {
     # both hands' force with the same sign, the last search's drift guard, the catch's lift and
     # second search and the check across the bolt (was b6b420a0...)
     "hole_search.skill": "5b14563162fccfa201c7e7520b299a1323cbfd3d533d9db428676132d8d186fa",
-    # screw: since small_turns holds its contacts with ZSeek, ZCtl's written map never learned
+    # screw: since its spirals reach 10 mm (a 4.5 mm grasp offset: 6/8 -> 8/8 seeds), after
+    # small_turns holding its contacts with ZSeek, ZCtl's written map never learned
     # (with the ZCtl learned under vibration its spiral missed the hole: vibration 0.1 deg
     # 6/8 -> 8/8 seeds), after the notch's impulse over 0.12 s, a vibration period
-    "screw.skill": "a5af8480a742b0953c3a8cfeb4cdb943df2a1f37ab7ae6e90a99f6ad9a03452b",
+    "screw.skill": "cc1d9f6da326ba6a1093556e525dadc1bd033a516c7985f77bfcf29590279bec",
     # screw_both: since its notch search holds the contact with BoltZFind, BoltZ's written map
     # never learned (BoltZ learned under vibration drew the hand back from the notch's drop:
     # vibration 0.1 deg seed 1), after its spiral stopped on the bore's cross force only, and
