@@ -171,9 +171,10 @@ def test_slot_insertion_finds_the_slot_and_pushes_the_block_along_it(seed) -> No
         # the draw moved the slot sideways by more than its clearance: no straight way in
         assert abs(truth["scene.slot_y"]) > 0.5e-3
         # no wall jammed against, from the first contact on (before it, until the tracking
-        # offsets were in place at reset, their step squeezed the ledge to 2.8 N on seed 3)
+        # offsets were in place at reset, their step squeezed the ledge to 2.8 N on seed 3;
+        # since the bottom holds for two cycles the push starts from up to 2.62 N, seed 6)
         for phase in ("spiral_search", "approach_2", "approach_3", "move_2"):
-            assert max(step.phases[phase].peaks().values()) < 2.5, phase
+            assert max(step.phases[phase].peaks().values()) < 3.0, phase
     # across the slot (sensor x) the controllers learned from zero vertices: in the push along
     # the slot, where they act, the main step's force error is well below that of the same step
     # with nothing learning (before it, the tracking offsets' squeeze along the ledge, which
@@ -196,21 +197,57 @@ def test_slot_insertion_finds_the_slot_and_pushes_the_block_along_it(seed) -> No
 # bolt-hand reached its 3 N*m torque limit. Now the push across ends the search (at_wall), the
 # hands back off until the wall lets the block go, come down again and search from there.
 # Since the tare averages the sensor noise (0.05 N here) seed 9's spiral misses that edge and
-# drops the block straight in; seed 3's meets the wall in its place.
-@pytest.mark.parametrize("seed", [3, 21])
-def test_slot_a_block_at_the_edge_of_the_clearance_is_not_driven_into_the_wall(seed) -> None:
+# drops the block straight in; seed 3's meets the wall in its place. Since the search also
+# ends on the mean z force over 0.2 s, seed 21's drop against the face (the nut-hand read -0.1
+# to -0.3 N for 0.08 s, short of five readings over -0.3 N) ends it before the push.
+@pytest.mark.parametrize(("seed", "ends"), [(3, "at_wall"), (21, "in_slot")])
+def test_slot_a_block_at_the_edge_of_the_clearance_is_not_driven_into_the_wall(
+        seed: int, ends: str) -> None:
     result, truths = run_with_truth("slot", seed, practice=1)
     (step,) = result.practice
     assert step.success, step.cause
     labels = [e.label for e in step.events]
-    assert labels[:3] == ["contact", "at_wall", "free"], labels
+    assert labels[:3] == ["contact", ends, "free"], labels
     assert labels[-3:] == ["bottom", "wall", "wall"], labels
-    # the search stops at the wall's push (3 N, a cycle's lag more at most): before, 13.5 N
+    # the search stops at the wall's push (the mean over 0.1 s past 3 N) or before it: before,
+    # 13.5 N
     assert step.phases["spiral_search"].peaks()["x"] < 3.5
-    assert step.phases["spiral_search_2"].peaks()["x"] < 3.0
+    if ends == "at_wall":  # a block free in the slot ends the second search at once
+        assert step.phases["spiral_search_2"].peaks()["x"] < 3.0
     # cell ground truth: on the slot's floor, within its clearance, 40 mm along it (the search
     # moved it along the slot too, by up to 2 mm on 21)
     assert truths[0].done, truths[0].why
+
+
+# Under 1 N of sensor noise (readings about 0.43 N std per cycle) a block that dropped into the
+# gap clear of the walls did not end the search: the in-slot guard wanted five single readings
+# over -0.3 N on both hands, and the noise kept one under. The spiral went on, drove the block
+# (4 mm down by then) into a wall's face, the back-off's 3 mm did not free it and the check's
+# descent took the face's friction for a wall's top: `not_in_slot` on every seed 0-7. Now the
+# search reads the mean over 0.2 s (and the contacts, the bottom, the wall's push hold a cycle).
+def test_slot_under_sensor_noise_of_1_n_ends_the_search_when_the_block_drops_in() -> None:
+    start: dict[int, float] = {}
+    depth: dict[str, float] = {}  # phase -> how far the block was in the slot at its end, mm
+
+    def watch(cell, p) -> None:
+        d = cell.diagnostics()
+        start.setdefault(p.practice, d["ledge.z"])
+        depth[p.phase] = 1e3 * (start[p.practice] - d["ledge.z"]) - 20.0  # walls' top: 20 mm
+
+    result, truths = run_with_truth("slot", 0, {"sensor_noise_n": 1.0}, practice=1,
+                                    watch=watch)
+    (step,), (truth,) = result.practice, truths
+    assert step.success, step.cause
+    assert truth.done, truth.why
+    labels = [e.label for e in step.events]
+    assert labels[:3] == ["contact", "in_slot", "free"], labels
+    assert "at_wall" not in labels
+    # the search ended with the block less than 1.5 mm into the gap (before: 4 mm, at the face)
+    assert 0.0 < depth["spiral_search"] < 1.5, depth
+    peak = step.phases["spiral_search"].peaks()["x"]
+    print(f"slot at 1 N of noise, seed 0: the search ended with the block "
+          f"{depth['spiral_search']:.2f} mm into the gap, peak across {peak:.2f} N")
+    assert peak < 3.0  # no wall met (before: 4.7 N, the face)
 
 
 def test_screwing_with_both_hands_seats_the_bolt_with_both_wrists_turning(tmp_path) -> None:

@@ -29,6 +29,20 @@ def test_a_slot_far_off_fails_the_check_across_it_instead_of_reading_as_inserted
     assert "fail guard 'not_in_slot' fired (travel(bolt_hand) > 1.5 mm)" in str(step.cause)
 
 
+def test_a_slot_far_off_under_sensor_noise_does_not_read_a_wall_in_the_floors_friction() -> None:
+    """The slot 41 mm off under 1 N of sensor noise (seed 7): the block went down beside the
+    wall and the first check met that wall's outer face; the second, moving away from it over
+    the floor, ended on single readings over 1 N on both hands (the floor's friction, up to
+    0.9 N on one hand, and the noise) before the tool had travelled 1.5 mm: a success beside
+    the slot. The check now ends on the mean over 0.1 s passing 1.2 N."""
+    step, truth = only_step("slot", 7, block_position_error_mm=50.0, sensor_noise_n=1.0)
+    assert abs(step.diagnostics["ledge.y"] - step.diagnostics["scene.slot_y"]) > 0.03
+    assert not truth.done, truth.why
+    assert not step.success
+    assert step.phase in ("move_3", "move_4")  # a check across, not an earlier guard
+    assert "fail guard 'not_in_slot' fired (travel(bolt_hand) > 1.5 mm)" in str(step.cause)
+
+
 def test_a_block_started_above_the_walls_top_is_not_taken_for_inserted() -> None:
     """Started 30 mm above the walls (ledge_start_height_mm 30; the skill's free descent of
     26 mm reads as "in the slot"), the block came down on a wall's top 4 mm further and was

@@ -65,9 +65,10 @@ SHIPPED_DIGESTS = {
     # vibration 0.1 deg seed 1), after its spiral stopped on the bore's cross force only, and
     # BoltZ's learning bound 0.5 mm (was a430597f...: the old skill still hashes so, tested below)
     "screw_both.skill": "64dfa123e3e9dc858ff5c38d95df93c46cfd75c5a3c7668ae264abf4e419d070",
-    # slot: since its search ends at a wall's push across the slot, then backs off, comes down
-    # again and searches once more (seeds 9 and 21 drove the block into a wall, 3 N*m limit)
-    "slot.skill": "16d2b208025b1613e21252e9a2b52b08ec2b89d312a2d0c0c7daf627b7147565",
+    # slot: since its guards read means or held readings (1 N of sensor noise: 0/8 -> 8/8
+    # seeds), after its search ended at a wall's push across the slot, backed off, came down
+    # again and searched once more (seeds 9 and 21 drove the block into a wall, 3 N*m limit)
+    "slot.skill": "80bd26fb979c4f695096de418e36e2762b388c0482ffbc2d758fcceb952b7448",
     # transport: since its stage repeats "until settled"
     "transport.skill": "ed8fd4bdca01328caf51e83e4af3c04988315aead56b2e47ea6c247f81da0228",
 }
