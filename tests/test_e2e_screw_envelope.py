@@ -312,3 +312,20 @@ def test_the_spiral_reaches_a_hole_beyond_7_mm() -> None:
     times = {e.label: e.time for e in step.events if e.label in ("contact", "in_hole")}
     # the spiral starts at the contact: 3 mm/s along a 1 mm pitch
     assert spiral_radius(times["in_hole"] - times["contact"], 3e-3, 1e-3) > 7e-3
+
+
+def test_screw_boths_spiral_reaches_a_hole_beyond_5_mm() -> None:
+    """A 5 mm block error, seed 3: the tip's hole lies beyond 5 mm along the spiral (with the
+    5 mm spiral of before, seeds 1, 3 and 4 stopped `spiral_search` at its radius, truth: free
+    or on the thread start). The 10 mm spiral goes on along the same path and finds it: the one
+    screwing seats."""
+    from skilllang.runtime.motion import spiral_radius
+
+    result, (truth,) = run_with_truth("screw_both", 3, {"block_position_error_mm": 5.0},
+                                      practice=1)
+    (step,) = result.practice
+    assert step.success, step.cause
+    assert truth.done, truth.why
+    times = {e.label: e.time for e in step.events if e.label in ("contact", "in_hole")}
+    # the spiral starts at the contact: 3 mm/s along a 1 mm pitch
+    assert spiral_radius(times["in_hole"] - times["contact"], 3e-3, 1e-3) > 5e-3

@@ -65,11 +65,12 @@ SHIPPED_DIGESTS = {
     # (with the ZCtl learned under vibration its spiral missed the hole: vibration 0.1 deg
     # 6/8 -> 8/8 seeds), after the notch's impulse over 0.12 s, a vibration period
     "screw.skill": "cc1d9f6da326ba6a1093556e525dadc1bd033a516c7985f77bfcf29590279bec",
-    # screw_both: since its notch search holds the contact with BoltZFind, BoltZ's written map
-    # never learned (BoltZ learned under vibration drew the hand back from the notch's drop:
+    # screw_both: since its spiral reaches 10 mm (a 5 mm block error: 5/8 -> 8/8 seeds), after
+    # its notch search holding the contact with BoltZFind, BoltZ's written map never learned
+    # (BoltZ learned under vibration drew the hand back from the notch's drop:
     # vibration 0.1 deg seed 1), after its spiral stopped on the bore's cross force only, and
     # BoltZ's learning bound 0.5 mm (was a430597f...: the old skill still hashes so, tested below)
-    "screw_both.skill": "64dfa123e3e9dc858ff5c38d95df93c46cfd75c5a3c7668ae264abf4e419d070",
+    "screw_both.skill": "2b0e1ac8d9542f07837bfa7ded72889e54d50dc5db85ca1cd84cfd08ee985571",
     # slot: since its guards read means or held readings (1 N of sensor noise: 0/8 -> 8/8
     # seeds), after its search ended at a wall's push across the slot, backed off, came down
     # again and searched once more (seeds 9 and 21 drove the block into a wall, 3 N*m limit)
@@ -304,10 +305,16 @@ def test_export_round_trip_with_two_virtual_terms_per_side() -> None:
 
 
 def test_the_learning_bound_is_all_that_changed_screw_boths_digest() -> None:
-    """Without its `bound 0.5 mm` screw_both hashes as before the bound existed: the compiler
-    leaves an unset bound out of the digest, so vertex files of the other skills load."""
+    """Without its `bound 0.5 mm` (and with its spiral of before, 5 mm in 40 s) screw_both hashes
+    as before the bound existed: the compiler leaves an unset bound out of the digest, so vertex
+    files of the other skills load."""
     for name, old in (("screw_both.skill",
                        "a430597f2613d5445f0aae5b11c21051a7b55c04d6fe7ef707a198f3a607cbe6"),):
         text = (REPO / "skills" / name).read_text()
         assert text.count(" bound 0.5 mm") == 1
-        assert compile_source(text.replace(" bound 0.5 mm", ""), name).source_hash == old
+        text = text.replace(" bound 0.5 mm", "")
+        for now, before in ((" radius 10 mm pitch", " radius 5 mm pitch"),
+                            ("fail after 110 s as hole_not", "fail after 40 s as hole_not")):
+            assert text.count(now) == 1
+            text = text.replace(now, before)
+        assert compile_source(text, name).source_hash == old
