@@ -202,11 +202,11 @@ def test_small_turns_end_check_fails_a_tip_left_on_the_face(tmp_path) -> None:
     out_of_mouth. The stages before it, unchanged, pass it as before."""
     text = SCREW.read_text(encoding="utf-8")
     # small_turns' own spiral (find_hole's holds its contact with ZCtl)
-    spiral = ("    spiral_search bolt_hand radius 10 mm pitch 1 mm speed 3 mm/s force z = -3 N"
+    spiral = ("    spiral_search bolt_hand radius 12 mm pitch 1 mm speed 3 mm/s force z = -3 N"
               " using ZSeek\n")
     old = (spiral + "        until |force(bolt_hand, x)| > 2 N for 0.06 s as in_hole\n"
            "        until |force(bolt_hand, y)| > 2 N for 0.06 s as in_hole\n"
-           "        fail after 110 s as hole_not_found\n    do turn_and_back\n")
+           "        fail after 155 s as hole_not_found\n    do turn_and_back\n")
     assert text.count(old) == 1
     short = spiral + "        until after 1 s as cut_short\n    do turn_and_back\n"
     path = tmp_path / "screw_short.skill"
@@ -302,7 +302,8 @@ def test_screw_both_keeps_boltz_within_its_learning_bound_under_vibration() -> N
 def test_the_spiral_reaches_a_hole_beyond_7_mm() -> None:
     """A 4.5 mm grasp offset, seed 4: the tip lands more than 7 mm from the hole (with the 7 mm
     spiral of before, seeds 3 and 4 stopped `spiral_search` at its radius, truth: free). The
-    10 mm spiral goes on along the same path and finds it: stage 1 goes into the thread."""
+    longer spiral (10 mm, 12 mm since) goes on along the same path and finds it: stage 1 goes
+    into the thread."""
     from skilllang.runtime.motion import spiral_radius
 
     result, (truth,) = run_with_truth("screw", 4, {"grasp_offset_mm": 4.5}, practice=1)
@@ -312,6 +313,22 @@ def test_the_spiral_reaches_a_hole_beyond_7_mm() -> None:
     times = {e.label: e.time for e in step.events if e.label in ("contact", "in_hole")}
     # the spiral starts at the contact: 3 mm/s along a 1 mm pitch
     assert spiral_radius(times["in_hole"] - times["contact"], 3e-3, 1e-3) > 7e-3
+
+
+def test_the_spiral_reaches_a_hole_beyond_10_mm() -> None:
+    """A 0.3 deg tracking error, seed 8: the spiral is centred about 12 mm from the hole (with
+    the 10 mm spiral of before, stage 1 stopped `spiral_search` at its radius, truth: free; seed
+    3 so in small_turns). The 12 mm spiral goes on along the same path and finds it: stage 1
+    goes into the thread."""
+    from skilllang.runtime.motion import spiral_radius
+
+    result, (truth,) = run_with_truth("screw", 8, {"tracking_error_deg": 0.3}, practice=1)
+    step = result.practice[0]
+    assert step.success, step.cause
+    assert truth.done, truth.why
+    times = {e.label: e.time for e in step.events if e.label in ("contact", "in_hole")}
+    # the spiral starts at the contact: 3 mm/s along a 1 mm pitch
+    assert spiral_radius(times["in_hole"] - times["contact"], 3e-3, 1e-3) > 10e-3
 
 
 def test_screw_boths_spiral_reaches_a_hole_beyond_5_mm() -> None:

@@ -60,11 +60,13 @@ SHIPPED_DIGESTS = {
     # both hands' force with the same sign, the last search's drift guard, the catch's lift and
     # second search and the check across the bolt (was b6b420a0...)
     "hole_search.skill": "5b14563162fccfa201c7e7520b299a1323cbfd3d533d9db428676132d8d186fa",
-    # screw: since its spirals reach 10 mm (a 4.5 mm grasp offset: 6/8 -> 8/8 seeds), after
+    # screw: since its spirals reach 12 mm (a 0.3 deg tracking error: 7/8 -> 8/8 seeds), after
+    # they reached 10 mm (a 4.5 mm grasp offset: 6/8 -> 8/8 seeds), after
     # small_turns holding its contacts with ZSeek, ZCtl's written map never learned
     # (with the ZCtl learned under vibration its spiral missed the hole: vibration 0.1 deg
     # 6/8 -> 8/8 seeds), after the notch's impulse over 0.12 s, a vibration period
-    "screw.skill": "cc1d9f6da326ba6a1093556e525dadc1bd033a516c7985f77bfcf29590279bec",
+    # (was cc1d9f6d...)
+    "screw.skill": "50e162fc8981a76a33ebeb0aa46f098a279943b2441aa54f3c9a1a90bc3d51fb",
     # screw_both: since its spiral reaches 10 mm (a 5 mm block error: 5/8 -> 8/8 seeds), after
     # its notch search holding the contact with BoltZFind, BoltZ's written map never learned
     # (BoltZ learned under vibration drew the hand back from the notch's drop:
