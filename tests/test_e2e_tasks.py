@@ -437,6 +437,18 @@ def test_grind_keeps_its_map_and_the_contact_under_sensor_noise() -> None:
     assert all(t.done for t in truths), [t.why for t in truths]
 
 
+def test_grind_under_vibration_takes_only_both_hands_loaded_for_the_bar() -> None:
+    """At 0.025 deg of joint vibration the z maps learn unequal (seed 0 after three steps: NutZ's
+    MedNeg/MedPos vertices +0.06/-0.07 mm, written -0.1/+0.1), and in free air the two hands
+    squeeze the ledge between them, one reading -1.1 N on average and the other +1.1 N (peaks
+    -/+2.7 N). With the bolt-hand's reading alone the approach of step 3 took that for the bar
+    17 mm above it and the move ended 17 cycles in as a lost contact; the bar loads both hands."""
+    result, truths = run_with_truth("grind", 0, {"vibration_deg": 0.025}, practice=4)
+    assert result.success, result.cause
+    assert len(result.practice) == 4
+    assert all(t.done for t in truths), [t.why for t in truths]
+
+
 def test_compare_against_a_pid_baseline_tuned_within_its_trial_budget(capsys) -> None:
     """`compare --baseline pid` on the real cell: the skill's run, then the main task with a
     PID loop per controller slot whose gains the coordinate search tuned in <= 3 trials."""

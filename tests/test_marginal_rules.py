@@ -50,10 +50,10 @@ VIRTUAL_RULES = ("    IF FzErr IS <hi> THEN MoveZ Big  # every core term of Dist
 # computed with that code too): vertex files saved from these skills carry them, so a
 # change of the compiler must never change them.
 SHIPPED_DIGESTS = {
-    # grind: since its z loops learn by rule c and its lost contact is a mean over 0.1 s (under
-    # 0.3 N of noise rule a steepened the maps until the ledge chattered), after its contact
-    # guard's hold of 0.1 s (the start-up jolt of a closed chain)
-    "grind.skill": "41ca21cf6ea104a7df6d9161037d2fad31cb76e3e8e71e8731cc252ca2acf88d",
+    # grind: since its contact asks both hands (vibration 0.025 deg: 3/8 -> 6/8 seeds, a squeeze
+    # of the two hands' maps learned unequal was taken for the bar in free air), after its z
+    # loops learning by rule c and its lost contact a mean over 0.1 s (was 41ca21cf...)
+    "grind.skill": "eb668b573bc8fa10d38fc223c49406238438eb79dfb6b2fe527d39b6deb6e285",
     # hole_search: since its contact and hole-found guards ask the mean of the last cycles too
     # and its check going down both hands (sensor noise 1.5 N: 5/16 -> 16/16 seeds, the searches
     # had found the hole in a contact's bounce on the bolt's top), after the check across on
