@@ -31,6 +31,7 @@ from skilllang.cell.thread import (
     sawtooth_support,
     seat_angle,
     self_locking,
+    side_wall_contact,
     stable_stiffness,
     tilt_angle,
     twist_angle,
@@ -309,6 +310,32 @@ def test_contact_wrench_face_and_start_flank():
     # free above the face: nothing at all
     w = contact_wrench(g, p, "free", _kin(g, (0.01, 0.0, 0.001)))
     assert w.force == (0.0, 0.0, 0.0) and w.axis_torque == 0.0
+
+
+def test_side_wall_contact_is_the_nearest_side():
+    face = (-0.03, 0.03, -0.02, 0.02)
+    assert side_wall_contact(0.0295, 0.0, face) == pytest.approx((0.0005, 1.0, 0.0))
+    assert side_wall_contact(-0.029, 0.001, face) == pytest.approx((0.001, -1.0, 0.0))
+    assert side_wall_contact(0.01, -0.0198, face) == pytest.approx((0.0002, 0.0, -1.0))
+    assert side_wall_contact(0.0, 0.019, face) == pytest.approx((0.001, 0.0, 1.0))
+
+
+def test_a_tip_under_the_face_near_a_side_is_pushed_out_through_the_side():
+    """A tip that went down beside the block and comes back under its face meets the side: the
+    push is across the side, not up along the axis (which pushed such a tip 10 mm up at
+    100 N and more). Just under the face, as in every contact on it, the face pushes it up."""
+    g, p = _g(), ThreadParams()
+    x1 = g.face[1]
+    w = contact_wrench(g, p, "free", _kin(g, (x1 - 0.0005, 0.0, -0.01)))
+    assert w.force == pytest.approx((p.k_face * 0.0005, 0.0, 0.0))
+    assert w.axial_force == 0.0
+    w = contact_wrench(g, p, "free", _kin(g, (x1 - 0.005, 0.0, -0.0005)))  # 5 mm in from the side
+    assert w.force == pytest.approx((0.0, 0.0, p.k_face * 0.0005))
+    y0 = g.face[2]
+    w = contact_wrench(g, p, "free", _kin(g, (0.0, y0 + 0.002, -0.004)))
+    assert w.force == pytest.approx((0.0, -p.k_face * 0.002, 0.0))
+    w = contact_wrench(g, p, "free", _kin(g, (x1 + 0.0005, 0.0, -0.01)))  # beside it: nothing
+    assert w.force == (0.0, 0.0, 0.0)
 
 
 @given(st.floats(-0.003, 0.003), st.floats(-0.003, 0.003), st.floats(-0.02, 0.002),

@@ -269,6 +269,22 @@ def hole_profile_contact(
     return d, -dr / d, -dz / d  # inside the material: push back out across the closest surface
 
 
+def side_wall_contact(
+    px: float, py: float, face: tuple[float, float, float, float]
+) -> tuple[float, float, float]:
+    """The block's closest side wall to a tip centre under its face, inside its footprint.
+
+    Returns (depth, n_x, n_y): how far inside the nearest of the four side faces the tip is and
+    that face's outward normal (hole frame). A tip that went down beside the block and comes
+    back under its face is pushed out through the side, as a real block's side stops it."""
+    x0, x1, y0, y1 = face
+    best = (px - x0, -1.0, 0.0)
+    for depth, nx, ny in ((x1 - px, 1.0, 0.0), (py - y0, 0.0, -1.0), (y1 - py, 0.0, 1.0)):
+        if depth < best[0]:
+            best = (depth, nx, ny)
+    return best
+
+
 def is_jammed(tilt: float, radial_force: float, tilt_limit: float, force_limit: float) -> bool:
     """The thread jams when the bolt is tilted too far or its flanks are loaded hard sideways."""
     return tilt > tilt_limit or radial_force > force_limit
@@ -476,8 +492,12 @@ def _contact_wrench(
         if x0 <= px <= x1 and y0 <= py <= y1:
             depth, n_r, n_z = hole_profile_contact(rho, pz, g.clearance, g.chamfer)
             if 0.0 < depth < face_depth_limit:
-                ux, uy = (px / rho, py / rho) if rho > 1e-12 else (1.0, 0.0)
-                nx, ny, nz = n_r * ux, n_r * uy, n_z
+                side, snx, sny = side_wall_contact(px, py, g.face)
+                if side < depth:  # closer to a side wall than to the face: in through the side
+                    depth, nx, ny, nz = side, snx, sny, 0.0
+                else:
+                    ux, uy = (px / rho, py / rho) if rho > 1e-12 else (1.0, 0.0)
+                    nx, ny, nz = n_r * ux, n_r * uy, n_z
                 k, d = spring(p.k_face, m_perp)
                 vn = vx * nx + vy * ny + vz * nz
                 fn = max(0.0, k * depth - d * vn)
