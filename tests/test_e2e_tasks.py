@@ -111,7 +111,8 @@ LAST_SEARCH_FORCE_GUARDS = (
     "            and time < 0.01 s as hole_found\n"
     "        until force(bolt_hand, z) > -0.2 N and force(nut_hand, z) > -0.2 N\n"
     "            and mean force(bolt_hand, z) > -0.4 N within 0.06 s\n"
-    "            and mean force(nut_hand, z) > -0.4 N within 0.06 s as hole_found\n"
+    "            and mean force(nut_hand, z) > -0.4 N within 0.06 s and time > 0.1 s"
+    " as hole_found\n"
     "        until mean force(bolt_hand, z) > -0.45 N within 0.2 s\n"
     "            and mean force(nut_hand, z) > -0.45 N within 0.2 s as hole_found\n"
     + DRIFT_GUARD)
@@ -150,6 +151,37 @@ def test_hole_search_does_not_take_the_contacts_bounce_for_the_hole_under_sensor
     labels = [e.label for e in step.events]
     assert labels[:3] == ["contact", "caught", "free"], labels
     assert step.events[1].time - step.events[0].time > 0.2  # not the bounce
+
+
+# Sensor noise 1.5 N, seed 17: the first search caught the hole's corner on the bolt's edge,
+# 2.3/2.3 mm off, and the second search came down at the same place. Its push from the
+# approach's 0 N to -1.75 N slid the corner 0.1 mm down that edge, both hands unloaded for 3
+# cycles: "hole found" 0.08 s after the contact, and the check going down met the top (step 1,
+# `not_over_bolt`). The first guard now waits 0.1 s; the search goes on and finds the hole.
+def test_hole_searchs_second_search_does_not_take_its_first_cycles_for_the_hole() -> None:
+    result, truths = run_with_truth("hole_search", 17, {"sensor_noise_n": 1.5}, practice=2)
+    assert all(t.done for t in truths), [t.why for t in truths]
+    assert result.success, result.cause
+    step = result.practice[1]
+    labels = [e.label for e in step.events]
+    assert labels[:4] == ["contact", "caught", "free", "contact"], labels
+    assert labels[4] == "hole_found", labels
+    assert step.events[4].time - step.events[3].time > 0.1
+
+
+# Sensor noise 1.5 N, seed 18, step 2: in the second search the ledge went 1.2 mm down into the
+# hole's mouth and stopped on the bolt's rounded edge, the hole 0.17 mm outside the clearance
+# with the nut-hand still loaded (the shear); the spiral dragged the hole's rim round the bolt,
+# 11-14 N across, for 15 s to the bolt-hand's torque limit. A force across after 1 mm down now
+# ends the search (`caught_in_hole`) and the check going down takes the ledge in.
+def test_hole_searchs_last_search_stops_at_the_rim_in_the_hole_instead_of_dragging_it(
+        ) -> None:
+    result, truths = run_with_truth("hole_search", 18, {"sensor_noise_n": 1.5}, practice=3)
+    assert all(t.done for t in truths), [t.why for t in truths]
+    assert result.success, result.cause
+    step = result.practice[2]
+    assert "caught_in_hole" in [e.label for e in step.events]
+    assert step.sim_time_s < 16.0  # the drag had run to 22.6 s
 
 
 def slot_start(seed: int) -> dict[str, float]:

@@ -54,12 +54,14 @@ SHIPPED_DIGESTS = {
     # 0.3 N of noise rule a steepened the maps until the ledge chattered), after its contact
     # guard's hold of 0.1 s (the start-up jolt of a closed chain)
     "grind.skill": "41ca21cf6ea104a7df6d9161037d2fad31cb76e3e8e71e8731cc252ca2acf88d",
-    # hole_search: since its contact and hole-found guards ask the mean of the last cycles too
+    # hole_search: since its last search waits 0.1 s for the hole and ends at a force across
+    # once the ledge has gone 1 mm down (sensor noise 1.5 N seeds 16-23: 6/8 -> 8/8), after its
+    # contact and hole-found guards asked the mean of the last cycles too
     # and its check going down both hands (sensor noise 1.5 N: 5/16 -> 16/16 seeds, the searches
     # had found the hole in a contact's bounce on the bolt's top), after the check across on
     # both hands' force with the same sign, the last search's drift guard, the catch's lift and
-    # second search and the check across the bolt (was b6b420a0...)
-    "hole_search.skill": "5b14563162fccfa201c7e7520b299a1323cbfd3d533d9db428676132d8d186fa",
+    # second search and the check across the bolt (was 5b145631..., b6b420a0...)
+    "hole_search.skill": "948cc8c404238d9f828a99fb214f79c288e962bd480c19960647b9345b91444e",
     # screw: since its spirals reach 10 mm (a 4.5 mm grasp offset: 6/8 -> 8/8 seeds), after
     # small_turns holding its contacts with ZSeek, ZCtl's written map never learned
     # (with the ZCtl learned under vibration its spiral missed the hole: vibration 0.1 deg
