@@ -299,20 +299,25 @@ def test_screw_both_keeps_boltz_within_its_learning_bound_under_vibration() -> N
     assert result.practice[-1].pooled().rms()["z"] < 2.75  # the main step, as `sweep` gives it
 
 
-def test_the_spiral_reaches_a_hole_beyond_7_mm() -> None:
-    """A 4.5 mm grasp offset, seed 4: the tip lands more than 7 mm from the hole (with the 7 mm
-    spiral of before, seeds 3 and 4 stopped `spiral_search` at its radius, truth: free). The
-    longer spiral (10 mm, 12 mm since) goes on along the same path and finds it: stage 1 goes
-    into the thread."""
+def stage_one_found_the_hole_beyond(seed: int, setting: dict[str, float], radius: float) -> None:
+    """Stage 1 on `setting` goes into the thread, its spiral finding the hole past `radius`."""
     from skilllang.runtime.motion import spiral_radius
 
-    result, (truth,) = run_with_truth("screw", 4, {"grasp_offset_mm": 4.5}, practice=1)
+    result, (truth,) = run_with_truth("screw", seed, setting, practice=1)
     step = result.practice[0]
     assert step.success, step.cause
     assert truth.done, truth.why
     times = {e.label: e.time for e in step.events if e.label in ("contact", "in_hole")}
     # the spiral starts at the contact: 3 mm/s along a 1 mm pitch
-    assert spiral_radius(times["in_hole"] - times["contact"], 3e-3, 1e-3) > 7e-3
+    assert spiral_radius(times["in_hole"] - times["contact"], 3e-3, 1e-3) > radius
+
+
+def test_the_spiral_reaches_a_hole_beyond_7_mm() -> None:
+    """A 4.5 mm grasp offset, seed 4: the tip lands more than 7 mm from the hole (with the 7 mm
+    spiral of before, seeds 3 and 4 stopped `spiral_search` at its radius, truth: free). The
+    longer spiral (10 mm, 12 mm since) goes on along the same path and finds it: stage 1 goes
+    into the thread."""
+    stage_one_found_the_hole_beyond(4, {"grasp_offset_mm": 4.5}, 7e-3)
 
 
 def test_the_spiral_reaches_a_hole_beyond_10_mm() -> None:
@@ -320,15 +325,7 @@ def test_the_spiral_reaches_a_hole_beyond_10_mm() -> None:
     the 10 mm spiral of before, stage 1 stopped `spiral_search` at its radius, truth: free; seed
     3 so in small_turns). The 12 mm spiral goes on along the same path and finds it: stage 1
     goes into the thread."""
-    from skilllang.runtime.motion import spiral_radius
-
-    result, (truth,) = run_with_truth("screw", 8, {"tracking_error_deg": 0.3}, practice=1)
-    step = result.practice[0]
-    assert step.success, step.cause
-    assert truth.done, truth.why
-    times = {e.label: e.time for e in step.events if e.label in ("contact", "in_hole")}
-    # the spiral starts at the contact: 3 mm/s along a 1 mm pitch
-    assert spiral_radius(times["in_hole"] - times["contact"], 3e-3, 1e-3) > 10e-3
+    stage_one_found_the_hole_beyond(8, {"tracking_error_deg": 0.3}, 10e-3)
 
 
 def test_screw_boths_spiral_reaches_a_hole_beyond_5_mm() -> None:
