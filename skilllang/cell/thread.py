@@ -492,9 +492,11 @@ def _contact_wrench(
         if x0 <= px <= x1 and y0 <= py <= y1:
             depth, n_r, n_z = hole_profile_contact(rho, pz, g.clearance, g.chamfer)
             if 0.0 < depth < face_depth_limit:
-                side, snx, sny = side_wall_contact(px, py, g.face)
-                if side < depth:  # closer to a side wall than to the face: in through the side
-                    depth, nx, ny, nz = side, snx, sny, 0.0
+                # closer to a side wall than to the face: in through the side (the min first,
+                # since the tip on the face far from its edges is every step of a search)
+                if min(px - x0, x1 - px, py - y0, y1 - py) < depth:
+                    depth, nx, ny = side_wall_contact(px, py, g.face)
+                    nz = 0.0
                 else:
                     ux, uy = (px / rho, py / rho) if rho > 1e-12 else (1.0, 0.0)
                     nx, ny, nz = n_r * ux, n_r * uy, n_z
