@@ -299,12 +299,14 @@ def test_screw_both_keeps_boltz_within_its_learning_bound_under_vibration() -> N
     assert result.practice[-1].pooled().rms()["z"] < 2.75  # the main step, as `sweep` gives it
 
 
-def stage_one_found_the_hole_beyond(seed: int, setting: dict[str, float], radius: float) -> None:
-    """Stage 1 on `setting` goes into the thread, its spiral finding the hole past `radius`."""
+def first_step_found_the_hole_beyond(seed: int, setting: dict[str, float], radius: float,
+                                     skill: str = "screw") -> None:
+    """The first practice step on `setting` succeeds, the cell agreeing, its spiral having found
+    the hole past `radius`."""
     from skilllang.runtime.motion import spiral_radius
 
-    result, (truth,) = run_with_truth("screw", seed, setting, practice=1)
-    step = result.practice[0]
+    result, (truth,) = run_with_truth(skill, seed, setting, practice=1)
+    (step,) = result.practice
     assert step.success, step.cause
     assert truth.done, truth.why
     times = {e.label: e.time for e in step.events if e.label in ("contact", "in_hole")}
@@ -317,7 +319,7 @@ def test_the_spiral_reaches_a_hole_beyond_7_mm() -> None:
     spiral of before, seeds 3 and 4 stopped `spiral_search` at its radius, truth: free). The
     longer spiral (10 mm, 12 mm since) goes on along the same path and finds it: stage 1 goes
     into the thread."""
-    stage_one_found_the_hole_beyond(4, {"grasp_offset_mm": 4.5}, 7e-3)
+    first_step_found_the_hole_beyond(4, {"grasp_offset_mm": 4.5}, 7e-3)
 
 
 def test_the_spiral_reaches_a_hole_beyond_10_mm() -> None:
@@ -325,7 +327,7 @@ def test_the_spiral_reaches_a_hole_beyond_10_mm() -> None:
     the 10 mm spiral of before, stage 1 stopped `spiral_search` at its radius, truth: free; seed
     3 so in small_turns). The 12 mm spiral goes on along the same path and finds it: stage 1
     goes into the thread."""
-    stage_one_found_the_hole_beyond(8, {"tracking_error_deg": 0.3}, 10e-3)
+    first_step_found_the_hole_beyond(8, {"tracking_error_deg": 0.3}, 10e-3)
 
 
 def test_screw_boths_spiral_reaches_a_hole_beyond_5_mm() -> None:
@@ -333,13 +335,4 @@ def test_screw_boths_spiral_reaches_a_hole_beyond_5_mm() -> None:
     5 mm spiral of before, seeds 1, 3 and 4 stopped `spiral_search` at its radius, truth: free
     or on the thread start). The 10 mm spiral goes on along the same path and finds it: the one
     screwing seats."""
-    from skilllang.runtime.motion import spiral_radius
-
-    result, (truth,) = run_with_truth("screw_both", 3, {"block_position_error_mm": 5.0},
-                                      practice=1)
-    (step,) = result.practice
-    assert step.success, step.cause
-    assert truth.done, truth.why
-    times = {e.label: e.time for e in step.events if e.label in ("contact", "in_hole")}
-    # the spiral starts at the contact: 3 mm/s along a 1 mm pitch
-    assert spiral_radius(times["in_hole"] - times["contact"], 3e-3, 1e-3) > 5e-3
+    first_step_found_the_hole_beyond(3, {"block_position_error_mm": 5.0}, 5e-3, "screw_both")
