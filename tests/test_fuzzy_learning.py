@@ -491,3 +491,160 @@ def test_a_bounded_rule_c_still_damps_the_two_delay_plant():
         out[bound] = rms
     assert max(out[True][1:]) < 0.5 and max(out[False][1:]) < 0.5, out
     assert out[False][-1] < out[True][-1] < out[False][-1] + 0.15, out
+
+
+# -- leakage towards the written map and a dead zone -----------------------------------------
+
+
+def three_vertex_controller() -> Controller:
+    return Controller("c", [Partition.uniform(-1.0, 1.0, 3, 2)], np.array([0.1, -0.2, 0.3]))
+
+
+@pytest.mark.parametrize(("kwargs", "message"), [
+    ({"leak": 0.0}, "leak"), ({"leak": 1.0}, "leak"), ({"leak": float("nan")}, "leak"),
+    ({"deadzone": 0.0}, "dead zone"), ({"deadzone": float("inf")}, "dead zone"),
+])
+def test_leak_and_dead_zone_validation(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        LearningRule(**kwargs)
+
+
+def test_leak_follows_the_rate_schedule():
+    rule = LearningRule("a", rate=0.1, rate_min=0.04, halve_every=1, leak=0.2)
+    assert [rule.leak_at(s) for s in range(4)] == pytest.approx([0.2, 0.1, 0.08, 0.08])
+    assert LearningRule("a", rate=0.1).leak_at(3) == 0.0
+
+
+def test_leak_pulls_the_fired_vertices_towards_the_written_map_after_the_step():
+    """x(t-1) = 0.25 fires vertices 1, 2 at 0.75, 0.25: the plain step 0.1 * 2 N moves them to
+    -0.05 / 0.35 mm, then the leak takes 0.2 * N_i of each one's distance to its written
+    value: -0.05 - 0.2 * 0.75 * 0.15 = -0.0725, 0.35 - 0.2 * 0.25 * 0.05 = 0.3475. The next
+    cycle, with no error, only leaks, at x = -0.5 (vertices 0, 1 at 0.5 each)."""
+    c = three_vertex_controller()
+    learner = Learner(c, LearningRule("a", rate=0.1, leak=0.2))
+    learner.update([0.25], 1.0)  # fills the buffer
+    assert learner.update([-0.5], 2.0) == pytest.approx(0.2)
+    np.testing.assert_allclose(c.vertices, [0.1, -0.0725, 0.3475], atol=1e-15)
+    learner.update([0.0], 0.0)
+    np.testing.assert_allclose(c.vertices, [0.1, -0.0725 - 0.1 * 0.1275, 0.3475], atol=1e-15)
+    # from saved vertices the pull is to the written ones, not to where the run began
+    c.vertices = np.zeros(3)
+    learner = Learner(c, LearningRule("a", rate=0.1, leak=0.5), written=np.array([0.2, 0.2, 0.2]))
+    learner.update([1.0], 0.0)
+    learner.update([1.0], 0.0)
+    np.testing.assert_allclose(c.vertices, [0.0, 0.0, 0.1], atol=1e-15)
+
+
+def test_dead_zone_teaches_nothing_under_it_and_take_back_uses_what_was_taught():
+    """Rule (c), E = 0.5 N: the 0.3 N cycle moves nothing; the 0.8 N one steps 0.08 at x =
+    -0.5; the sign change at -1 N (raw errors) takes back the 0.8 N step at 2 eps and not the
+    0.3 N one, which taught nothing."""
+    c = three_vertex_controller()
+    learner = Learner(c, LearningRule("c", rate=0.1, rate_osc=0.2, window=2, deadzone=0.5))
+    learner.update([0.25], 1.0)
+    assert learner.update([-0.5], 0.3) == 0.0
+    np.testing.assert_allclose(c.vertices, [0.1, -0.2, 0.3], atol=1e-15)
+    assert learner.update([0.0], 0.8) == pytest.approx(0.08)
+    np.testing.assert_allclose(c.vertices, [0.14, -0.16, 0.3], atol=1e-15)
+    learner.update([0.5], -1.0)
+    assert learner.oscillations == 1
+    np.testing.assert_allclose(c.vertices, [0.06, -0.24, 0.3], atol=1e-15)
+    # a sign change from a cycle inside the dead zone is still a sign change
+    learner.update([0.5], 0.2)
+    assert learner.oscillations == 2
+
+
+def vibration_drift(rule: LearningRule, hz: float, cycles: int) -> float:
+    """Largest |d_i - w_i| (mm) of ZCtl's written map after `cycles` of a +-2 N vibration no
+    correction changes (`vibration_map`)."""
+    return float(np.abs(vibration_map(rule, hz, cycles).vertices - np.array(ZCTL_WRITTEN)).max())
+
+
+def test_leak_bounds_the_drift_of_an_error_no_map_removes():
+    """Open loop, the drift of (a) and (c) grows with the time learned (4 times the cycles,
+    4 times the drift); with leak 0.02 it settles where drive and leak balance, within 1 mm,
+    and four times longer moves it by less than 0.01 mm."""
+    for kind in ("a", "c"):
+        for hz in (2.0, 8.0):
+            free = [vibration_drift(LearningRule(kind, rate=0.01), hz, n) for n in (2000, 8000)]
+            assert free[1] > 3.5 * free[0] > 10.0, (kind, hz, free)
+            held = [vibration_drift(LearningRule(kind, rate=0.01, leak=0.02), hz, n)
+                    for n in (2000, 8000)]
+            assert held[1] < 1.0 and abs(held[1] - held[0]) < 0.01, (kind, hz, held)
+
+
+def disturbed_press(rule: LearningRule, steps: int, amplitude: float = 2.0, hz: float = 8.0
+                    ) -> tuple[list[float], float]:
+    """The press plant (one cycle of delay, 300 cycles a step) from ZCtl's written map, with
+    an 8 Hz +-`amplitude` N force on the contact that no correction removes (a vibration):
+    RMS per step and the largest |d_i - w_i| at the end (inf RMS: the arm ran off)."""
+    plant = PressPlant(cycles=300)
+    c = written_zctl()
+    learner = Learner(c, rule)
+    rms, t = [], 0
+    for step in range(steps):
+        learner.begin_practice(step)
+        position, visible, errors = 0.0, 0.0, []
+        for _ in range(plant.cycles):
+            e = (plant.force(visible) - plant.desired
+                 + amplitude * float(np.sin(2.0 * np.pi * hz * t / 50.0 + 0.3)))
+            t += 1
+            position += c.evaluate([e])
+            learner.update([e], e)
+            visible = position
+            errors.append(e)
+            if abs(position) > 100.0:
+                return [*rms, float("inf")], float("inf")
+        rms.append(float(np.sqrt(np.mean(np.square(errors[1:])))))
+    return rms, float(np.abs(c.vertices - np.array(ZCTL_WRITTEN)).max())
+
+
+def test_leak_keeps_rule_c_stable_under_an_unremovable_vibration_where_it_diverges():
+    """Closed loop with the vibration, at a constant rate (a long `--practice` at the rate's
+    floor): rule (c) turns its map near zero the wrong way and steepens it until the arm runs
+    off (step 6); with leak 0.02 every step's RMS stays near the vibration's own (2.2 N) and
+    no vertex ends more than 0.25 mm from its written value after 20 steps. A dead zone of
+    1 N does not stop the divergence: the vibration's errors are larger than any dead zone
+    that would leave the loop its learning (docs/fuzzy.md, "Leakage and a dead zone")."""
+    shipped = dict(kind="c", rate=0.01, rate_osc=0.02, window=2)
+    free, _ = disturbed_press(LearningRule(**shipped), 20)
+    assert free[-1] == float("inf") and len(free) < 10, free
+    held, drift = disturbed_press(LearningRule(**shipped, leak=0.02), 20)
+    assert len(held) == 20 and max(held) < 2.5 and drift < 0.25, (held, drift)
+    zoned, _ = disturbed_press(LearningRule(**shipped, deadzone=1.0), 20)
+    assert zoned[-1] == float("inf"), zoned
+
+
+def test_leak_leaves_the_clean_plant_most_of_its_learning():
+    """Without the vibration, from the written map, 10 steps: leak 0.02 keeps over 90 % of
+    the RMS the plain rule learns away, at a constant rate and with the skills' schedule
+    (halving every step to eps / 50)."""
+    for schedule in ({}, {"halve_every": 1, "rate_min": 0.0002}):
+        rule = dict(kind="c", rate=0.01, rate_osc=0.02, window=2, **schedule)
+        free, _ = disturbed_press(LearningRule(**rule), 10, amplitude=0.0)
+        held, _ = disturbed_press(LearningRule(**rule, leak=0.02), 10, amplitude=0.0)
+        assert held[0] == pytest.approx(free[0], abs=1e-3)  # the first step: written map
+        assert (held[0] - held[-1]) > 0.9 * (free[0] - free[-1]) > 0.05, (schedule, free, held)
+
+
+def test_dead_zone_learns_nothing_from_errors_under_it():
+    """A +-0.4 N vibration under E = 0.5 N leaves the written map as it is (without the dead
+    zone (a) steepens it); on the clean plant E = 1 N still learns (press from -5 N)."""
+    kept = vibration_map(LearningRule("a", rate=0.01, deadzone=0.5), 8.0)
+    c = written_zctl()
+    learner = Learner(c, LearningRule("a", rate=0.01))
+    for t in range(2000):
+        e = 0.4 * float(np.sin(2.0 * np.pi * 8.0 * t / 50.0 + 0.3))
+        c.evaluate([e])
+        learner.update([e], e)
+    assert np.abs(c.vertices - np.array(ZCTL_WRITTEN)).max() > 0.05
+    c = written_zctl()
+    learner = Learner(c, LearningRule("a", rate=0.01, deadzone=0.5))
+    for t in range(2000):
+        e = 0.4 * float(np.sin(2.0 * np.pi * 8.0 * t / 50.0 + 0.3))
+        c.evaluate([e])
+        learner.update([e], e)
+    assert c.vertices.tolist() == list(ZCTL_WRITTEN)
+    assert kept.vertices.shape == c.vertices.shape
+    rms, _ = disturbed_press(LearningRule("a", rate=0.01, deadzone=1.0), 10, amplitude=0.0)
+    assert rms[-1] < 0.8 * rms[0], rms

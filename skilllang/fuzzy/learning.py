@@ -14,6 +14,23 @@ value is on (`written_bounds`): the rules cannot tell a force error the loop cau
 outside vibration made, and under one they steepened a map to 1.7 mm a cycle or turned its
 slope near zero the wrong way (docs/fuzzy.md, "Bounded learning").
 
+With a `leak` sigma (sigma-modification of robust adaptive control) every cycle also pulls the
+vertices fired by x(t - delay) back towards their written values w_i:
+
+    dd_i += -sigma_t * N_i(x(t - delay)) * (d_i - w_i),    sigma_t = sigma * eps_t / eps
+
+per firing, not per cycle over every vertex: a vertex forgets only where the map is used, at
+the rate it learns there, so the balance of drive and leak, d_i - w_i = eps * E[e(t) | x(t -
+delay) fires i] / sigma, does not depend on how often a region is visited (a per-cycle leak
+would erase a region learned in one phase while another phase runs), and sigma_t follows the
+rate's schedule so that the halving does not let the leak win over practice. A drive no map
+removes (an outside vibration's lag-one correlation) then ends at a bounded offset from the
+written map instead of growing; an error the map can remove still teaches, less fully.
+With a `deadzone` E a cycle whose |e(t)| < E teaches nothing: the error the rule uses is
+e_E(t) = e(t) if |e(t)| >= E else 0, in the plain step and in rule (c)'s take-back (whose
+amounts are the plain steps applied), while rule (c)'s sign-change test keeps the raw error
+(a loop's own oscillation passes through the dead zone on every half-wave).
+
 Rule (b)'s cubic drift term always pulls the drift z back towards zero. Rule (c) reads a sign
 change of the error as an oscillation: the last T cycles' plain steps overshot, so they are
 taken back, each at its own firing, at the larger rate eps_O (> eps), and the current error
@@ -48,6 +65,9 @@ class LearningRule:
     window is T of rule (c), how many past cycles' plain steps a sign change takes back.
     gamma weighs rule (b)'s cubic drift term. bound (output units, or None) keeps every learned
     vertex within [-bound, bound] and on its written value's side of zero (`written_bounds`).
+    leak (sigma, a fraction in (0, 1), or None) pulls each fired vertex that fraction of the
+    way back to its written value per cycle, times its firing strength and the schedule's
+    eps_t / eps. deadzone (E, input-error units, or None): no learning from |e(t)| < E.
     """
 
     kind: RuleKind = "a"
@@ -59,6 +79,8 @@ class LearningRule:
     window: int = 2
     sign: float = +1.0
     bound: float | None = None
+    leak: float | None = None
+    deadzone: float | None = None
 
     def __post_init__(self) -> None:
         if self.kind not in ("a", "b", "c"):
@@ -77,6 +99,11 @@ class LearningRule:
             raise ValueError(f"anti-drift gamma must be finite and >= 0, got {self.gamma}")
         if self.bound is not None and not (np.isfinite(self.bound) and self.bound > 0.0):
             raise ValueError(f"learning bound must be finite and > 0, got {self.bound}")
+        if self.leak is not None and not (np.isfinite(self.leak) and 0.0 < self.leak < 1.0):
+            raise ValueError(f"learning leak must be a fraction in (0, 1), got {self.leak}")
+        if self.deadzone is not None and not (np.isfinite(self.deadzone)
+                                              and self.deadzone > 0.0):
+            raise ValueError(f"learning dead zone must be finite and > 0, got {self.deadzone}")
         if self.sign not in (1.0, -1.0):
             raise ValueError(f"learning sign must be +1 or -1, got {self.sign}")
 
@@ -96,6 +123,15 @@ class LearningRule:
         """eps_O of rule (c) at a practice step (same schedule, never below rate_min)."""
         base = 2.0 * self.rate if self.rate_osc is None else self.rate_osc
         return max(base * self.schedule_factor(practice_step), self.rate_min)
+
+    def leak_at(self, practice_step: int) -> float:
+        """sigma_t at a practice step: sigma * eps_t / eps (0 without a leak), so that the leak
+        keeps its balance with the drive through the rate's schedule (sigma with eps 0)."""
+        if self.leak is None:
+            return 0.0
+        if self.rate <= 0.0:
+            return self.leak
+        return min(self.leak * self.rate_at(practice_step) / self.rate, 1.0)
 
 
 def written_bounds(written: np.ndarray, bound: float) -> tuple[np.ndarray, np.ndarray]:
@@ -124,7 +160,7 @@ class Learner:
     in place; the next evaluation uses them. With `rule.bound` the vertices are kept within
     `written_bounds(written, rule.bound)` after every move (`written`: the map the skill wrote, by
     default the controller's vertices now; a run going on from saved vertices passes the
-    written ones).
+    written ones). `rule.leak` pulls towards the same written map.
     """
 
     def __init__(self, controller: Controller, rule: LearningRule, delay: int = 1,
@@ -133,21 +169,30 @@ class Learner:
             raise ValueError(f"learning delay must be >= 1 cycle, got {delay}")
         self.controller = controller
         self._bounds: tuple[np.ndarray, np.ndarray] | None = None
-        if rule.bound is not None:
+        self._written: np.ndarray | None = None  # flat, for the leak
+        if rule.bound is not None or rule.leak is not None:
             w = controller.vertices if written is None else np.asarray(written, dtype=float)
             if w.shape != controller.shape:
                 raise ValueError(f"written vertices of shape {w.shape}, controller "
                                  f"{controller.name!r} has {controller.shape}")
-            self._bounds = written_bounds(w, rule.bound)
+            if rule.bound is not None:
+                self._bounds = written_bounds(w, rule.bound)
+            if rule.leak is not None:
+                self._written = w.reshape(-1).copy()
         self.rule = rule
         self.delay = int(delay)
         self._history = rule.window if rule.kind == "c" else 0  # firings kept for take-backs
         self._firings: deque[Firing | Active] = deque(maxlen=self.delay + self._history)
         # previous errors e(t-1)..e(t-T); at least one for the sign-change test
         self._errors: deque[float] = deque(maxlen=max(rule.window, 1))
+        # the errors the take-back uses: the dead-zoned ones (the raw ones without a dead zone)
+        self._taught: deque[float] = (deque(maxlen=max(rule.window, 1))
+                                      if rule.deadzone is not None else self._errors)
+        self._deadzone = rule.deadzone if rule.deadzone is not None else 0.0
         self.practice_step = 0
         self.rate = rule.rate_at(0)
         self.rate_osc = rule.rate_osc_at(0)
+        self.leak = rule.leak_at(0)  # sigma_t of this practice step
         self.oscillations = 0  # cycles in this practice step where rule (c) saw a sign change
         self._plain = rule.kind == "a"
 
@@ -166,19 +211,23 @@ class Learner:
         self.practice_step = int(step)
         self.rate = self.rule.rate_at(step)
         self.rate_osc = self.rule.rate_osc_at(step)
+        self.leak = self.rule.leak_at(step)
         self._firings.clear()
         self._errors.clear()
+        self._taught.clear()
         self.oscillations = 0
 
     def step_size(self, error: float, drift: float = 0.0) -> float:
         """The scalar c with dd_i = c * N_i(x(t - delay)) for this cycle (before buffering):
-        rule (c) on a sign change gives 0 (its take-back moves the older firings instead)."""
+        rule (c) on a sign change gives 0 (its take-back moves the older firings instead); an
+        error within the dead zone teaches nothing (rule (b)'s drift term still acts)."""
         rule = self.rule
+        taught = error if abs(error) >= self._deadzone else 0.0
         if rule.kind == "b":
-            return rule.sign * self.rate * error - self.rate * rule.gamma * drift ** 3
+            return rule.sign * self.rate * taught - self.rate * rule.gamma * drift ** 3
         if rule.kind == "c" and self.sign_change(error):
             return 0.0
-        return rule.sign * self.rate * error
+        return rule.sign * self.rate * taught
 
     def sign_change(self, error: float) -> bool:
         """Rule (c)'s oscillation test e(t) * e(t-1) < 0 (false with no e(t-1) yet)."""
@@ -194,17 +243,18 @@ class Learner:
         """
         buffered = self._firings
         e = float(error)
+        taught = e if abs(e) >= self._deadzone else 0.0  # the dead zone's e_E(t)
         applied = 0.0
         if len(buffered) >= self.delay:
             if self._plain:  # rule (a), the common case, first
-                applied = self._gain * e
+                applied = self._gain * taught
             elif self.rule.kind == "b":
                 applied = self.step_size(e, float(drift))
             elif self.sign_change(e):  # rule (c): an oscillation
                 self.oscillations += 1
                 self._take_back()
             else:  # rule (c) while the error keeps its sign: rule (a)
-                applied = self._gain * e
+                applied = self._gain * taught
             if applied != 0.0:
                 # _move, inlined on the per-cycle path; (a) and (b) keep just `delay` firings
                 old = buffered[0] if self._history == 0 else buffered[-self.delay]
@@ -213,9 +263,13 @@ class Learner:
                     self.controller.flat_vertices[old.index] += applied * old.weight
                 else:  # an Active block: its weights are built only now, scaled on the way
                     self.controller.add_to_block(old, applied)
+            if self._written is not None and self.leak > 0.0:
+                self._leak(buffered[0] if self._history == 0 else buffered[-self.delay])
             if self._bounds is not None:
                 self._clip()
         self._errors.append(e)
+        if self._taught is not self._errors:
+            self._taught.append(taught)
         # the cheap Active (memoised by the evaluation of x_now) stands in for its Firing
         buffered.append(firing if firing is not None else self.controller.active(x_now))
         return applied
@@ -223,7 +277,7 @@ class Learner:
     def _take_back(self) -> None:
         """Rule (c) on a sign change: -sign * eps_O * e(t - tau) * N_i(x(t - tau - delay)) for
         tau = 1..T, as far as this practice step's buffers reach back."""
-        buffered, errors = self._firings, self._errors
+        buffered, errors = self._firings, self._taught
         gain = -self.rule.sign * self.rate_osc
         for tau in range(1, min(self.rule.window, len(errors)) + 1):
             back = self.delay + tau
@@ -231,6 +285,17 @@ class Learner:
                 break
             if errors[-tau] != 0.0:
                 self._move(buffered[-back], gain * errors[-tau])
+
+    def _leak(self, fired: Firing | Active) -> None:
+        """d_i += -sigma_t * N_i * (d_i - w_i) over x(t - delay)'s firing (sigma_t * N_i <= 1,
+        so no vertex is pulled past its written value)."""
+        if isinstance(fired, Firing):
+            index, weight = fired.index, fired.weight
+        else:
+            c = self.controller
+            index, weight = c.block_offsets + fired.base, c.weights_of(fired)
+        flat = self.controller.flat_vertices
+        flat[index] -= (self.leak * weight) * (flat[index] - self._written[index])  # type: ignore[index]
 
     def _clip(self) -> None:
         """Keep every vertex within its bounds (rule.bound, the written signs), in place."""
