@@ -121,6 +121,30 @@ def test_show_gives_rule_c_as_the_learner_runs_it(clause, shown, tmp_path: Path,
     assert shown in line, line
 
 
+def test_leak_and_dead_zone_are_shown_kept_by_fmt_and_checked_where_written(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """`learn rule c ... leak 0.02 deadzone 0.5 N`: `show` prints both, `fmt` keeps them (its
+    output is canonical and compiles to the same rule), and `check` points at a bad value."""
+    path = tmp_path / "leak.skill"
+    path.write_text(SHOWN.replace("learn rule a rate 0.01 mm/N",
+                                  "learn rule c rate 0.01 mm/N leak 0.02 deadzone 0.5 N"))
+    assert main(["show", str(path)]) == 0
+    line = next(ln for ln in capsys.readouterr().out.splitlines()
+                if ln.strip().startswith("learning: rule c"))
+    assert line.endswith("sign +, leak 0.02, deadzone 0.5 N"), line
+    assert main(["fmt", str(path)]) == 0
+    assert "leak 0.02 deadzone 0.5 N" in path.read_text()
+    assert main(["fmt", "--check", str(path)]) == 0
+    capsys.readouterr()
+    bad = tmp_path / "bad.skill"
+    bad.write_text(SHOWN.replace("learn rule a rate 0.01 mm/N",
+                                 "learn rule c rate 0.01 mm/N leak 2 deadzone 0.5 mm"))
+    assert main(["check", str(bad)]) == 1
+    heads = [ln for ln in capsys.readouterr().err.splitlines() if not ln.startswith(" ")]
+    assert heads[0].startswith(f"{bad}:9:38: learning leak must be a fraction between 0 and 1")
+    assert heads[1].startswith(f"{bad}:9:53: learning dead zone: mm is a length")
+
+
 def test_show_prints_terms_intervals_rule_table_and_vertices(
         tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     skill = tmp_path / "shown.skill"

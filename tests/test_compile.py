@@ -237,6 +237,18 @@ def test_rule_b_gamma_in_si() -> None:
          r"controller ZCtl: learning bound is below the written singleton 'Down' of 'MoveZ'"),
         ("window 4 sign +", "window 4 sign + bound 0 mm", r"learning bound must be positive"),
         ("window 4 sign +", "window 4 sign + bound 1 deg", r"learning bound: deg is an angle"),
+        ("window 4 sign +", "window 4 sign + leak 1.5",
+         r"^18:30: learning leak must be a fraction"),
+        ("window 4 sign +", "window 4 sign + leak 0", r"learning leak must be a fraction"),
+        ("window 4 sign +", "window 4 sign + leak 0.02 mm",
+         r"^18:35: learning leak: 0.02 takes no unit"),
+        ("window 4 sign +", "window 4 sign + deadzone 0 N", r"learning dead zone must be positive"),
+        ("window 4 sign +", "window 4 sign + deadzone 1 mm",
+         r"learning dead zone: mm is a length .*expected a force"),
+        ("learn rule a rate 0.5 deg/(N*m)", "learn rule a rate 0.5 deg/(N*m) deadzone 1 N",
+         r"learning dead zone: N is a force .*expected a torque"),
+        ("window 4 sign +", "window 4 sign + leak 0.02 leak 0.03",
+         r"learning option 'leak' given twice"),
         ("IF FzErr IS Zero AND Dist IS Far THEN MoveZ IS Free",
          "IF FzErr IS Pos AND Dist IS Far THEN MoveZ Stay", r"gives Stay where the rule at line"),
         ("regrasp margin 5 deg", "regrasp margin 5 kg", r"unknown unit 'kg'"),
@@ -651,3 +663,17 @@ def test_a_learning_bound_compiles_in_si_and_changes_the_hash_only_where_written
     assert bounded.controllers["RCtl"].learning.bound == pytest.approx(math.radians(1.0))
     assert bounded.source_hash != plain.source_hash
     assert "bound" not in str(digest(plain.controllers["RCtl"].learning))
+
+
+def test_leak_and_dead_zone_compile_in_si_and_change_the_hash_only_where_written():
+    """`leak S` is a bare fraction, `deadzone E` an error in N (or N*m for a rotation); a skill
+    without them keeps its hash (left out of the digest while None)."""
+    plain = compile_source(BASE, "t.skill")
+    text = BASE.replace("window 4 sign +", "window 4 sign + leak 0.02 deadzone 0.5 N").replace(
+        "learn rule a rate 0.5 deg/(N*m)", "learn rule a rate 0.5 deg/(N*m) deadzone 0.1 N*m")
+    program = compile_source(text, "t.skill")
+    z, r = program.controllers["ZCtl"].learning, program.controllers["RCtl"].learning
+    assert (z.leak, z.deadzone) == (0.02, 0.5) and (r.leak, r.deadzone) == (None, 0.1)
+    assert program.source_hash != plain.source_hash
+    digest_text = str(digest(plain.controllers["ZCtl"].learning))
+    assert "leak" not in digest_text and "deadzone" not in digest_text

@@ -703,6 +703,32 @@ class Compiler:
                 ok = False
             else:
                 values["bound"] = v
+        if "leak" in opts:  # a fraction of the way back to the written map, per firing
+            q = opts["leak"].value
+            assert isinstance(q, ast.Quantity)
+            if q.unit is not None:
+                self.error(q.unit_span or q.span, f"learning leak: {q.text} takes no unit",
+                           "the leak is the fraction of the way back to the written vertex a "
+                           "cycle, e.g. 'leak 0.02'")
+                ok = False
+            elif not (math.isfinite(q.value) and 0.0 < q.value < 1.0):
+                self.error(q.span, "learning leak must be a fraction between 0 and 1",
+                           "the fraction of the way back to the written vertex a cycle, "
+                           "e.g. 'leak 0.02'")
+                ok = False
+            else:
+                values["leak"] = q.value
+        if "deadzone" in opts:  # in the error's unit: errors under it teach nothing
+            error_dims = [error_dim for _, error_dim in kinds]
+            v = self.si(opts["deadzone"].value, error_dims, "learning dead zone",  # type: ignore[arg-type]
+                        "the dead zone is an error, in the unit the controller learns from "
+                        "(N for a translation, N*m for a rotation)")
+            if v is None or not v > 0:
+                if v is not None:
+                    self.error(opts["deadzone"].span, "learning dead zone must be positive")
+                ok = False
+            else:
+                values["deadzone"] = v
         if "rate" not in opts:
             self.error(clause.span, "the learn clause needs a rate",
                        "e.g. 'rate 0.01 mm/N'" if not rotate else "e.g. 'rate 0.01 deg/(N*m)'")
@@ -739,7 +765,8 @@ class Compiler:
                                 gamma=values.get("gamma", 0.0),
                                 rate_osc=values.get("oscillation"),
                                 window=ints.get("window", 2), sign=sign,
-                                bound=values.get("bound"))
+                                bound=values.get("bound"), leak=values.get("leak"),
+                                deadzone=values.get("deadzone"))
         except ValueError as err:
             self.error(clause.span, str(err))
             return None

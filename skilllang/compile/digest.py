@@ -14,7 +14,8 @@ from skilllang.fuzzy import Controller
 IGNORED = frozenset({"span", "unit_span", "source_path", "source_hash", "via", "warnings"})
 # Left out while empty, so that a skill written before they existed keeps its hash (and the
 # vertex files saved from it stay loadable).
-OMITTED_WHEN_EMPTY = frozenset({"also", "marginal_rules", "settle", "bound"})
+OMITTED_WHEN_EMPTY = frozenset({"also", "marginal_rules", "settle", "bound", "leak",
+                                "deadzone"})
 
 
 def digest(value: object) -> object:

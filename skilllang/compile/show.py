@@ -63,6 +63,10 @@ def describe_learning(r: LearningRule, unit: str, rotate: bool) -> str:
     parts.append(f"sign {'+' if r.sign > 0 else '-'}")
     if r.bound is not None:
         parts.append(f"bound {num(r.bound / oscale)} {unit}")
+    if r.leak is not None:
+        parts.append(f"leak {num(r.leak)}")
+    if r.deadzone is not None:
+        parts.append(f"deadzone {num(r.deadzone)} {'N*m' if rotate else 'N'}")
     return ", ".join(parts)
 
 

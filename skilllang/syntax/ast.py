@@ -144,7 +144,7 @@ class Rule:
 
 
 LearnKey = Literal["rate", "halve_every", "min", "gamma", "oscillation", "window", "sign",
-                   "bound"]
+                   "bound", "leak", "deadzone"]
 
 
 @dataclass(frozen=True)

@@ -108,6 +108,8 @@ def learn_option(o: ast.LearnOption) -> str:
         "window": f"window {text}",
         "sign": f"sign {text}",
         "bound": f"bound {text}",
+        "leak": f"leak {text}",
+        "deadzone": f"deadzone {text}",
     }[o.key]
 
 

@@ -144,6 +144,12 @@ class ToAst(Transformer):
     def bound_opt(self, meta, q):
         return self._learn("bound", meta, q)
 
+    def leak_opt(self, meta, q):
+        return self._learn("leak", meta, q)
+
+    def deadzone_opt(self, meta, q):
+        return self._learn("deadzone", meta, q)
+
     def learn_clause(self, meta, kind, *options):
         return ast.LearnClause(ident(kind), tuple(options), span_of(meta))
 
