@@ -677,3 +677,23 @@ def test_leak_and_dead_zone_compile_in_si_and_change_the_hash_only_where_written
     assert program.source_hash != plain.source_hash
     digest_text = str(digest(plain.controllers["ZCtl"].learning))
     assert "leak" not in digest_text and "deadzone" not in digest_text
+
+
+def test_a_law_going_on_from_saved_vertices_leaks_towards_the_written_map():
+    """The runtime's learner leaks towards the skill's written vertices, not towards the saved
+    ones a run starts from: from zeros, one cycle without error moves each vertex fired
+    S * N_i of the way to its written value."""
+    from skilllang.runtime.laws import FuzzyLaw
+
+    spec = compile_source(BASE.replace("window 4 sign +", "window 4 sign + leak 0.5"),
+                          "t.skill").controllers["ZCtl"]
+    law = FuzzyLaw.from_spec(spec, np.zeros(spec.controller.shape))
+    assert law.learner is not None
+    x = [3.0, 0.42]  # FzErr between SmallPos and Pos: Up, 0.2 mm
+    law.learner.update(x, 0.0)
+    law.learner.update(x, 0.0)
+    fired = law.controller.firing(x)
+    expected = np.zeros(spec.controller.vertices.size)
+    expected[fired.index] = 0.5 * fired.weight * spec.controller.vertices.ravel()[fired.index]
+    assert np.abs(expected).max() > 1e-5
+    np.testing.assert_allclose(law.controller.vertices.ravel(), expected, atol=1e-15)

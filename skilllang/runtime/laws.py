@@ -49,8 +49,8 @@ class FuzzyLaw:
     @classmethod
     def from_spec(cls, spec: ControllerSpec, vertices: np.ndarray | None = None) -> FuzzyLaw:
         c = copy_controller(spec.controller, vertices)
-        # a bounded rule is bounded by the map the skill wrote, also when going on from saved
-        # vertices (spec.controller holds the written ones)
+        # a bounded rule is bounded by the map the skill wrote, and a leaking one leaks towards
+        # it, also when going on from saved vertices (spec.controller holds the written ones)
         learner = (Learner(c, spec.learning, delay=1, written=spec.controller.vertices)
                    if spec.learning is not None else None)
         return cls(spec, c, learner)
