@@ -127,13 +127,13 @@ def test_leak_and_dead_zone_are_shown_kept_by_fmt_and_checked_where_written(
     output is canonical and compiles to the same rule), and `check` points at a bad value."""
     path = tmp_path / "leak.skill"
     path.write_text(SHOWN.replace("learn rule a rate 0.01 mm/N",
-                                  "learn rule c rate 0.01 mm/N leak 0.02 deadzone 0.5 N"))
+                                  "learn rule c rate 0.01 mm/N leak 0.02 per 2 N deadzone 0.5 N"))
     assert main(["show", str(path)]) == 0
     line = next(ln for ln in capsys.readouterr().out.splitlines()
                 if ln.strip().startswith("learning: rule c"))
-    assert line.endswith("sign +, leak 0.02, deadzone 0.5 N"), line
+    assert line.endswith("sign +, leak 0.02 per 2 N, deadzone 0.5 N"), line
     assert main(["fmt", str(path)]) == 0
-    assert "leak 0.02 deadzone 0.5 N" in path.read_text()
+    assert "leak 0.02 per 2 N deadzone 0.5 N" in path.read_text()
     assert main(["fmt", "--check", str(path)]) == 0
     capsys.readouterr()
     bad = tmp_path / "bad.skill"

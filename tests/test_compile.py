@@ -243,6 +243,10 @@ def test_rule_b_gamma_in_si() -> None:
         ("window 4 sign +", "window 4 sign + leak 0.02 mm",
          r"^18:35: learning leak: 0.02 takes no unit"),
         ("window 4 sign +", "window 4 sign + deadzone 0 N", r"learning dead zone must be positive"),
+        ("window 4 sign +", "window 4 sign + leak 0.02 per 1 mm",
+         r"^18:41: learning leak's error: mm is a length"),
+        ("window 4 sign +", "window 4 sign + leak 0.02 per 0 N",
+         r"the learning leak's error must be positive"),
         ("window 4 sign +", "window 4 sign + deadzone 1 mm",
          r"learning dead zone: mm is a length .*expected a force"),
         ("learn rule a rate 0.5 deg/(N*m)", "learn rule a rate 0.5 deg/(N*m) deadzone 1 N",
@@ -669,14 +673,18 @@ def test_leak_and_dead_zone_compile_in_si_and_change_the_hash_only_where_written
     """`leak S` is a bare fraction, `deadzone E` an error in N (or N*m for a rotation); a skill
     without them keeps its hash (left out of the digest while None)."""
     plain = compile_source(BASE, "t.skill")
-    text = BASE.replace("window 4 sign +", "window 4 sign + leak 0.02 deadzone 0.5 N").replace(
-        "learn rule a rate 0.5 deg/(N*m)", "learn rule a rate 0.5 deg/(N*m) deadzone 0.1 N*m")
+    text = BASE.replace("window 4 sign +", "window 4 sign + leak 0.02 per 2 N deadzone 0.5 N")
+    text = text.replace("learn rule a rate 0.5 deg/(N*m)",
+                        "learn rule a rate 0.5 deg/(N*m) deadzone 0.1 N*m")
     program = compile_source(text, "t.skill")
     z, r = program.controllers["ZCtl"].learning, program.controllers["RCtl"].learning
-    assert (z.leak, z.deadzone) == (0.02, 0.5) and (r.leak, r.deadzone) == (None, 0.1)
+    assert (z.leak, z.leak_per, z.deadzone) == (0.02, 2.0, 0.5)
+    assert (r.leak, r.leak_per, r.deadzone) == (None, None, 0.1)
     assert program.source_hash != plain.source_hash
     digest_text = str(digest(plain.controllers["ZCtl"].learning))
     assert "leak" not in digest_text and "deadzone" not in digest_text
+    assert compile_source(text.replace(" per 2 N", ""), "t.skill").source_hash != \
+        program.source_hash
 
 
 def test_a_law_going_on_from_saved_vertices_leaks_towards_the_written_map():

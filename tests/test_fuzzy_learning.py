@@ -648,3 +648,38 @@ def test_dead_zone_learns_nothing_from_errors_under_it():
     assert kept.vertices.shape == c.vertices.shape
     rms, _ = disturbed_press(LearningRule("a", rate=0.01, deadzone=1.0), 10, amplitude=0.0)
     assert rms[-1] < 0.8 * rms[0], rms
+
+
+def test_a_leak_per_error_scales_with_the_error_and_is_nothing_without_one():
+    """`leak_per` E (e-modification): the fraction is min(sigma_t * |e(t)| / E, 1). At 2 N
+    with E = 2 N it is the constant leak's (the same numbers as above); at no error the map
+    keeps what it learned, where the constant leak goes on pulling it back."""
+    c = three_vertex_controller()
+    learner = Learner(c, LearningRule("a", rate=0.1, leak=0.2, leak_per=2.0))
+    learner.update([0.25], 1.0)
+    learner.update([-0.5], 2.0)
+    np.testing.assert_allclose(c.vertices, [0.1, -0.0725, 0.3475], atol=1e-15)
+    learner.update([0.0], 0.0)
+    np.testing.assert_allclose(c.vertices, [0.1, -0.0725, 0.3475], atol=1e-15)
+    learner.update([0.0], -1.0)  # 1 N: half the fraction, at x = 0 (vertex 1 alone)
+    np.testing.assert_allclose(c.vertices, [0.1, -0.1725 - 0.1 * (-0.1725 + 0.2), 0.3475],
+                               atol=1e-15)
+    for bad in ({"leak": 0.1, "leak_per": 0.0}, {"leak_per": 1.0}):
+        with pytest.raises(ValueError, match="leak"):
+            LearningRule("a", **bad)
+
+
+def test_a_leak_per_error_holds_the_vibrated_plant_and_costs_the_clean_one_less():
+    """On the vibrated press at a constant rate, leak 0.05 per 2 N holds as the constant
+    leak 0.05 does (no divergence, the vertices within 0.25 mm of the written map); on the
+    clean plant with the skills' schedule it keeps more of the learning (its RMS after 10
+    steps lower than the constant leak's: 0.186 against 0.192 N, unleaked 0.182)."""
+    shipped = dict(kind="c", rate=0.01, rate_osc=0.02, window=2)
+    held, drift = disturbed_press(LearningRule(**shipped, leak=0.05, leak_per=2.0), 20)
+    assert len(held) == 20 and max(held) < 2.5 and drift < 0.25, (held, drift)
+    scheduled = dict(shipped, halve_every=1, rate_min=0.0002)
+    free, _ = disturbed_press(LearningRule(**scheduled), 10, amplitude=0.0)
+    sigma, _ = disturbed_press(LearningRule(**scheduled, leak=0.05), 10, amplitude=0.0)
+    emod, _ = disturbed_press(LearningRule(**scheduled, leak=0.05, leak_per=2.0), 10,
+                              amplitude=0.0)
+    assert free[-1] < emod[-1] < sigma[-1], (free[-1], emod[-1], sigma[-1])

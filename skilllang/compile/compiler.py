@@ -718,6 +718,17 @@ class Compiler:
                 ok = False
             else:
                 values["leak"] = q.value
+        if "leak_per" in opts:  # e-modification: the leak is S at an error of E, 0 at none
+            error_dims = [error_dim for _, error_dim in kinds]
+            v = self.si(opts["leak_per"].value, error_dims, "learning leak's error",  # type: ignore[arg-type]
+                        "'leak S per E': the leak is S at an error of E, in the unit the "
+                        "controller learns from (N for a translation, N*m for a rotation)")
+            if v is None or not v > 0:
+                if v is not None:
+                    self.error(opts["leak_per"].span, "the learning leak's error must be positive")
+                ok = False
+            else:
+                values["leak_per"] = v
         if "deadzone" in opts:  # in the error's unit: errors under it teach nothing
             error_dims = [error_dim for _, error_dim in kinds]
             v = self.si(opts["deadzone"].value, error_dims, "learning dead zone",  # type: ignore[arg-type]
@@ -766,6 +777,7 @@ class Compiler:
                                 rate_osc=values.get("oscillation"),
                                 window=ints.get("window", 2), sign=sign,
                                 bound=values.get("bound"), leak=values.get("leak"),
+                                leak_per=values.get("leak_per"),
                                 deadzone=values.get("deadzone"))
         except ValueError as err:
             self.error(clause.span, str(err))

@@ -15,7 +15,7 @@ IGNORED = frozenset({"span", "unit_span", "source_path", "source_hash", "via", "
 # Left out while empty, so that a skill written before they existed keeps its hash (and the
 # vertex files saved from it stay loadable).
 OMITTED_WHEN_EMPTY = frozenset({"also", "marginal_rules", "settle", "bound", "leak",
-                                "deadzone"})
+                                "leak_per", "deadzone"})
 
 
 def digest(value: object) -> object:

@@ -64,7 +64,8 @@ def describe_learning(r: LearningRule, unit: str, rotate: bool) -> str:
     if r.bound is not None:
         parts.append(f"bound {num(r.bound / oscale)} {unit}")
     if r.leak is not None:
-        parts.append(f"leak {num(r.leak)}")
+        parts.append(f"leak {num(r.leak)}" + ("" if r.leak_per is None else
+                     f" per {num(r.leak_per)} {'N*m' if rotate else 'N'}"))
     if r.deadzone is not None:
         parts.append(f"deadzone {num(r.deadzone)} {'N*m' if rotate else 'N'}")
     return ", ".join(parts)

@@ -25,7 +25,10 @@ delay) fires i] / sigma, does not depend on how often a region is visited (a per
 would erase a region learned in one phase while another phase runs), and sigma_t follows the
 rate's schedule so that the halving does not let the leak win over practice. A drive no map
 removes (an outside vibration's lag-one correlation) then ends at a bounded offset from the
-written map instead of growing; an error the map can remove still teaches, less fully.
+written map instead of growing; an error the map can remove still teaches, less fully. With
+`leak_per` E_s the fraction is min(sigma_t * |e(t)| / E_s, 1) instead (the e-modification):
+no leak while the error is nil, so a loop that has learned to hold its set-point keeps its map,
+while a disturbance that keeps the error large is leaked against in proportion.
 With a `deadzone` E a cycle whose |e(t)| < E teaches nothing: the error the rule uses is
 e_E(t) = e(t) if |e(t)| >= E else 0, in the plain step and in rule (c)'s take-back (whose
 amounts are the plain steps applied), while rule (c)'s sign-change test keeps the raw error
@@ -67,7 +70,9 @@ class LearningRule:
     vertex within [-bound, bound] and on its written value's side of zero (`written_bounds`).
     leak (sigma, a fraction in (0, 1), or None) pulls each fired vertex that fraction of the
     way back to its written value per cycle, times its firing strength and the schedule's
-    eps_t / eps. deadzone (E, input-error units, or None): no learning from |e(t)| < E.
+    eps_t / eps; with leak_per (an error, or None) that fraction is reached at |e(t)| =
+    leak_per and scales with |e(t)|. deadzone (E, error units, or None): no learning from
+    |e(t)| < E.
     """
 
     kind: RuleKind = "a"
@@ -81,6 +86,7 @@ class LearningRule:
     bound: float | None = None
     leak: float | None = None
     deadzone: float | None = None
+    leak_per: float | None = None
 
     def __post_init__(self) -> None:
         if self.kind not in ("a", "b", "c"):
@@ -101,6 +107,10 @@ class LearningRule:
             raise ValueError(f"learning bound must be finite and > 0, got {self.bound}")
         if self.leak is not None and not (np.isfinite(self.leak) and 0.0 < self.leak < 1.0):
             raise ValueError(f"learning leak must be a fraction in (0, 1), got {self.leak}")
+        if self.leak_per is not None and not (np.isfinite(self.leak_per) and self.leak_per > 0.0):
+            raise ValueError(f"the leak's error must be finite and > 0, got {self.leak_per}")
+        if self.leak_per is not None and self.leak is None:
+            raise ValueError("a leak's error (leak_per) needs a leak")
         if self.deadzone is not None and not (np.isfinite(self.deadzone)
                                               and self.deadzone > 0.0):
             raise ValueError(f"learning dead zone must be finite and > 0, got {self.deadzone}")
@@ -264,7 +274,7 @@ class Learner:
                 else:  # an Active block: its weights are built only now, scaled on the way
                     self.controller.add_to_block(old, applied)
             if self._written is not None and self.leak > 0.0:
-                self._leak(buffered[0] if self._history == 0 else buffered[-self.delay])
+                self._leak(buffered[0] if self._history == 0 else buffered[-self.delay], e)
             if self._bounds is not None:
                 self._clip()
         self._errors.append(e)
@@ -286,16 +296,19 @@ class Learner:
             if errors[-tau] != 0.0:
                 self._move(buffered[-back], gain * errors[-tau])
 
-    def _leak(self, fired: Firing | Active) -> None:
-        """d_i += -sigma_t * N_i * (d_i - w_i) over x(t - delay)'s firing (sigma_t * N_i <= 1,
-        so no vertex is pulled past its written value)."""
+    def _leak(self, fired: Firing | Active, error: float) -> None:
+        """d_i += -s * N_i * (d_i - w_i) over x(t - delay)'s firing, s = sigma_t, or with
+        `leak_per` E, s = min(sigma_t * |e(t)| / E, 1) (s * N_i <= 1, so no vertex is pulled
+        past its written value)."""
+        per = self.rule.leak_per
+        s = self.leak if per is None else min(self.leak * abs(error) / per, 1.0)
         if isinstance(fired, Firing):
             index, weight = fired.index, fired.weight
         else:
             c = self.controller
             index, weight = c.block_offsets + fired.base, c.weights_of(fired)
         flat = self.controller.flat_vertices
-        flat[index] -= (self.leak * weight) * (flat[index] - self._written[index])  # type: ignore[index]
+        flat[index] -= (s * weight) * (flat[index] - self._written[index])  # type: ignore[index]
 
     def _clip(self) -> None:
         """Keep every vertex within its bounds (rule.bound, the written signs), in place."""

@@ -144,7 +144,7 @@ class Rule:
 
 
 LearnKey = Literal["rate", "halve_every", "min", "gamma", "oscillation", "window", "sign",
-                   "bound", "leak", "deadzone"]
+                   "bound", "leak", "leak_per", "deadzone"]
 
 
 @dataclass(frozen=True)

@@ -109,6 +109,7 @@ def learn_option(o: ast.LearnOption) -> str:
         "sign": f"sign {text}",
         "bound": f"bound {text}",
         "leak": f"leak {text}",
+        "leak_per": f"per {text}",
         "deadzone": f"deadzone {text}",
     }[o.key]
 
@@ -214,8 +215,13 @@ def _block(item: ast.Item) -> Block:
                 b.add(wrap(text, [], INDENT, 2 * INDENT), _at(r.span))
             if item.learn:
                 lc = item.learn
-                b.add(wrap(f"learn rule {lc.kind.text}",
-                           [learn_option(o) for o in lc.options], INDENT, 2 * INDENT),
+                pieces: list[str] = []
+                for o in lc.options:  # `leak S per E` is one piece: no line break inside it
+                    if o.key == "leak_per" and pieces:
+                        pieces[-1] += " " + learn_option(o)
+                    else:
+                        pieces.append(learn_option(o))
+                b.add(wrap(f"learn rule {lc.kind.text}", pieces, INDENT, 2 * INDENT),
                       _at(lc.span))
         case ast.TaskDecl() | ast.SequenceDecl():
             word = "task" if isinstance(item, ast.TaskDecl) else "sequence"

@@ -144,14 +144,17 @@ class ToAst(Transformer):
     def bound_opt(self, meta, q):
         return self._learn("bound", meta, q)
 
-    def leak_opt(self, meta, q):
-        return self._learn("leak", meta, q)
+    def leak_opt(self, meta, q, per=None):
+        leak = self._learn("leak", meta, q)
+        # `leak S per E`: two options, the second at its quantity (learn_clause flattens them)
+        return leak if per is None else (leak, ast.LearnOption("leak_per", per, per.span))
 
     def deadzone_opt(self, meta, q):
         return self._learn("deadzone", meta, q)
 
     def learn_clause(self, meta, kind, *options):
-        return ast.LearnClause(ident(kind), tuple(options), span_of(meta))
+        flat = tuple(o for opt in options for o in (opt if isinstance(opt, tuple) else (opt,)))
+        return ast.LearnClause(ident(kind), flat, span_of(meta))
 
     def controller_decl(self, meta, name, output, *rest):
         inputs = _names(tuple(r for r in rest if isinstance(r, Token)))
