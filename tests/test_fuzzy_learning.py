@@ -515,17 +515,23 @@ def test_leak_follows_the_rate_schedule():
     assert LearningRule("a", rate=0.1).leak_at(3) == 0.0
 
 
-def test_leak_pulls_the_fired_vertices_towards_the_written_map_after_the_step():
+@pytest.mark.parametrize("pass_firing", [False, True])
+def test_leak_pulls_the_fired_vertices_towards_the_written_map_after_the_step(pass_firing):
     """x(t-1) = 0.25 fires vertices 1, 2 at 0.75, 0.25: the plain step 0.1 * 2 N moves them to
     -0.05 / 0.35 mm, then the leak takes 0.2 * N_i of each one's distance to its written
     value: -0.05 - 0.2 * 0.75 * 0.15 = -0.0725, 0.35 - 0.2 * 0.25 * 0.05 = 0.3475. The next
-    cycle, with no error, only leaks, at x = -0.5 (vertices 0, 1 at 0.5 each)."""
+    cycle, with no error, only leaks, at x = -0.5 (vertices 0, 1 at 0.5 each). The same with
+    the caller's Firing buffered instead of the Active block."""
     c = three_vertex_controller()
     learner = Learner(c, LearningRule("a", rate=0.1, leak=0.2))
-    learner.update([0.25], 1.0)  # fills the buffer
-    assert learner.update([-0.5], 2.0) == pytest.approx(0.2)
+
+    def update(x: float, e: float) -> float:
+        return learner.update([x], e, firing=c.firing([x]) if pass_firing else None)
+
+    update(0.25, 1.0)  # fills the buffer
+    assert update(-0.5, 2.0) == pytest.approx(0.2)
     np.testing.assert_allclose(c.vertices, [0.1, -0.0725, 0.3475], atol=1e-15)
-    learner.update([0.0], 0.0)
+    update(0.0, 0.0)
     np.testing.assert_allclose(c.vertices, [0.1, -0.0725 - 0.1 * 0.1275, 0.3475], atol=1e-15)
     # from saved vertices the pull is to the written ones, not to where the run began
     c.vertices = np.zeros(3)
