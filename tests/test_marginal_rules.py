@@ -62,13 +62,15 @@ SHIPPED_DIGESTS = {
     # both hands' force with the same sign, the last search's drift guard, the catch's lift and
     # second search and the check across the bolt (was 5b145631..., b6b420a0...)
     "hole_search.skill": "948cc8c404238d9f828a99fb214f79c288e962bd480c19960647b9345b91444e",
-    # screw: since its spirals reach 12 mm (a 0.3 deg tracking error: 7/8 -> 8/8 seeds), after
+    # screw: since RCtl learns with a dead zone of 0.02 N*m (a long practice wound the screw-in
+    # back on the thread's friction: --practice 40 stopped too_slow at step 25), after its
+    # spirals reach 12 mm (a 0.3 deg tracking error: 7/8 -> 8/8 seeds), after
     # they reached 10 mm (a 4.5 mm grasp offset: 6/8 -> 8/8 seeds), after
     # small_turns holding its contacts with ZSeek, ZCtl's written map never learned
     # (with the ZCtl learned under vibration its spiral missed the hole: vibration 0.1 deg
     # 6/8 -> 8/8 seeds), after the notch's impulse over 0.12 s, a vibration period
-    # (was cc1d9f6d...)
-    "screw.skill": "50e162fc8981a76a33ebeb0aa46f098a279943b2441aa54f3c9a1a90bc3d51fb",
+    # (was cc1d9f6d..., 50e162fc...)
+    "screw.skill": "dc9f8a95b1f64649f3033b2bcf7002d34a67939447d83645deb9d937764720e9",
     # screw_both: since its spiral reaches 10 mm (a 5 mm block error: 5/8 -> 8/8 seeds), after
     # its notch search holding the contact with BoltZFind, BoltZ's written map never learned
     # (BoltZ learned under vibration drew the hand back from the notch's drop:
