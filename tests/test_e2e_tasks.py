@@ -55,17 +55,19 @@ def test_hole_search_puts_the_hole_over_the_bolt_in_every_practice_step(tmp_path
         labels = [e.label for e in step.events]
         # the first search ends at the hole or caught on the bolt's edge; after the lift (at
         # once if free) and the way down again (to a contact, or 4 mm on in the hole) the
-        # second search finds the hole; the check across meets a wall on either side
-        assert labels[0] == "contact" and labels[1] in ("hole_found", "caught"), labels
-        assert labels[2:-2] in (["free", "contact", "hole_found"],
+        # second search finds the hole; the check across meets a wall on either side. The
+        # contact is confirmed on the z loops' force first (on_bolt).
+        assert labels[:2] == ["contact", "on_bolt"], labels
+        assert labels[2] in ("hole_found", "caught"), labels
+        assert labels[3:-2] in (["free", "contact", "hole_found"],
                                 ["free", "in_hole", "hole_found"], ["contact", "hole_found"],
                                 ["in_hole", "hole_found"]), labels
         assert labels[-2:] == ["at_bolt", "at_bolt"], labels
-        t_contact, t_first = (e.time for e in step.events[:2])
+        t_contact, t_first = (e.time for e in step.events[1:3])
         # the ledge starts ~5 mm off the bolt: the spiral needs a while, not a contact bounce
         # (a catch can come at once: seed 5's ledge sinks onto the bolt's edge 0.3 s after it)
         assert step.events[-3].time - t_contact > 0.5  # the hole found
-        if labels[1] == "hole_found":
+        if labels[2] == "hole_found":
             assert t_first - t_contact > 0.5
         # cell ground truth: the hole (the ledge's middle) round the bolt, within the clearance,
         # and the ledge 5 mm down over it (resting on the bolt's top it would be 10 mm above it)
@@ -92,7 +94,7 @@ def test_hole_search_lifts_a_hole_caught_on_the_bolts_edge_and_searches_again(se
     assert all(t.done for t in truths), [t.why for t in truths]
     for step in result.practice:
         labels = [e.label for e in step.events]
-        assert labels[:3] == ["contact", "caught", "free"], labels
+        assert labels[:4] == ["contact", "on_bolt", "caught", "free"], labels
         assert labels[-3:] == ["hole_found", "at_bolt", "at_bolt"], labels
         # the search let go of the catch at 4 N across (the drag had reached 16 N)
         assert max(step.phases["spiral_search"].peaks()[a] for a in "xy") < 5.0
@@ -149,8 +151,8 @@ def test_hole_search_does_not_take_the_contacts_bounce_for_the_hole_under_sensor
     assert truth.done, truth.why
     assert step.success, step.cause
     labels = [e.label for e in step.events]
-    assert labels[:3] == ["contact", "caught", "free"], labels
-    assert step.events[1].time - step.events[0].time > 0.2  # not the bounce
+    assert labels[:4] == ["contact", "on_bolt", "caught", "free"], labels
+    assert step.events[2].time - step.events[1].time > 0.2  # not the bounce
 
 
 # Sensor noise 1.5 N, seed 17: the first search caught the hole's corner on the bolt's edge,
@@ -164,24 +166,50 @@ def test_hole_searchs_second_search_does_not_take_its_first_cycles_for_the_hole(
     assert result.success, result.cause
     step = result.practice[1]
     labels = [e.label for e in step.events]
-    assert labels[:4] == ["contact", "caught", "free", "contact"], labels
-    assert labels[4] == "hole_found", labels
-    assert step.events[4].time - step.events[3].time > 0.1
+    assert labels[:5] == ["contact", "on_bolt", "caught", "free", "contact"], labels
+    assert labels[5] == "hole_found", labels
+    assert step.events[5].time - step.events[4].time > 0.1
 
 
 # Sensor noise 1.5 N, seed 18, step 2: in the second search the ledge went 1.2 mm down into the
 # hole's mouth and stopped on the bolt's rounded edge, the hole 0.17 mm outside the clearance
 # with the nut-hand still loaded (the shear); the spiral dragged the hole's rim round the bolt,
 # 11-14 N across, for 15 s to the bolt-hand's torque limit. A force across after 1 mm down now
-# ends the search (`caught_in_hole`) and the check going down takes the ledge in.
+# ends the search (`caught_in_hole`) and the check going down takes the ledge in. (Since the
+# first contact is confirmed on the z loops' force, seed 18 goes other ways and seats without
+# it: the test runs the skill without that approach, as the catch was found.)
+HOLE_SEARCH_CONFIRM = (
+    "    approach both speed 1 mm/s force z = -1.75 N using BoltZ, NutZ, BoltX, BoltY, NutX, NutY\n"
+    "        until mean force(bolt_hand, z) < -1 N within 0.1 s\n"
+    "            and mean force(nut_hand, z) < -1 N within 0.1 s as on_bolt\n"
+    "        fail after 10 s as no_contact\n")
+
+
 def test_hole_searchs_last_search_stops_at_the_rim_in_the_hole_instead_of_dragging_it(
-        ) -> None:
-    result, truths = run_with_truth("hole_search", 18, {"sensor_noise_n": 1.5}, practice=3)
+        tmp_path) -> None:
+    text = (ROOT / "skills" / "hole_search.skill").read_text()
+    assert text.count(HOLE_SEARCH_CONFIRM) == 1
+    unconfirmed = tmp_path / "hole_search.skill"
+    unconfirmed.write_text(text.replace(HOLE_SEARCH_CONFIRM, ""))
+    result, truths = run_with_truth(unconfirmed, 18, {"sensor_noise_n": 1.5}, practice=3)
     assert all(t.done for t in truths), [t.why for t in truths]
     assert result.success, result.cause
     step = result.practice[2]
     assert "caught_in_hole" in [e.label for e in step.events]
     assert step.sim_time_s < 16.0  # the drag had run to 22.6 s
+
+
+# The default, seed 14, step 2: after a catch the way down stopped on a hole's corner on the
+# bolt's edge (2.0/1.9 mm off), the z loops holding it at -0.4 to -0.8 N, under both force
+# guards, for the 10 s of its time-out (`no_contact`). Both z loops taking back 2.5 of the 3 mm
+# fed in 1.5 s is the ledge stopped too: the last search starts from there and finds the hole.
+def test_hole_searchs_way_down_stops_where_the_z_loops_take_back_the_feed() -> None:
+    result, truths = run_with_truth("hole_search", 14, practice=3)
+    assert all(t.done for t in truths), [t.why for t in truths]
+    assert result.success, result.cause
+    stopped = [e for e in result.practice[2].events if e.label == "contact"
+               and "impulse drift(bolt_hand, z) < -2.5 mm" in e.message]
+    assert len(stopped) == 1, [e.message for e in result.practice[2].events]
 
 
 def slot_start(seed: int) -> dict[str, float]:

@@ -4,8 +4,12 @@ confirms that the task was not done (tests/ground_truth.py judges it from the pa
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 from ground_truth import run_with_truth
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def only_step(skill: str, seed: int, **settings: float):
@@ -89,9 +93,40 @@ def test_hole_search_does_not_find_the_hole_in_free_air() -> None:
     assert contact > 4.0  # the move across (1.1 s), then 20 mm down at 5 mm/s
 
 
+CONFIRM = (
+    "    approach both speed 1 mm/s force z = -1.75 N using BoltZ, NutZ, BoltX, BoltY, NutX, NutY\n"
+    "        until mean force(bolt_hand, z) < -1 N within 0.1 s\n"
+    "            and mean force(nut_hand, z) < -1 N within 0.1 s as on_bolt\n"
+    "        fail after 10 s as no_contact\n")
+
+
+def without_confirmed_contact(tmp_path: Path) -> Path:
+    """hole_search.skill without the approach that confirms the first contact."""
+    text = (ROOT / "skills" / "hole_search.skill").read_text()
+    assert text.count(CONFIRM) == 1
+    path = tmp_path / "hole_search.skill"
+    path.write_text(text.replace(CONFIRM, ""))
+    return path
+
+
+@pytest.mark.parametrize("seed", [0, 3])
+def test_hole_search_takes_a_contact_in_free_air_on_down_to_the_bolt(seed: int) -> None:
+    """Sensor noise 2 N: the first approach's contact fires in free air (seeds 0 and 3, before
+    4 s, the ledge 10-20 mm over the bolt's top). The z loops holding the search's -1.75 N then
+    take the ledge on down, and the contact is confirmed at the bolt, about 5 s in: the step
+    seats, and the cell agrees."""
+    step, truth = only_step("hole_search", seed, sensor_noise_n=2.0)
+    labels = [e.label for e in step.events]
+    assert labels[:2] == ["contact", "on_bolt"], labels
+    assert step.events[0].time < 4.0  # in free air
+    assert step.events[1].time > 4.5  # at the bolt
+    assert truth.done, truth.why
+    assert step.success, step.cause
+
+
 @pytest.mark.parametrize("seed", [0, 3])
 def test_hole_search_in_free_air_fails_the_check_across_instead_of_meeting_walls(
-        seed: int) -> None:
+        seed: int, tmp_path: Path) -> None:
     """Sensor noise 2 N: both hands read under -1 N in the same cycle about once in a hundred,
     and the contact fires in free air (seed 0 1.6 s in, seed 3 2.1 s, 20 mm over the bolt;
     since it asks the last 3 cycles' mean under -0.6 N as well, about once in 450: 2.7 s and
@@ -101,8 +136,9 @@ def test_hole_search_in_free_air_fails_the_check_across_instead_of_meeting_walls
     closed chain's squeeze (1-2 N in free air, the same force with opposite signs in the two
     hands) or on the noise, and both seeds reported success once the tare averaged the noise.
     A wall pushes the ledge back, both hands reading it with the same sign for 0.1 s; in free
-    air the first move goes its 3.5 mm and fails."""
-    step, truth = only_step("hole_search", seed, sensor_noise_n=2.0)
+    air the first move goes its 3.5 mm and fails. (The skill now confirms the contact on the z
+    loops' force and takes such a ledge on down: the check is tested without that phase.)"""
+    step, truth = only_step(str(without_confirmed_contact(tmp_path)), seed, sensor_noise_n=2.0)
     assert not truth.done, truth.why
     assert not step.success
     labels = [e.label for e in step.events]

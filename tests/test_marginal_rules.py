@@ -54,14 +54,17 @@ SHIPPED_DIGESTS = {
     # of the two hands' maps learned unequal was taken for the bar in free air), after its z
     # loops learning by rule c and its lost contact a mean over 0.1 s (was 41ca21cf...)
     "grind.skill": "eb668b573bc8fa10d38fc223c49406238438eb79dfb6b2fe527d39b6deb6e285",
-    # hole_search: since its last search waits 0.1 s for the hole and ends at a force across
+    # hole_search: since its first contact is confirmed by the z loops holding the search's
+    # force and its way down after a lift stops on the z loops taking back the feed (sensor
+    # noise 2 N seeds 0-15: 5/16 -> 13/16, the contacts in free air), after its last search
+    # waits 0.1 s for the hole and ends at a force across
     # once the ledge has gone 1 mm down (sensor noise 1.5 N seeds 16-23: 6/8 -> 8/8), after its
     # contact and hole-found guards asked the mean of the last cycles too
     # and its check going down both hands (sensor noise 1.5 N: 5/16 -> 16/16 seeds, the searches
     # had found the hole in a contact's bounce on the bolt's top), after the check across on
     # both hands' force with the same sign, the last search's drift guard, the catch's lift and
-    # second search and the check across the bolt (was 5b145631..., b6b420a0...)
-    "hole_search.skill": "948cc8c404238d9f828a99fb214f79c288e962bd480c19960647b9345b91444e",
+    # second search and the check across the bolt (was 5b145631..., b6b420a0..., 948cc8c4...)
+    "hole_search.skill": "2e05e678c89fe0c152e4a0ddaeeca9a97970db066ecc2649ac380322be515c42",
     # screw: since its spirals reach 12 mm (a 0.3 deg tracking error: 7/8 -> 8/8 seeds), after
     # they reached 10 mm (a 4.5 mm grasp offset: 6/8 -> 8/8 seeds), after
     # small_turns holding its contacts with ZSeek, ZCtl's written map never learned
