@@ -355,6 +355,28 @@ def slope_learned_from_vibration(rule: LearningRule, hz: float, cycles: int = 20
     return (c.evaluate([1.0]) - c.evaluate([-1.0])) / 2.0
 
 
+def test_oscillation_rate_keeps_its_ratio_to_eps_on_the_floor():
+    """eps_O follows eps down the schedule and onto its floor: on rate_min itself the two were
+    equal from the step eps reached it (screw.skill's ZCtl from step 6), and eps_O > eps is
+    what keeps rule (c) stable."""
+    zctl = LearningRule("c", rate=0.01, rate_osc=0.02, halve_every=1, rate_min=0.0002)
+    assert [zctl.rate_osc_at(s) / zctl.rate_at(s) for s in range(60)] == pytest.approx([2.0] * 60)
+    assert zctl.rate_osc_at(6) == pytest.approx(0.0004)  # eps 0.01 / 64 < 0.0002: the floor
+    assert zctl.rate_osc_at(5) == pytest.approx(0.02 / 32)  # above the floor as before
+    default = LearningRule("c", rate=0.02, halve_every=2, rate_min=0.005)  # eps_O = 2 eps
+    assert default.rate_osc_at(10) == pytest.approx(0.01)
+
+
+@pytest.mark.parametrize("floor", [0.005, 0.002])
+def test_rule_c_stays_stable_on_the_rate_floor_over_a_long_practice(floor):
+    """Two cycles of delay, halving every step down to a floor: with eps_O = eps on the floor
+    (as before 2026-12-18) the loop's oscillation grew back after it (min 0.005: diverged at
+    step 34; min 0.002: 11 N RMS at step 100); keeping eps_O = 2 eps it settles."""
+    rule = LearningRule("c", rate=0.01, rate_osc=0.02, window=2, halve_every=1, rate_min=floor)
+    rms, _ = press_practice(PressPlant(delay=2), rule, 100, learner_delay=1)
+    assert len(rms) == 100 and max(rms[5:]) < 0.4, rms
+
+
 def test_rule_c_learns_a_slope_of_the_wrong_sign_from_a_fast_outside_vibration():
     """Rule (c) reads every sign change of the error as an oscillation its own updates made.
     A vibration of 8 Hz changes the sign every 3.1 cycles, so each half-wave has about two

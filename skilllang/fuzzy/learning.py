@@ -93,9 +93,13 @@ class LearningRule:
         return max(self.rate * self.schedule_factor(practice_step), self.rate_min)
 
     def rate_osc_at(self, practice_step: int) -> float:
-        """eps_O of rule (c) at a practice step (same schedule, never below rate_min)."""
+        """eps_O of rule (c) at a practice step: eps_t times the written eps_O / eps, so that it
+        keeps its ratio to eps on eps's floor too (eps_O > eps is what keeps rule (c) stable;
+        floored at rate_min itself, the two became equal once eps reached its floor)."""
         base = 2.0 * self.rate if self.rate_osc is None else self.rate_osc
-        return max(base * self.schedule_factor(practice_step), self.rate_min)
+        if self.rate <= 0.0:
+            return max(base * self.schedule_factor(practice_step), self.rate_min)
+        return base * self.rate_at(practice_step) / self.rate
 
 
 def written_bounds(written: np.ndarray, bound: float) -> tuple[np.ndarray, np.ndarray]:
