@@ -62,13 +62,15 @@ SHIPPED_DIGESTS = {
     # both hands' force with the same sign, the last search's drift guard, the catch's lift and
     # second search and the check across the bolt (was 5b145631..., b6b420a0...)
     "hole_search.skill": "948cc8c404238d9f828a99fb214f79c288e962bd480c19960647b9345b91444e",
-    # screw: since its spirals reach 12 mm (a 0.3 deg tracking error: 7/8 -> 8/8 seeds), after
-    # they reached 10 mm (a 4.5 mm grasp offset: 6/8 -> 8/8 seeds), after
+    # screw: since its notch is also the hand's descent into it (drift over 1.2 mm in 0.3 s,
+    # or over 2 mm) and the jump's mean over -1.3 N (sensor noise 2 N: 22/24 -> 24/24 seeds,
+    # the jump had fired on noise), after its spirals reach 12 mm (a 0.3 deg tracking error:
+    # 7/8 -> 8/8 seeds), after they reached 10 mm (a 4.5 mm grasp offset: 6/8 -> 8/8 seeds), after
     # small_turns holding its contacts with ZSeek, ZCtl's written map never learned
     # (with the ZCtl learned under vibration its spiral missed the hole: vibration 0.1 deg
     # 6/8 -> 8/8 seeds), after the notch's impulse over 0.12 s, a vibration period
-    # (was cc1d9f6d...)
-    "screw.skill": "50e162fc8981a76a33ebeb0aa46f098a279943b2441aa54f3c9a1a90bc3d51fb",
+    # (was cc1d9f6d..., 50e162fc...)
+    "screw.skill": "fe98ba93be383435cfdfe444f5f7bc2c77b380c743babbcd728a23b9f662886a",
     # screw_both: since its spiral reaches 10 mm (a 5 mm block error: 5/8 -> 8/8 seeds), after
     # its notch search holding the contact with BoltZFind, BoltZ's written map never learned
     # (BoltZ learned under vibration drew the hand back from the notch's drop:
