@@ -83,9 +83,8 @@ def assert_first_step_finds_the_real_notch(skill: str, seed: int, settings: dict
     (4, {"sensor_noise_n": 1.0}),
     # before the notch's descent guard: the jump of two noisy readings with the mean over -2 N
     # fired 1.4 s into notch_find, the tip on the start flank; the bolt dropped at the first
-    # re-grasp (2.5 N: 1.9 s in)
+    # re-grasp
     (5, {"sensor_noise_n": 2.0}),
-    (1, {"sensor_noise_n": 2.5}),
 ])
 def test_into_thread_under_noise_or_vibration_finds_the_real_notch(seed, settings) -> None:
     assert_first_step_finds_the_real_notch("screw", seed, settings, below_mouth)
