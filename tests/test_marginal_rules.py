@@ -66,14 +66,16 @@ SHIPPED_DIGESTS = {
     # second search and the check across the bolt (was 5b145631..., b6b420a0..., 948cc8c4...)
     "hole_search.skill": "2e05e678c89fe0c152e4a0ddaeeca9a97970db066ecc2649ac380322be515c42",
     # screw: since RCtl learns with a dead zone of 0.02 N*m (a long practice wound the screw-in
-    # back on the thread's friction: --practice 40 stopped too_slow at step 25), after its
-    # spirals reach 12 mm (a 0.3 deg tracking error: 7/8 -> 8/8 seeds), after
-    # they reached 10 mm (a 4.5 mm grasp offset: 6/8 -> 8/8 seeds), after
+    # back on the thread's friction: --practice 40 stopped too_slow at step 25) and its notch
+    # is also the hand's descent into it (drift over 1.2 mm in 0.3 s, or over 2 mm) with the
+    # jump's mean over -1.3 N (sensor noise 2 N: 22/24 -> 24/24 seeds, the jump had fired on
+    # noise), after its spirals reach 12 mm (a 0.3 deg tracking error:
+    # 7/8 -> 8/8 seeds), after they reached 10 mm (a 4.5 mm grasp offset: 6/8 -> 8/8 seeds), after
     # small_turns holding its contacts with ZSeek, ZCtl's written map never learned
     # (with the ZCtl learned under vibration its spiral missed the hole: vibration 0.1 deg
     # 6/8 -> 8/8 seeds), after the notch's impulse over 0.12 s, a vibration period
-    # (was cc1d9f6d..., 50e162fc...)
-    "screw.skill": "dc9f8a95b1f64649f3033b2bcf7002d34a67939447d83645deb9d937764720e9",
+    # (was cc1d9f6d..., 50e162fc..., dc9f8a95...)
+    "screw.skill": "19047eaeb53be711ad0ec2c3c613a890c4eeb468ad760a855d9673fb46181c2f",
     # screw_both: since its spiral reaches 10 mm (a 5 mm block error: 5/8 -> 8/8 seeds), after
     # its notch search holding the contact with BoltZFind, BoltZ's written map never learned
     # (BoltZ learned under vibration drew the hand back from the notch's drop:
