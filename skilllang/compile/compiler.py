@@ -718,28 +718,24 @@ class Compiler:
                 ok = False
             else:
                 values["leak"] = q.value
-        if "leak_per" in opts:  # e-modification: the leak is S at an error of E, 0 at none
-            error_dims = [error_dim for _, error_dim in kinds]
-            v = self.si(opts["leak_per"].value, error_dims, "learning leak's error",  # type: ignore[arg-type]
-                        "'leak S per E': the leak is S at an error of E, in the unit the "
-                        "controller learns from (N for a translation, N*m for a rotation)")
-            if v is None or not v > 0:
-                if v is not None:
-                    self.error(opts["leak_per"].span, "the learning leak's error must be positive")
-                ok = False
-            else:
-                values["leak_per"] = v
-        if "deadzone" in opts:  # in the error's unit: errors under it teach nothing
-            error_dims = [error_dim for _, error_dim in kinds]
-            v = self.si(opts["deadzone"].value, error_dims, "learning dead zone",  # type: ignore[arg-type]
-                        "the dead zone is an error, in the unit the controller learns from "
-                        "(N for a translation, N*m for a rotation)")
-            if v is None or not v > 0:
-                if v is not None:
-                    self.error(opts["deadzone"].span, "learning dead zone must be positive")
-                ok = False
-            else:
-                values["deadzone"] = v
+        # Two options in the error's unit: the leak's error (e-modification: the leak is S at an
+        # error of E, 0 at none) and the dead zone (errors under it teach nothing).
+        error_dims = [error_dim for _, error_dim in kinds]
+        unit = "in the unit the controller learns from (N for a translation, N*m for a rotation)"
+        for key, what, hint, message in (
+                ("leak_per", "learning leak's error",
+                 f"'leak S per E': the leak is S at an error of E, {unit}",
+                 "the learning leak's error must be positive"),
+                ("deadzone", "learning dead zone", f"the dead zone is an error, {unit}",
+                 "learning dead zone must be positive")):
+            if key in opts:
+                v = self.si(opts[key].value, error_dims, what, hint)  # type: ignore[arg-type]
+                if v is None or not v > 0:
+                    if v is not None:
+                        self.error(opts[key].span, message)
+                    ok = False
+                else:
+                    values[key] = v
         if "rate" not in opts:
             self.error(clause.span, "the learn clause needs a rate",
                        "e.g. 'rate 0.01 mm/N'" if not rotate else "e.g. 'rate 0.01 deg/(N*m)'")
